@@ -1,0 +1,31 @@
+# Quick start: `make demo` (install, solve, validate and plot the default scenario)
+# and `make test` (install, run the test suite). Both work on a fresh machine.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+SCENARIO ?= scenarios/double_integrator_3d.yaml
+RESULTS := results
+
+.PHONY: install demo test bench reproduce clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	@mkdir -p $(RESULTS)
+	$(BIN)/erosion solve $(SCENARIO) -o $(RESULTS)/demo.h5 --overwrite
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/run.py
+
+clean:
+	rm -rf $(VENV) $(RESULTS) .pytest_cache

@@ -1,0 +1,130 @@
+"""Command-line interface: parse, call, print, exit code. No numerics here.
+
+Exit codes: 0 success; 1 internal error; 2 bad input; 3 the optimisation
+failed (the result file is still written, marked ``status = "failed"``).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import typer
+
+from .errors import ErosionError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Trajectory optimisation of stochastic systems under trajectory-level chance constraints by set erosion.",
+)
+
+_debug = {"on": False}
+
+
+@app.callback()
+def main(debug: bool = typer.Option(False, "--debug", help="Show tracebacks of errors.")) -> None:
+    """Global options."""
+    _debug["on"] = debug
+
+
+def _run(action: Callable[[], int]) -> None:
+    """Run a command body, turning known errors into a message on stderr and an exit code."""
+    try:
+        code = action()
+    except ErosionError as exc:
+        if _debug["on"]:
+            raise
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(exc.exit_code) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted: nothing was written", err=True)
+        raise typer.Exit(130) from None
+    except Exception as exc:  # noqa: BLE001 - last resort: one line, exit 1
+        if _debug["on"]:
+            raise
+        typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        raise typer.Exit(1) from None
+    raise typer.Exit(code)
+
+
+def _summary_lines(outcome) -> list[str]:
+    """Human-readable summary of a solve outcome."""
+    c = outcome.tube.contraction
+    settings = outcome.tube.settings
+    report, dense = outcome.ocp.report, outcome.ocp.dense
+    how = {
+        "lmi": "certified by LMI",
+        "sampled": f"ESTIMATE: sampled bound over the declared region ({c.details.get('samples')} samples), not a certificate",
+        "declared": "declared by the user, not checked",
+    }[c.method]
+    lines = [
+        f"scenario        {outcome.scenario.name}",
+        f"contraction     c = {c.rate:+.6f} 1/s ({how})",
+    ]
+    if c.method == "lmi":
+        lines.append(f"                fastest rate {c.details['fastest_rate']:+.4f}, Euclidean measure "
+                     f"{c.details['euclidean_measure']:+.4f}, cond(P) = {_cond(c.metric):.3g}")
+    erosion = outcome.tube.erosion(outcome.ocp.plan.t)
+    lines += [
+        f"tube            sigma_P = {settings.sigma:.6g}, n = {settings.n}, delta = {settings.delta:g}, "
+        f"epsilon = {settings.epsilon:g}, window = {settings.window:g} s",
+        f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} (obstacle coordinates)",
+        f"solver          {report.return_status} after {report.iterations} iterations in {report.solve_time_s:.2f} s"
+        f" ({report.solves} solve(s), node margin {report.margin:.2g})",
+        f"objective       J_d = {report.objective:.6g}",
+        f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
+        f"{dense.substeps} substeps per interval)",
+    ]
+    if dense.min_clearance < 0:
+        lines.append("WARNING         the nominal path enters an inflated obstacle between nodes: the guarantee does not hold")
+    return lines
+
+
+def _cond(P: np.ndarray) -> float:
+    return float(np.linalg.cond(P))
+
+
+@app.command()
+def solve(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file."),
+    output: Path = typer.Option(..., "-o", "--output", help="Result file to write (HDF5)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing result file."),
+) -> None:
+    """Contraction rate, tube, eroded OCP; write everything to an HDF5 result file."""
+
+    def body() -> int:
+        from .errors import OutputExists
+        from .pipeline import run_solve
+        from .results import save_outcome
+        from .scenario import load_scenario
+
+        if output.exists() and not overwrite:
+            raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
+        s, text = load_scenario(scenario)
+        outcome = run_solve(s, text, str(scenario))
+        save_outcome(output, outcome, overwrite)
+        for line in _summary_lines(outcome):
+            typer.echo(line)
+        typer.echo(f"written         {output}")
+        if not outcome.ocp.report.success:
+            typer.echo(
+                f"error: the optimisation failed ({outcome.ocp.report.return_status}); "
+                f"{output} holds the last iterate with status = 'failed'",
+                err=True,
+            )
+            return 3
+        return 0
+
+    _run(body)
+
+
+def entry() -> None:
+    """Console-script entry point."""
+    app(prog_name="erosion")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(entry())

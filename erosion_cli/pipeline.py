@@ -1,0 +1,154 @@
+"""``erosion solve`` end to end: scenario → closed loop → contraction → tube → OCP.
+
+The data flow is one-directional; this module only composes the pieces and
+records how long each stage took.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contraction import Contraction, TubeProblem, contraction
+from .cost import CostModel
+from .errors import InputError
+from .geometry import Obstacle, Workspace, build_obstacles, build_workspace
+from .models import ClosedLoop, build_closed_loop
+from .ocp import OcpSolution, solve_ocp
+from .scenario import Scenario
+from .tube import TubeSettings, erosion_scale, selector, sigma_in_metric
+
+
+@dataclass(frozen=True)
+class TubeDesign:
+    """The contraction, the tube it gives and the erosion depth per obstacle.
+
+    Attributes
+    ----------
+    contraction : Contraction
+    settings : TubeSettings
+        Rate, σ_P and the bound's parameters.
+    scales : dict
+        ``sqrt(λmax(C P⁻¹ Cᵀ))`` per obstacle name and ``'workspace'``: erosion
+        depth per unit P-norm radius in that set's coordinates.
+    """
+
+    contraction: Contraction
+    settings: TubeSettings
+    scales: dict[str, float]
+
+    @property
+    def max_scale(self) -> float:
+        """Largest erosion scale over the obstacles and the workspace (1 without any)."""
+        return max(self.scales.values(), default=1.0)
+
+    def erosion(self, t: np.ndarray) -> np.ndarray:
+        """Largest erosion depth over the obstacle coordinate sets at times t."""
+        return self.settings.radius(t) * self.max_scale
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """Everything ``erosion solve`` computed, ready to be written."""
+
+    scenario: Scenario
+    scenario_text: str
+    loop: ClosedLoop
+    cost: CostModel
+    obstacles: list[Obstacle]
+    workspace: Workspace | None
+    tube: TubeDesign
+    ocp: OcpSolution
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def coordinate_sets(obstacles: list[Obstacle], workspace: Workspace | None) -> dict[str, tuple[int, ...]]:
+    """State indices of every obstacle (by name) and of the workspace."""
+    sets = {o.name: o.axes for o in obstacles}
+    if workspace is not None:
+        sets["workspace"] = workspace.axes
+    return sets
+
+
+def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None) -> TubeDesign:
+    """Contraction rate and metric, σ_P and the per-obstacle erosion scales."""
+    sets = coordinate_sets(obstacles, workspace)
+    distinct = sorted(set(sets.values())) or [tuple(range(loop.n))]
+    problem = TubeProblem(
+        noise=loop.noise,
+        n=loop.n,
+        T=float(s.horizon.T),
+        delta=s.tube.delta,
+        epsilon=s.tube.epsilon,
+        window=s.tube.window,
+        selectors=[selector(a, loop.n) for a in distinct],
+    )
+    c = contraction(loop, s.tube.rate, problem)
+    settings = TubeSettings(
+        c=c.rate,
+        sigma=sigma_in_metric(loop.noise, c.metric),
+        n=loop.n,
+        T=float(s.horizon.T),
+        delta=s.tube.delta,
+        epsilon=s.tube.epsilon,
+        window=s.tube.window,
+    )
+    scales = {name: erosion_scale(c.metric, selector(axes, loop.n)) for name, axes in sets.items()}
+    return TubeDesign(c, settings, scales)
+
+
+def check_endpoints(s: Scenario, source: str, obstacles: list[Obstacle], tube: TubeDesign) -> None:
+    """Refuse a start or goal inside an obstacle or its inflated version.
+
+    Raises
+    ------
+    InputError
+        Naming the point, the obstacle and by how much it is inside.
+    """
+    T = float(s.horizon.T)
+    modes = s.goal.terminal if isinstance(s.goal.terminal, list) else [s.goal.terminal] * len(s.start)
+    for label, point, time_s in (("start", np.asarray(s.start, float), 0.0),
+                                 ("goal.state", np.asarray(s.goal.state, float), T)):
+        for o in obstacles:
+            if label == "goal.state" and any(modes[i] != "equality" for i in o.axes):
+                continue  # the goal is not imposed in this obstacle's coordinates
+            d = float(o.distance(point[list(o.axes)][:, None])[0])
+            depth = float(tube.settings.radius(time_s)) * tube.scales[o.name]
+            if d < 0:
+                raise InputError(source, f"lies inside obstacle {o.name!r} by {-d:.4g}", field=label)
+            if d < depth:
+                raise InputError(
+                    source,
+                    f"lies inside the inflated obstacle {o.name!r}: its distance {d:.4g} to the obstacle "
+                    f"is below the erosion depth {depth:.4g} at t = {time_s:g} s by {depth - d:.4g}",
+                    field=label,
+                )
+
+
+def run_solve(s: Scenario, text: str, source: str) -> SolveOutcome:
+    """Solve a validated scenario.
+
+    Parameters
+    ----------
+    s : Scenario
+    text : str
+        The scenario's YAML text, kept for the result file.
+    source : str
+        The scenario's file name, for messages.
+    """
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    loop = build_closed_loop(s)
+    obstacles = build_obstacles(s, loop.state_names)
+    workspace = build_workspace(s, loop.state_names)
+    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
+    tube = design_tube(s, loop, obstacles, workspace)
+    timings["contraction_s"] = time.perf_counter() - start
+    check_endpoints(s, source, obstacles, tube)
+    start = time.perf_counter()
+    extent = np.sqrt(np.diag(np.linalg.inv(tube.contraction.metric)))
+    ocp = solve_ocp(s, loop, cost, obstacles, workspace, tube.settings.radius, tube.scales, extent)
+    timings["ocp_s"] = time.perf_counter() - start
+    return SolveOutcome(s, text, loop, cost, obstacles, workspace, tube, ocp, timings)

@@ -1,0 +1,315 @@
+"""The result file (HDF5, layout version 1): written and read in one place.
+
+The layout is documented in the README. Every write goes to a temporary file
+in the destination folder that is renamed over the destination only when
+complete, so an interrupted write leaves nothing half-written and an existing
+file as it was.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import h5py
+import numpy as np
+
+from . import __version__
+from .contraction import Contraction
+from .cost import CostModel
+from .errors import InputError, OutputExists
+from .geometry import Box, Obstacle, Sphere, Workspace
+from .models import ClosedLoop, make_closed_loop
+from .ocp import DenseCheck, Plan, SolverReport
+from .pipeline import SolveOutcome
+from .tube import TubeSettings
+
+FORMAT = "erosion-result"
+FORMAT_VERSION = 1
+
+
+# ------------------------------------------------------------------ atomic writes
+@contextlib.contextmanager
+def atomic_path(path: Path, overwrite: bool, copy_existing: bool = False) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it over ``path`` on success.
+
+    Parameters
+    ----------
+    path : Path
+        Destination.
+    overwrite : bool
+        Whether an existing destination may be replaced.
+    copy_existing : bool
+        Start the temporary file as a copy of the destination (to append to it).
+
+    Raises
+    ------
+    OutputExists
+        If ``path`` exists and neither ``overwrite`` nor ``copy_existing`` is set.
+    """
+    path = Path(path)
+    if path.exists() and not (overwrite or copy_existing):
+        raise OutputExists(f"{path}: exists; pass --overwrite to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        if copy_existing:
+            shutil.copyfile(path, tmp)
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        # On any exception (including KeyboardInterrupt) the destination is untouched.
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _set_attrs(group: h5py.Group, attrs: dict) -> None:
+    for key, value in attrs.items():
+        if value is None:
+            continue
+        if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
+            group.attrs[key] = np.array(value, dtype=h5py.string_dtype())
+        elif isinstance(value, (bool, np.bool_)):
+            group.attrs[key] = bool(value)
+        else:
+            group.attrs[key] = value
+
+
+# ------------------------------------------------------------------------- write
+def write_outcome(group: h5py.File, outcome: SolveOutcome) -> None:
+    """Write a solve outcome into an open, empty HDF5 file."""
+    loop, plan, report = outcome.loop, outcome.ocp.plan, outcome.ocp.report
+    tube = outcome.tube
+    group.attrs["format"] = FORMAT
+    group.attrs["format_version"] = FORMAT_VERSION
+    group.attrs["erosion_version"] = __version__
+    group.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    group.attrs["status"] = "solved" if report.success else "failed"
+    group.attrs["name"] = outcome.scenario.name
+    group.create_dataset("scenario", data=outcome.scenario_text, dtype=h5py.string_dtype())
+
+    nominal = group.create_group("nominal")
+    for key in ("t", "x", "u", "x_ref"):
+        nominal.create_dataset(key, data=getattr(plan, key))
+    _set_attrs(nominal, {"state_names": list(loop.state_names), "input_names": list(loop.input_names),
+                         "uses_reference": loop.uses_reference, "hold": "zero-order hold of u and x_ref on [t_k, t_k+1)"})
+
+    cl = group.create_group("closed_loop")
+    _set_attrs(cl, {"model": loop.model, "feedback": loop.feedback,
+                    "state_names": list(loop.state_names), "input_names": list(loop.input_names)})
+    cl.create_dataset("noise", data=loop.noise)
+    for key, value in loop.parameters.items():
+        if isinstance(value, np.ndarray):
+            cl.create_dataset(key, data=value)
+        else:
+            cl.attrs[key] = value
+    if loop.is_linear:
+        cl.create_dataset("A_cl", data=loop.A_cl)
+
+    c = tube.contraction
+    con = group.create_group("contraction")
+    _set_attrs(con, {"rate": c.rate, "method": c.method, "certified": c.certified,
+                     "kind": "certificate (LMI)" if c.certified else
+                     ("estimate: sampled bound over a region, not a certificate" if c.method == "sampled"
+                      else "declared by the user, not checked"),
+                     **c.details})
+    con.create_dataset("metric", data=c.metric)
+
+    settings = tube.settings
+    tb = group.create_group("tube")
+    tb.create_dataset("radius", data=settings.radius(plan.t))
+    tb.create_dataset("erosion", data=tube.erosion(plan.t))
+    _set_attrs(tb, {"sigma": settings.sigma, "delta": settings.delta, "epsilon": settings.epsilon,
+                    "window": settings.window, "n": settings.n, "T": settings.T, "rate": settings.c,
+                    "branch": "c<0" if settings.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
+                    "erosion_scale": tube.max_scale,
+                    "guarantee": "certified" if c.certified else "conditional on the contraction rate (not certified)"})
+
+    obs = group.create_group("obstacles")
+    for o in outcome.obstacles:
+        og = obs.create_group(o.name)
+        _set_attrs(og, {"shape": o.shape, "axes": np.asarray(o.axes, dtype=np.int64),
+                        "axis_names": [loop.state_names[i] for i in o.axes],
+                        "erosion_scale": tube.scales[o.name], **o.attributes()})
+    if outcome.workspace is not None:
+        w = outcome.workspace
+        wg = group.create_group("workspace")
+        _set_attrs(wg, {"axes": np.asarray(w.axes, dtype=np.int64), "lower": w.lower, "upper": w.upper,
+                        "axis_names": [loop.state_names[i] for i in w.axes],
+                        "erosion_scale": tube.scales["workspace"]})
+
+    cost = outcome.cost
+    cg = group.create_group("cost")
+    _set_attrs(cg, {"guess": cost.guess, "input": cost.input, "reference": cost.reference,
+                    "terminal": cost.terminal, "start": cost.start, "goal": cost.goal, "T": cost.T,
+                    "uses_reference": cost.uses_reference})
+
+    dense = outcome.ocp.dense
+    sv = group.create_group("solver")
+    _set_attrs(sv, {"return_status": report.return_status, "success": report.success,
+                    "iterations": report.iterations, "solve_time_s": report.solve_time_s,
+                    "objective": report.objective, "node_margin": report.margin, "solves": report.solves,
+                    "rk4_steps": outcome.scenario.solver.rk4_steps,
+                    "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
+                    "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
+                    **{f"time_{k}": v for k, v in outcome.timings.items()}})
+
+
+def save_outcome(path: Path, outcome: SolveOutcome, overwrite: bool) -> None:
+    """Write a solve outcome atomically to ``path``."""
+    with atomic_path(path, overwrite) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_outcome(f, outcome)
+
+
+def update_file(path: Path, writer: Callable[[h5py.File], None]) -> None:
+    """Apply ``writer`` to a copy of an existing result file and rename it over the original."""
+    with atomic_path(path, overwrite=True, copy_existing=True) as tmp:
+        with h5py.File(tmp, "r+") as f:
+            writer(f)
+
+
+# -------------------------------------------------------------------------- read
+@dataclass(frozen=True)
+class StoredResult:
+    """A result file read back: everything needed to re-simulate and to plot.
+
+    Attributes
+    ----------
+    path : Path
+    status : {'solved', 'failed'}
+    name : str
+    scenario_text : str
+    loop : ClosedLoop
+    plan : Plan
+    contraction : Contraction
+    tube : TubeSettings
+    radius, erosion : ndarray, shape (N+1,)
+    obstacles : list of Sphere or Box
+    workspace : Workspace or None
+    scales : dict
+        Erosion scale per obstacle name and ``'workspace'``.
+    cost : CostModel
+    report : SolverReport
+    dense : DenseCheck
+    rk4_steps : int
+    """
+
+    path: Path
+    status: str
+    name: str
+    scenario_text: str
+    loop: ClosedLoop
+    plan: Plan
+    contraction: Contraction
+    tube: TubeSettings
+    radius: np.ndarray
+    erosion: np.ndarray
+    obstacles: list[Obstacle]
+    workspace: Workspace | None
+    scales: dict[str, float]
+    cost: CostModel
+    report: SolverReport
+    dense: DenseCheck
+    rk4_steps: int
+
+
+def _strings(value) -> tuple[str, ...]:
+    return tuple(v.decode() if isinstance(v, bytes) else str(v) for v in value)
+
+
+def _scalar(value):
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def load_result(path: str | Path) -> StoredResult:
+    """Read a result file written by :func:`save_outcome`.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, not HDF5, not an erosion result, of another
+        layout version, or truncated (a required group or dataset is missing).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(str(path), "no such file")
+    if path.is_dir():
+        raise InputError(str(path), "is a directory, expected an erosion result file (.h5)")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise InputError(str(path), "is not a readable HDF5 file (truncated or not HDF5)") from None
+    with f:
+        fmt = _scalar(f.attrs.get("format"))
+        if fmt != FORMAT:
+            raise InputError(str(path), f"is not an erosion result file (attribute format = {fmt!r}, expected {FORMAT!r})")
+        version = _scalar(f.attrs.get("format_version"))
+        if version != FORMAT_VERSION:
+            raise InputError(str(path), f"has layout version {version}, this erosion reads version {FORMAT_VERSION}")
+        try:
+            return _read(path, f)
+        except KeyError as exc:
+            raise InputError(str(path), f"is incomplete: {exc.args[0] if exc.args else exc}") from None
+
+
+def _read(path: Path, f: h5py.File) -> StoredResult:
+    nominal, cl, con, tb, cg, sv = (f[k] for k in ("nominal", "closed_loop", "contraction", "tube", "cost", "solver"))
+    state_names = _strings(cl.attrs["state_names"])
+    input_names = _strings(cl.attrs["input_names"])
+    params: dict = {k: _scalar(v) for k, v in cl.attrs.items() if k not in ("model", "feedback", "state_names", "input_names")}
+    for key in ("A", "B", "K"):
+        if key in cl:
+            params[key] = cl[key][()]
+    loop = make_closed_loop(_scalar(cl.attrs["model"]), _scalar(cl.attrs["feedback"]), state_names, input_names,
+                            cl["noise"][()], params)
+    plan = Plan(nominal["t"][()], nominal["x"][()], nominal["u"][()], nominal["x_ref"][()])
+    details = {k: _scalar(v) for k, v in con.attrs.items() if k not in ("rate", "method", "certified")}
+    contraction = Contraction(float(con.attrs["rate"]), _scalar(con.attrs["method"]), con["metric"][()],
+                              bool(con.attrs["certified"]), details)
+    tube = TubeSettings(c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]),
+                        T=float(tb.attrs["T"]), delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]),
+                        window=float(tb.attrs["window"]))
+    obstacles: list[Obstacle] = []
+    scales: dict[str, float] = {}
+    for name, og in f["obstacles"].items():
+        axes = tuple(int(a) for a in og.attrs["axes"])
+        shape = _scalar(og.attrs["shape"])
+        if shape == "sphere":
+            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
+        elif shape == "box":
+            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+        else:
+            raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
+        scales[name] = float(og.attrs["erosion_scale"])
+    workspace = None
+    if "workspace" in f:
+        wg = f["workspace"]
+        workspace = Workspace(tuple(int(a) for a in wg.attrs["axes"]), wg.attrs["lower"], wg.attrs["upper"])
+        scales["workspace"] = float(wg.attrs["erosion_scale"])
+    cost = CostModel(guess=cg.attrs["guess"], input=cg.attrs["input"], reference=cg.attrs["reference"],
+                     terminal=cg.attrs["terminal"], start=cg.attrs["start"], goal=cg.attrs["goal"],
+                     T=float(cg.attrs["T"]), uses_reference=bool(cg.attrs["uses_reference"]))
+    report = SolverReport(_scalar(sv.attrs["return_status"]), bool(sv.attrs["success"]), int(sv.attrs["iterations"]),
+                          float(sv.attrs["solve_time_s"]), float(sv.attrs["objective"]),
+                          float(sv.attrs["node_margin"]), int(sv.attrs["solves"]))
+    dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
+                       _scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
+    return StoredResult(
+        path=path, status=_scalar(f.attrs["status"]), name=_scalar(f.attrs.get("name", "")),
+        scenario_text=_scalar(f["scenario"][()]), loop=loop, plan=plan, contraction=contraction, tube=tube,
+        radius=tb["radius"][()], erosion=tb["erosion"][()], obstacles=obstacles, workspace=workspace,
+        scales=scales, cost=cost, report=report, dense=dense, rk4_steps=int(sv.attrs["rk4_steps"]),
+    )

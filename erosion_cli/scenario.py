@@ -1,0 +1,592 @@
+"""The scenario file: schema, loading and validation.
+
+A scenario is one experiment: the model, its feedback law, the noise, start and
+goal, horizon and grid, input bounds, cost weights, obstacles, the tube
+parameters and the solver options. It is read with ``yaml.safe_load`` only and
+validated with pydantic; every error names the file, the YAML line, the dotted
+field path, what was found and what was expected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from .errors import InputError
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+UnitInterval = Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
+Matrix = list[list[FiniteFloat]]
+
+
+class Strict(BaseModel):
+    """Base of all scenario sections: unknown keys are errors, values are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ----------------------------------------------------------------------------- model
+class DoubleIntegratorModel(Strict):
+    """``k`` decoupled double integrators: positions then velocities, ``v̇ = u / m``."""
+
+    type: Literal["double_integrator"]
+    axes: Annotated[int, Field(ge=1, le=64)] = 3
+    mass: PositiveFloat = 1.0
+
+
+class UnicycleModel(Strict):
+    """Kinematic unicycle, state ``(px, py, theta)``, input ``(v, omega)``."""
+
+    type: Literal["unicycle"]
+
+
+class LinearModel(Strict):
+    """General linear model ``ẋ = A x + B w`` with optional state and input names."""
+
+    type: Literal["linear"]
+    A: Matrix
+    B: Matrix
+    states: list[str] | None = None
+    inputs: list[str] | None = None
+
+
+ModelSpec = Annotated[
+    Union[DoubleIntegratorModel, UnicycleModel, LinearModel], Field(discriminator="type")
+]
+
+
+# -------------------------------------------------------------------------- feedback
+class LinearFeedback(Strict):
+    """``w = u + K (x - x_ref)`` with ``K`` of shape (inputs, states)."""
+
+    type: Literal["linear"]
+    K: Matrix
+
+
+class UnicycleTracking(Strict):
+    """The paper's unicycle tracking law with gains ``kx``, ``ky``, ``ktheta``."""
+
+    type: Literal["unicycle_tracking"]
+    kx: FiniteFloat
+    ky: FiniteFloat
+    ktheta: FiniteFloat
+
+
+class NoFeedback(Strict):
+    """Open loop: ``w = u``."""
+
+    type: Literal["none"]
+
+
+FeedbackSpec = Annotated[
+    Union[LinearFeedback, UnicycleTracking, NoFeedback], Field(discriminator="type")
+]
+
+
+# ------------------------------------------------------------------------ the rest
+class Noise(Strict):
+    """Constant diffusion ``g``: a scalar (``g·I``), a diagonal list, or an (n, m) matrix."""
+
+    g: FiniteFloat | list[FiniteFloat] | Matrix
+
+
+TerminalMode = Literal["equality", "cost", "free"]
+
+
+class Goal(Strict):
+    """Goal state and, per component, how it is imposed at ``T``."""
+
+    state: list[FiniteFloat]
+    terminal: TerminalMode | list[TerminalMode] = "equality"
+
+
+class Horizon(Strict):
+    """Horizon ``T`` in seconds, split into ``intervals`` equal control intervals."""
+
+    T: PositiveFloat
+    intervals: Annotated[int, Field(gt=0, le=100000)]
+
+
+class Bounds(Strict):
+    """Elementwise bounds on the feed-forward input ``u``; ``null`` entries are unbounded."""
+
+    lower: list[FiniteFloat | None] | None = None
+    upper: list[FiniteFloat | None] | None = None
+
+
+class Cost(Strict):
+    """Weights of ``w_g‖x−x_guess‖² + w_u‖u‖² + w_r‖x−x_ref‖²`` and ``w_T‖x_T−goal‖²``."""
+
+    guess: NonNegativeFloat | list[NonNegativeFloat] = 1.0
+    input: NonNegativeFloat | list[NonNegativeFloat] = 0.5
+    reference: NonNegativeFloat | list[NonNegativeFloat] = 1.0
+    terminal: NonNegativeFloat | list[NonNegativeFloat] = 10.0
+
+
+class SphereObstacle(Strict):
+    """A ball (disk in 2-D) in the named state coordinates."""
+
+    name: str
+    shape: Literal["sphere"]
+    axes: list[str]
+    center: list[FiniteFloat]
+    radius: PositiveFloat
+
+
+class BoxObstacle(Strict):
+    """An axis-aligned box in the named state coordinates."""
+
+    name: str
+    shape: Literal["box"]
+    axes: list[str]
+    lower: list[FiniteFloat]
+    upper: list[FiniteFloat]
+
+
+ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle], Field(discriminator="shape")]
+
+
+class Workspace(Strict):
+    """Axis-aligned box the state must stay in, in the named coordinates."""
+
+    axes: list[str]
+    lower: list[FiniteFloat]
+    upper: list[FiniteFloat]
+
+
+class LmiRate(Strict):
+    """Contraction rate of a linear closed loop from the LMI.
+
+    ``objective: erosion`` (default) picks (c, P) minimising the erosion depth in
+    the obstacles' coordinates; ``objective: rate`` the fastest rate.
+    """
+
+    method: Literal["lmi"]
+    objective: Literal["erosion", "rate"] = "erosion"
+
+
+class Box(Strict):
+    """Lower and upper corner of a box."""
+
+    lower: list[FiniteFloat]
+    upper: list[FiniteFloat]
+
+
+class SampledRegion(Strict):
+    """Region over which the closed-loop Jacobian's matrix measure is sampled.
+
+    ``state`` bounds the state, ``input`` the feed-forward input and
+    ``reference_error`` the tracking error ``x_ref − x``.
+    """
+
+    state: Box
+    input: Box
+    reference_error: Box | None = None
+
+
+class SampledRate(Strict):
+    """A sampled (not certified) bound on the matrix measure over a declared region."""
+
+    method: Literal["sampled"]
+    region: SampledRegion
+    samples: Annotated[int, Field(ge=100, le=10_000_000)] = 200_000
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class DeclaredRate(Strict):
+    """A rate the user vouches for, optionally with its metric ``P``."""
+
+    method: Literal["declared"]
+    value: FiniteFloat
+    metric: Matrix | None = None
+
+
+RateSpec = Annotated[Union[LmiRate, SampledRate, DeclaredRate], Field(discriminator="method")]
+
+
+class Tube(Strict):
+    """Probabilistic-tube parameters (THEORY.md §2): δ, ε, the window Δt, the rate."""
+
+    delta: UnitInterval
+    epsilon: UnitInterval
+    window: PositiveFloat = 0.01
+    rate: RateSpec
+
+
+class Solver(Strict):
+    """Transcription and IPOPT settings."""
+
+    rk4_steps: Annotated[int, Field(ge=1, le=100)] = 1
+    dense_substeps: Annotated[int, Field(ge=1, le=1000)] = 10
+    max_iter: Annotated[int, Field(ge=1)] = 3000
+    tol: PositiveFloat = 1e-8
+    print_level: Annotated[int, Field(ge=0, le=12)] = 0
+    margin_retries: Annotated[int, Field(ge=0, le=10)] = 3
+
+
+class Scenario(Strict):
+    """One experiment, as read from a scenario file."""
+
+    name: str
+    description: str = ""
+    model: ModelSpec
+    feedback: FeedbackSpec
+    noise: Noise
+    start: list[FiniteFloat]
+    goal: Goal
+    horizon: Horizon
+    inputs: Bounds = Bounds()
+    cost: Cost = Cost()
+    obstacles: list[ObstacleSpec] = []
+    workspace: Workspace | None = None
+    tube: Tube
+    solver: Solver = Solver()
+
+    @field_validator("obstacles")
+    @classmethod
+    def _unique_names(cls, obstacles: list) -> list:
+        names = [o.name for o in obstacles]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"obstacle names must be unique, repeated: {duplicates}")
+        return obstacles
+
+    @model_validator(mode="after")
+    def _window_within_horizon(self) -> "Scenario":
+        if not self.tube.window < self.horizon.T:
+            raise ValueError(
+                f"tube.window = {self.tube.window} must be smaller than horizon.T = {self.horizon.T}"
+            )
+        return self
+
+
+# ------------------------------------------------------------------------- loading
+def _yaml_position(root: yaml.Node | None, loc: tuple) -> tuple[int | None, int | None]:
+    """1-based (line, column) of the node at pydantic location ``loc`` in a YAML tree.
+
+    Discriminator tags that pydantic inserts into locations (``'sphere'`` in
+    ``('obstacles', 0, 'sphere', 'radius')``) are skipped; the deepest node found
+    is returned.
+    """
+    node = root
+    best = node
+    for key in loc:
+        if isinstance(node, yaml.MappingNode):
+            match = next((v for k, v in node.value if k.value == key), None)
+            if match is None:
+                # A key that is absent: either a tag or a missing field; stay here.
+                continue
+            node = match
+        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int):
+            if not 0 <= key < len(node.value):
+                break
+            node = node.value[key]
+        else:
+            break
+        best = node
+    if best is None:
+        return None, None
+    return best.start_mark.line + 1, best.start_mark.column + 1
+
+
+def format_loc(loc: tuple, tags: frozenset[str] = frozenset()) -> str:
+    """Dotted field path such as ``obstacles[2].radius`` from a pydantic location."""
+    out = ""
+    for key in loc:
+        if isinstance(key, int):
+            out += f"[{key}]"
+        elif key in tags:
+            continue
+        else:
+            out += ("." if out else "") + str(key)
+    return out
+
+
+_TAGS = frozenset(
+    {
+        "double_integrator", "unicycle", "linear", "unicycle_tracking", "none",
+        "sphere", "box", "lmi", "sampled", "declared",
+        # pydantic's names for union members of plain types
+        "float", "list[float]", "list[list[float]]", "list[nullable[float]]",
+        "nullable[float]", "str", "list[str]", "list[literal['equality','cost','free']]",
+        "literal['equality','cost','free']",
+    }
+)
+
+
+def _describe(error: dict) -> str:
+    found = error.get("input")
+    text = error["msg"]
+    if error["type"] == "missing":
+        return "required field is missing"
+    if error["type"] == "extra_forbidden":
+        return "unknown key (check the spelling; see the README for the fields)"
+    if isinstance(found, (dict, list)):
+        found_text = type(found).__name__
+    else:
+        found_text = repr(found)
+    return f"{text}; found {found_text}"
+
+
+def load_text(path: Path) -> str:
+    """Read a scenario file's text, turning OS and encoding problems into InputError."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(str(path), "no such file")
+    if path.is_dir():
+        raise InputError(str(path), "is a directory, expected a YAML scenario file")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError(str(path), f"cannot be read: {exc.strerror}") from None
+    if b"\x00" in raw:
+        raise InputError(str(path), "is a binary file, expected a YAML scenario file")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(str(path), "is not UTF-8 text, expected a YAML scenario file") from None
+
+
+def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
+    """Parse and validate scenario YAML text.
+
+    Parameters
+    ----------
+    text : str
+        The YAML document.
+    source : str
+        File name used in error messages.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario, with dimensions checked against the model.
+
+    Raises
+    ------
+    InputError
+        On invalid YAML, a document that is not a mapping, or any schema error.
+    """
+    if not text.strip():
+        raise InputError(source, "is empty, expected a YAML mapping describing a scenario")
+    try:
+        data = yaml.safe_load(text)
+        root = yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise InputError(
+            source,
+            f"invalid YAML: {problem}",
+            line=mark.line + 1 if mark else None,
+            column=mark.column + 1 if mark else None,
+        ) from None
+    if not isinstance(data, dict):
+        raise InputError(
+            source, f"the document is a {type(data).__name__}, expected a mapping of scenario fields"
+        )
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        line, column = _yaml_position(root, tuple(first["loc"]))
+        more = len(exc.errors()) - 1
+        message = _describe(first) + (f" (and {more} more problem(s))" if more else "")
+        raise InputError(
+            source, message, field=format_loc(tuple(first["loc"]), _TAGS) or "<root>",
+            line=line, column=column,
+        ) from None
+    problems = dimension_problems(scenario)
+    if problems:
+        loc, message = problems[0]
+        line, column = _yaml_position(root, loc)
+        more = len(problems) - 1
+        raise InputError(
+            source,
+            message + (f" (and {more} more problem(s))" if more else ""),
+            field=format_loc(loc),
+            line=line,
+            column=column,
+        )
+    return scenario
+
+
+def load_scenario(path: str | Path) -> tuple[Scenario, str]:
+    """Load and validate a scenario file.
+
+    Returns
+    -------
+    (Scenario, str)
+        The validated scenario and the file's text (stored in the result file).
+    """
+    text = load_text(Path(path))
+    return parse_scenario(text, str(path)), text
+
+
+# ----------------------------------------------------------------- dimension checks
+def model_dimensions(model: DoubleIntegratorModel | UnicycleModel | LinearModel) -> tuple[list[str], list[str]]:
+    """State and input names of a model specification (before it is built)."""
+    if isinstance(model, DoubleIntegratorModel):
+        letters = "xyz" if model.axes <= 3 else None
+        pos = [f"p{letters[i]}" if letters else f"p{i + 1}" for i in range(model.axes)]
+        vel = [f"v{letters[i]}" if letters else f"v{i + 1}" for i in range(model.axes)]
+        inp = [f"u{letters[i]}" if letters else f"u{i + 1}" for i in range(model.axes)]
+        return pos + vel, inp
+    if isinstance(model, UnicycleModel):
+        return ["px", "py", "theta"], ["v", "omega"]
+    n = len(model.A)
+    p = len(model.B[0]) if model.B and model.B[0] else 0
+    states = model.states or [f"x{i + 1}" for i in range(n)]
+    inputs = model.inputs or [f"u{i + 1}" for i in range(p)]
+    return states, inputs
+
+
+def _matrix_problem(value: list, rows: int, cols: int, what: str) -> str | None:
+    arr_rows = len(value)
+    widths = {len(r) for r in value}
+    if arr_rows != rows or widths != {cols}:
+        found = f"{arr_rows} rows of lengths {sorted(widths)}" if arr_rows else "an empty matrix"
+        return f"expected a {rows}x{cols} matrix ({what}), found {found}"
+    return None
+
+
+def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
+    """Cross-field checks that need the model's dimensions.
+
+    Returns
+    -------
+    list of (location, message)
+        Empty when the scenario is consistent.
+    """
+    out: list[tuple[tuple, str]] = []
+    m = s.model
+    if isinstance(m, LinearModel):
+        n = len(m.A)
+        if n == 0:
+            return [(("model", "A"), "expected a non-empty square matrix")]
+        if (p := _matrix_problem(m.A, n, n, "A is n x n")):
+            out.append((("model", "A"), p))
+        if not m.B or not m.B[0]:
+            out.append((("model", "B"), "expected a non-empty n x p matrix"))
+            return out
+        if (p := _matrix_problem(m.B, n, len(m.B[0]), f"B has n = {n} rows")):
+            out.append((("model", "B"), p))
+        if m.states is not None and len(m.states) != n:
+            out.append((("model", "states"), f"expected {n} names, found {len(m.states)}"))
+        if m.inputs is not None and len(m.inputs) != len(m.B[0]):
+            out.append((("model", "inputs"), f"expected {len(m.B[0])} names, found {len(m.inputs)}"))
+        if out:
+            return out
+    states, inputs = model_dimensions(m)
+    n, p = len(states), len(inputs)
+    if len(set(states)) != n:
+        out.append((("model", "states"), "state names must be unique"))
+
+    fb = s.feedback
+    if isinstance(fb, LinearFeedback):
+        if (q := _matrix_problem(fb.K, p, n, f"K maps the {n} states to the {p} inputs")):
+            out.append((("feedback", "K"), q))
+    if isinstance(fb, UnicycleTracking) and not isinstance(m, UnicycleModel):
+        out.append((("feedback", "type"), "unicycle_tracking needs model.type: unicycle"))
+    if isinstance(fb, LinearFeedback) and isinstance(m, UnicycleModel):
+        out.append((("feedback", "type"), "the unicycle takes feedback type 'unicycle_tracking' or 'none', found 'linear'"))
+
+    g = s.noise.g
+    if isinstance(g, list) and g and isinstance(g[0], list):
+        widths = {len(r) for r in g}
+        if len(g) != n or len(widths) != 1 or 0 in widths:
+            out.append((("noise", "g"), f"expected a matrix with n = {n} rows (n x m), found {len(g)} rows of lengths {sorted(widths)}"))
+    elif isinstance(g, list) and len(g) != n:
+        out.append((("noise", "g"), f"expected a diagonal of length n = {n}, found length {len(g)}"))
+
+    if len(s.start) != n:
+        out.append((("start",), f"expected {n} values ({', '.join(states)}), found {len(s.start)}"))
+    if len(s.goal.state) != n:
+        out.append((("goal", "state"), f"expected {n} values ({', '.join(states)}), found {len(s.goal.state)}"))
+    if isinstance(s.goal.terminal, list) and len(s.goal.terminal) != n:
+        out.append((("goal", "terminal"), f"expected {n} modes, found {len(s.goal.terminal)}"))
+
+    for key in ("lower", "upper"):
+        b = getattr(s.inputs, key)
+        if b is not None and len(b) != p:
+            out.append((("inputs", key), f"expected {p} values ({', '.join(inputs)}), found {len(b)}"))
+    if s.inputs.lower is not None and s.inputs.upper is not None and len(s.inputs.lower) == len(s.inputs.upper):
+        for i, (lo, hi) in enumerate(zip(s.inputs.lower, s.inputs.upper)):
+            if lo is not None and hi is not None and lo > hi:
+                out.append((("inputs", "lower", i), f"lower bound {lo} exceeds upper bound {hi} for input {inputs[i] if i < p else i}"))
+
+    for key, size in (("guess", n), ("input", p), ("reference", n), ("terminal", n)):
+        w = getattr(s.cost, key)
+        if isinstance(w, list) and len(w) != size:
+            out.append((("cost", key), f"expected a scalar or {size} weights, found {len(w)}"))
+
+    def check_axes(loc: tuple, axes: list[str]) -> bool:
+        bad = [a for a in axes if a not in states]
+        if bad:
+            out.append((loc + ("axes",), f"unknown coordinate(s) {bad}; the model's states are {states}"))
+            return False
+        if len(set(axes)) != len(axes) or not axes:
+            out.append((loc + ("axes",), "expected a non-empty list of distinct state names"))
+            return False
+        return True
+
+    for i, o in enumerate(s.obstacles):
+        loc = ("obstacles", i)
+        if not check_axes(loc, o.axes):
+            continue
+        d = len(o.axes)
+        if isinstance(o, SphereObstacle):
+            if len(o.center) != d:
+                out.append((loc + ("center",), f"expected {d} values (one per axis), found {len(o.center)}"))
+        else:
+            for key in ("lower", "upper"):
+                if len(getattr(o, key)) != d:
+                    out.append((loc + (key,), f"expected {d} values (one per axis), found {len(getattr(o, key))}"))
+            if len(o.lower) == d == len(o.upper):
+                for j, (lo, hi) in enumerate(zip(o.lower, o.upper)):
+                    if not lo < hi:
+                        out.append((loc + ("lower", j), f"lower {lo} must be below upper {hi}"))
+    if s.workspace is not None:
+        w = s.workspace
+        if check_axes(("workspace",), w.axes):
+            for key in ("lower", "upper"):
+                if len(getattr(w, key)) != len(w.axes):
+                    out.append((("workspace", key), f"expected {len(w.axes)} values, found {len(getattr(w, key))}"))
+            if len(w.lower) == len(w.upper) == len(w.axes):
+                for j, (lo, hi) in enumerate(zip(w.lower, w.upper)):
+                    if not lo < hi:
+                        out.append((("workspace", "lower", j), f"lower {lo} must be below upper {hi}"))
+
+    rate = s.tube.rate
+    if isinstance(rate, SampledRate):
+        for key, size in (("state", n), ("input", p), ("reference_error", n)):
+            box = getattr(rate.region, key)
+            if box is None:
+                continue
+            for side in ("lower", "upper"):
+                if len(getattr(box, side)) != size:
+                    out.append((("tube", "rate", "region", key, side), f"expected {size} values, found {len(getattr(box, side))}"))
+    if isinstance(rate, DeclaredRate) and rate.metric is not None:
+        if (q := _matrix_problem(rate.metric, n, n, "the metric P is n x n")):
+            out.append((("tube", "rate", "metric"), q))
+        else:
+            P = np.asarray(rate.metric)
+            if not np.allclose(P, P.T) or np.linalg.eigvalsh((P + P.T) / 2).min() <= 0:
+                out.append((("tube", "rate", "metric"), "expected a symmetric positive definite matrix"))
+    if isinstance(rate, LmiRate) and isinstance(m, UnicycleModel):
+        out.append((("tube", "rate", "method"), "lmi needs a linear closed loop; use 'sampled' or 'declared' for the unicycle"))
+    return out
+

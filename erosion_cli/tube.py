@@ -1,0 +1,135 @@
+"""Probabilistic-tube radius and erosion depth (THEORY.md §2–3).
+
+With ``μ(D_x f) ≤ c`` in the norm of a metric ``P`` and ``σ_P`` bounding the
+noise in that metric, ``P(‖X_t − x_t‖_P ≤ r(t) ∀ t ≤ T) ≥ 1 − δ`` for the radius
+below. The erosion in a set of coordinates ``z = C x`` is the extent of that
+ellipsoid along them, ``r(t) · sqrt(λmax(C P⁻¹ Cᵀ))``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def epsilon_constants(epsilon: float) -> tuple[float, float]:
+    """``(ε1, ε2) = (log(1/(1−ε²))/ε², 2/ε²)`` for ``ε ∈ (0, 1)``."""
+    if not 0 < epsilon < 1:
+        raise ValueError(f"epsilon must be in (0, 1), got {epsilon}")
+    e2 = epsilon**2
+    return float(np.log(1.0 / (1.0 - e2)) / e2), float(2.0 / e2)
+
+
+def tube_radius(
+    t: np.ndarray | float,
+    c: float,
+    sigma: float,
+    n: int,
+    T: float,
+    delta: float,
+    epsilon: float,
+    window: float,
+) -> np.ndarray:
+    """Radius of the probabilistic tube, paper Theorem 1 as corrected in THEORY.md §2.
+
+    Parameters
+    ----------
+    t : float or ndarray, shape (k,)
+        Times in [0, T], seconds.
+    c : float
+        Bound on the matrix measure of the closed-loop Jacobian, 1/s. The
+        ``c < 0`` branch is used for negative ``c``, the ``c ≥ 0`` branch (with
+        its ``c → 0`` limit) otherwise.
+    sigma : float
+        Noise bound ``g gᵀ ⪯ σ² I`` in the norm of the tube.
+    n : int
+        State dimension.
+    T : float
+        Horizon, seconds.
+    delta : float
+        Failure probability of the tube, in (0, 1).
+    epsilon : float
+        Tuning parameter in (0, 1).
+    window : float
+        Δt of the union bound (only used for ``c < 0``), seconds, in (0, T).
+
+    Returns
+    -------
+    ndarray
+        ``r(t)`` with the shape of ``t``, in the units of the state.
+    """
+    if not 0 < delta < 1:
+        raise ValueError(f"delta must be in (0, 1), got {delta}")
+    if sigma < 0 or T <= 0 or n < 1:
+        raise ValueError("need sigma >= 0, T > 0 and n >= 1")
+    t = np.asarray(t, dtype=float)
+    e1, e2 = epsilon_constants(epsilon)
+    if c >= 0:
+        # (1 - e^{-2cT}) / (2c) -> T as c -> 0; expm1 keeps it accurate for small c.
+        factor = T if c == 0 else -np.expm1(-2.0 * c * T) / (2.0 * c)
+        return np.exp(c * t) * sigma * np.sqrt(factor * (e1 * n + e2 * np.log(1.0 / delta)))
+    if not 0 < window < T:
+        raise ValueError(f"window must be in (0, T), got {window}")
+    growth = np.sqrt(-np.expm1(2.0 * c * t)) + np.sqrt(np.expm1(-2.0 * c * window))
+    return sigma * growth / np.sqrt(-2.0 * c) * np.sqrt(e1 * n + e2 * np.log(2.0 * T / (delta * window)))
+
+
+def sigma_in_metric(g: np.ndarray, P: np.ndarray) -> float:
+    """``σ_P = sqrt(λmax(Θ g gᵀ Θᵀ)) = sqrt(λmax(gᵀ P g))`` for ``P = ΘᵀΘ``.
+
+    Parameters
+    ----------
+    g : ndarray, shape (n, m)
+    P : ndarray, shape (n, n), symmetric positive definite
+    """
+    M = g.T @ P @ g
+    return float(np.sqrt(max(np.linalg.eigvalsh((M + M.T) / 2).max(), 0.0)))
+
+
+def erosion_scale(P: np.ndarray, C: np.ndarray) -> float:
+    """``sqrt(λmax(C P⁻¹ Cᵀ))``: extent along ``z = C x`` of the unit P-ball.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+    C : ndarray, shape (d, n)
+    """
+    M = C @ np.linalg.solve(P, C.T)
+    return float(np.sqrt(np.linalg.eigvalsh((M + M.T) / 2).max()))
+
+
+def selector(axes: list[int] | tuple[int, ...], n: int) -> np.ndarray:
+    """Selector matrix ``C`` (d, n) picking the state components ``axes``."""
+    C = np.zeros((len(axes), n))
+    C[np.arange(len(axes)), list(axes)] = 1.0
+    return C
+
+
+@dataclass(frozen=True)
+class TubeSettings:
+    """Everything the radius depends on besides time.
+
+    Attributes
+    ----------
+    c : float
+        Contraction rate in the metric, 1/s.
+    sigma : float
+        σ_P, noise bound in the metric.
+    n : int
+        State dimension.
+    T, delta, epsilon, window : float
+        As in :func:`tube_radius`.
+    """
+
+    c: float
+    sigma: float
+    n: int
+    T: float
+    delta: float
+    epsilon: float
+    window: float
+
+    def radius(self, t: np.ndarray | float) -> np.ndarray:
+        """``r_P(t)`` in the metric's norm."""
+        return tube_radius(t, self.c, self.sigma, self.n, self.T, self.delta, self.epsilon, self.window)
