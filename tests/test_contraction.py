@@ -1,0 +1,97 @@
+"""Contraction rates against analytic truths (THEORY.md §3–4)."""
+
+import numpy as np
+import pytest
+
+from erosion_cli.contraction import (
+    TubeProblem,
+    euclidean_measure,
+    fastest_rate,
+    lmi_contraction,
+    metric_measure,
+    sampled_contraction,
+    spectral_abscissa,
+)
+from erosion_cli.models import make_closed_loop
+from erosion_cli.scenario import LmiRate, SampledRate
+from erosion_cli.tube import selector
+
+DI_AXIS = np.array([[0.0, 1.0], [-10.0, -5.0]])
+DI_3D = np.kron(DI_AXIS, np.eye(3))  # states ordered (px, py, pz, vx, vy, vz)
+
+
+def lmi_residual(A, P, c):
+    """Largest eigenvalue of A^T P + P A - 2 c P, relative to ||P||."""
+    return np.linalg.eigvalsh(A.T @ P + P @ A - 2 * c * P).max() / np.linalg.norm(P, 2)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fastest_rate_approaches_spectral_abscissa(seed):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(4, 4)) - 2.5 * np.eye(4)
+    c, P = fastest_rate(A)
+    alpha = spectral_abscissa(A)
+    assert c >= alpha - 1e-9  # no metric beats the spectral abscissa
+    assert c - alpha < 5e-3 * max(1.0, abs(alpha))
+    assert lmi_residual(A, P, c) <= 1e-9
+
+
+def test_double_integrator_fastest_rate_and_its_erosion():
+    problem = TubeProblem(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [selector([0, 1, 2], 6)])
+    c, P = fastest_rate(DI_3D)
+    assert c == pytest.approx(-2.5, abs=1e-4)
+    assert euclidean_measure(DI_3D) == pytest.approx(2.6478, abs=1e-4)
+    assert problem.max_erosion(c, P) == pytest.approx(0.534, abs=2e-3)
+
+
+def test_double_integrator_erosion_optimal_metric():
+    problem = TubeProblem(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [selector([0, 1, 2], 6)])
+    result = lmi_contraction(DI_3D, LmiRate(method="lmi"), problem)
+    # THEORY.md §3: the best trade-off is about 0.465, found near c = -1.5, better than the fastest rate's 0.534.
+    assert result.details["max_erosion"] == pytest.approx(0.465, abs=3e-3)
+    assert -1.8 < result.rate < -1.3
+    assert result.certified and result.method == "lmi"
+    assert lmi_residual(DI_3D, result.metric, result.rate) <= 1e-9
+    # It must stay above the empirical 0.9999-quantile of the sup of the position deviation (about 0.27).
+    assert result.details["max_erosion"] > 0.27
+
+
+def test_metric_measure_is_the_least_rate_for_a_metric():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(3, 3))
+    assert metric_measure(A, np.eye(3)) == pytest.approx(float(euclidean_measure(A)))
+    M = rng.normal(size=(3, 3))
+    P = M @ M.T + np.eye(3)
+    c = metric_measure(A, P)
+    assert lmi_residual(A, P, c) <= 1e-10
+    assert lmi_residual(A, P, c - 1e-6) > 0
+
+
+def unicycle():
+    return make_closed_loop("unicycle", "unicycle_tracking", ("px", "py", "theta"), ("v", "omega"),
+                            0.04 * np.eye(3), dict(kx=0.5, ky=0.5, ktheta=0.8))
+
+
+def test_unicycle_sampled_rate_matches_theory():
+    # THEORY.md §4: over tracking errors within ±0.4 and speeds in [0, 1.5], about 0.29.
+    spec = SampledRate(method="sampled", samples=100_000, seed=1, region=dict(
+        state=dict(lower=[-1, -1, -np.pi], upper=[3, 3, np.pi]),
+        input=dict(lower=[0, -2], upper=[1.5, 2]),
+        reference_error=dict(lower=[-0.4] * 3, upper=[0.4] * 3)))
+    result = sampled_contraction(unicycle(), spec)
+    assert result.rate == pytest.approx(0.29, abs=0.015)
+    assert not result.certified and result.method == "sampled"
+
+
+def test_unicycle_measure_at_zero_error_is_nonnegative_and_zero_at_v_equal_ky():
+    loop = unicycle()
+    J = loop.jacobian_function()
+    speeds = np.linspace(0.0, 1.5, 31)
+    thetas = np.linspace(-np.pi, np.pi, 13)
+    mu = np.array([[euclidean_measure(np.asarray(J([0.3, 0.2, th], [v, 0.1], [0.3, 0.2, th])))
+                    for th in thetas] for v in speeds])
+    assert mu.min() >= -1e-12
+    at_ky = mu[np.argmin(np.abs(speeds - 0.5))]
+    np.testing.assert_allclose(at_ky, 0.0, atol=1e-12)
+    # THEORY.md: about 0.06 at v = 0.94 with zero error.
+    assert mu[np.argmin(np.abs(speeds - 0.94))].max() == pytest.approx(0.06, abs=0.01)

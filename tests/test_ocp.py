@@ -1,0 +1,149 @@
+"""The eroded OCP: analytic optima, integrator order, and the paper cases solved soundly."""
+
+import numpy as np
+import pytest
+import yaml
+
+from erosion_cli.cost import CostModel
+from erosion_cli.integrate import replay, rk4_interval
+from erosion_cli.models import build_closed_loop
+from erosion_cli.pipeline import run_solve
+from erosion_cli.scenario import parse_scenario
+from erosion_cli.tube import erosion_scale, selector, sigma_in_metric, tube_radius
+
+from .conftest import SCENARIOS, scenario_dict
+
+
+def minimum_energy_scenario(intervals: int) -> str:
+    """One double integrator from rest at 0 to rest at d = 1.5 in T = 2 s, cost ∫ 0.5 u² dt, no noise effect."""
+    return f"""
+name: min_energy
+model: {{type: double_integrator, axes: 1, mass: 1.0}}
+feedback: {{type: none}}
+noise: {{g: 0.01}}
+start: [0.0, 0.0]
+goal: {{state: [1.5, 0.0], terminal: equality}}
+horizon: {{T: 2.0, intervals: {intervals}}}
+cost: {{guess: 0.0, input: 0.5, reference: 0.0, terminal: 0.0}}
+tube: {{delta: 1.0e-3, epsilon: 0.9, window: 0.01, rate: {{method: lmi}}}}
+"""
+
+
+def test_minimum_energy_double_integrator_against_closed_form():
+    # Continuous optimum of ∫ rho u² with x(0) = 0, x(T) = d, rest at both ends: J* = 12 rho d² / T³.
+    rho, d, T = 0.5, 1.5, 2.0
+    exact = 12 * rho * d**2 / T**3
+    errors = []
+    for intervals in (20, 40, 80):
+        s = parse_scenario(minimum_energy_scenario(intervals))
+        outcome = run_solve(s, "", "<test>")
+        assert outcome.ocp.report.success
+        errors.append(abs(outcome.ocp.report.objective - exact) / exact)
+    # Zero-order-hold inputs converge to the continuous optimum at second order in h.
+    assert errors[-1] < 2e-3
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    np.testing.assert_allclose(orders, 2.0, atol=0.2)
+
+
+def test_rk4_interval_has_fourth_order_in_state_and_cost():
+    s = parse_scenario((SCENARIOS / "unicycle.yaml").read_text())
+    loop = build_closed_loop(s)
+    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
+    x0 = np.array([[0.1], [0.2], [0.7]])
+    u = np.array([[1.2], [0.9]])
+    r = np.array([[0.3], [0.1], [0.2]])
+    h = 0.8
+    ref_x, ref_q = rk4_interval(loop.f_numpy, cost.running, x0, u, r, 0.0, h, 512)
+    errs_x, errs_q = [], []
+    for steps in (2, 4, 8, 16):
+        x, q = rk4_interval(loop.f_numpy, cost.running, x0, u, r, 0.0, h, steps)
+        errs_x.append(np.abs(x - ref_x).max())
+        errs_q.append(abs(float(q[0]) - float(ref_q[0])))
+    order_x = np.log2(np.array(errs_x[:-1]) / np.array(errs_x[1:]))
+    order_q = np.log2(np.array(errs_q[:-1]) / np.array(errs_q[1:]))
+    assert np.all(np.abs(order_x - 4) < 0.35), order_x
+    assert np.all(np.abs(order_q - 4) < 0.35), order_q
+
+
+@pytest.mark.parametrize("name", ["double_integrator_3d", "unicycle"])
+def test_paper_case_solves_and_replays(solved_paper, name):
+    outcome, _ = solved_paper[name]
+    report, plan = outcome.ocp.report, outcome.ocp.plan
+    assert report.success and report.return_status == "Solve_Succeeded"
+    # Replaying the stored x0, u and x_ref reproduces the nominal states.
+    x = replay(outcome.loop.f_numpy, plan.x[0], plan.u, plan.x_ref, plan.t[1] - plan.t[0],
+               outcome.scenario.solver.rk4_steps)
+    np.testing.assert_allclose(x, plan.x, atol=1e-7)
+    # The path stays outside every inflated obstacle on a grid 20 times finer than the nodes.
+    fine = replay(outcome.loop.f_numpy, plan.x[0], plan.u, plan.x_ref, plan.t[1] - plan.t[0], 20)
+    t = np.linspace(0, plan.t[-1], fine.shape[0])
+    depth = outcome.tube.settings.radius(t)
+    for o in outcome.obstacles:
+        clearance = o.distance(fine[:, list(o.axes)].T) - outcome.tube.scales[o.name] * depth
+        assert clearance.min() >= -1e-7, o.name
+    assert outcome.ocp.dense.min_clearance >= 0
+    # Equality goal components are reached.
+    goal = np.asarray(outcome.scenario.goal.state)
+    np.testing.assert_allclose(plan.x[-1, :2], goal[:2], atol=1e-7)
+
+
+def test_paper_straight_lines_are_blocked(solved_paper):
+    # The scenarios are designed so that the straight line from start to goal crosses an inflated obstacle.
+    for outcome, _ in solved_paper.values():
+        line = outcome.cost.guess_path(outcome.ocp.plan.t)
+        t = outcome.ocp.plan.t
+        worst = min((o.distance(line[list(o.axes)]) - outcome.tube.scales[o.name] * outcome.tube.settings.radius(t)).min()
+                    for o in outcome.obstacles)
+        assert worst < 0
+
+
+def test_double_integrator_stored_tube_is_sound(stored_paper):
+    res = stored_paper["double_integrator_3d"]
+    P, c = res.contraction.metric, res.contraction.rate
+    A_cl = res.loop.A_cl
+    # The stored P satisfies the LMI with the stored c.
+    assert np.linalg.eigvalsh(A_cl.T @ P + P @ A_cl - 2 * c * P).max() <= 1e-9 * np.linalg.norm(P, 2)
+    assert np.linalg.eigvalsh(P).min() > 0
+    # sigma_P is at least what THEORY.md §3 requires.
+    assert res.tube.sigma >= sigma_in_metric(res.loop.noise, P) * (1 - 1e-12)
+    # The stored radius is THEORY.md §2's for the stored parameters.
+    expected = tube_radius(res.plan.t, c, res.tube.sigma, res.tube.n, res.tube.T, res.tube.delta,
+                           res.tube.epsilon, res.tube.window)
+    np.testing.assert_allclose(res.radius, expected, rtol=1e-12)
+    assert res.tube.n == 6 and res.tube.delta == 1e-4 and res.tube.epsilon == 0.9 and res.tube.window == 0.01
+    # The erosion in the position coordinates is at least r_P · sqrt(λmax(C P⁻¹ Cᵀ)).
+    need = res.radius * erosion_scale(P, selector([0, 1, 2], 6))
+    assert np.all(res.erosion >= need * (1 - 1e-12))
+    assert res.erosion.max() == pytest.approx(0.465, abs=3e-3)
+
+
+def test_unicycle_rate_is_labelled_as_sampled(stored_paper):
+    res = stored_paper["unicycle"]
+    assert res.contraction.method == "sampled" and not res.contraction.certified
+    assert res.tube.c > 0  # the c >= 0 branch applies (THEORY.md §4)
+    expected = tube_radius(res.plan.t, res.tube.c, 0.04, 3, 3.0, 1e-3, 0.9, 0.01)
+    np.testing.assert_allclose(res.radius, expected, rtol=1e-12)
+
+
+def test_unicycle_tube_stays_in_the_sampled_region(solved_paper):
+    outcome, _ = solved_paper["unicycle"]
+    region = outcome.scenario.tube.rate.region
+    plan = outcome.ocp.plan
+    r = outcome.tube.settings.radius(plan.t)
+    err_hi = np.asarray(region.reference_error.upper)
+    assert np.all(np.abs(plan.x_ref - plan.x[:-1]) + r[:-1, None] <= err_hi + 1e-6)
+    assert np.all(plan.u >= np.asarray(region.input.lower) - 1e-6)
+    assert np.all(plan.u <= np.asarray(region.input.upper) + 1e-6)
+
+
+def test_unsolvable_problem_is_reported_as_failed():
+    data = scenario_dict("double_integrator_3d.yaml")
+    # A wall across the whole workspace separates the start from the goal.
+    data["obstacles"] = [{"name": "wall", "shape": "box", "axes": ["px", "py", "pz"],
+                          "lower": [-2.0, -2.0, 0.9], "upper": [4.0, 4.0, 1.1]}]
+    data["horizon"]["intervals"] = 50
+    data["solver"] = {"max_iter": 100}
+    s = parse_scenario(yaml.safe_dump(data))
+    outcome = run_solve(s, "", "<test>")
+    assert not outcome.ocp.report.success
+    assert outcome.ocp.report.return_status != "Solve_Succeeded"

@@ -1,0 +1,104 @@
+"""The HDF5 result file: documented layout, round trip, atomic writes, refusal of foreign files."""
+
+import h5py
+import numpy as np
+import pytest
+
+from erosion_cli.errors import InputError, OutputExists
+from erosion_cli.results import FORMAT, FORMAT_VERSION, atomic_path, load_result, save_outcome
+
+
+def test_layout_has_the_documented_names(solved_paper):
+    _, path = solved_paper["double_integrator_3d"]
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == FORMAT and f.attrs["format_version"] == FORMAT_VERSION
+        assert f.attrs["status"] == "solved"
+        for key in ("erosion_version", "created"):
+            assert key in f.attrs
+        assert "double_integrator" in f["scenario"][()].decode()
+        N = f["nominal/u"].shape[0]
+        assert f["nominal/t"].shape == (N + 1,) and f["nominal/x"].shape == (N + 1, 6)
+        assert f["nominal/x_ref"].shape == (N, 6) and f["nominal/u"].shape == (N, 3)
+        assert f["closed_loop/noise"].shape == (6, 6) and f["closed_loop/K"].shape == (3, 6)
+        assert f["closed_loop"].attrs["model"] == "double_integrator"
+        assert f["contraction"].attrs["method"] == "lmi" and f["contraction/metric"].shape == (6, 6)
+        assert f["tube/radius"].shape == (N + 1,) and f["tube/erosion"].shape == (N + 1,)
+        for key in ("sigma", "delta", "epsilon", "window", "n"):
+            assert key in f["tube"].attrs
+        assert f["obstacles/centre"].attrs["shape"] == "sphere"
+        assert list(f["obstacles/centre"].attrs["axes"]) == [0, 1, 2]
+        assert f["obstacles/slab"].attrs["shape"] == "box"
+        for key in ("return_status", "success", "iterations", "solve_time_s", "objective"):
+            assert key in f["solver"].attrs
+
+
+def test_round_trip_preserves_the_outcome(solved_paper, stored_paper):
+    for name, (outcome, _) in solved_paper.items():
+        res = stored_paper[name]
+        np.testing.assert_array_equal(res.plan.x, outcome.ocp.plan.x)
+        np.testing.assert_array_equal(res.plan.u, outcome.ocp.plan.u)
+        np.testing.assert_array_equal(res.plan.x_ref, outcome.ocp.plan.x_ref)
+        np.testing.assert_array_equal(res.contraction.metric, outcome.tube.contraction.metric)
+        assert res.tube == outcome.tube.settings
+        assert res.report == outcome.ocp.report
+        assert [o.name for o in res.obstacles] == sorted(o.name for o in outcome.obstacles)
+        # The closed loop rebuilt from the file alone has the same drift.
+        rng = np.random.default_rng(0)
+        x, u, r = rng.normal(size=(res.loop.n, 5)), rng.normal(size=(res.loop.p, 5)), rng.normal(size=(res.loop.n, 5))
+        np.testing.assert_allclose(res.loop.f_numpy(x, u, r), outcome.loop.f_numpy(x, u, r), rtol=1e-14)
+        np.testing.assert_allclose(res.cost.running(x, u, r, 0.7), outcome.cost.running(x, u, r, 0.7), rtol=1e-14)
+
+
+def test_existing_file_is_not_overwritten(solved_paper, tmp_path):
+    outcome, _ = solved_paper["unicycle"]
+    target = tmp_path / "r.h5"
+    target.write_bytes(b"precious")
+    with pytest.raises(OutputExists):
+        save_outcome(target, outcome, overwrite=False)
+    assert target.read_bytes() == b"precious"
+    save_outcome(target, outcome, overwrite=True)
+    assert load_result(target).status == "solved"
+
+
+def test_interrupted_write_leaves_the_file_as_it_was(tmp_path):
+    target = tmp_path / "r.h5"
+    target.write_bytes(b"before")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target, overwrite=True) as tmp:
+            tmp.write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert target.read_bytes() == b"before"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
+
+
+@pytest.mark.parametrize("content,fragment", [
+    (None, "no such file"),
+    (b"not hdf5 at all", "not a readable HDF5 file"),
+])
+def test_foreign_files_are_refused(tmp_path, content, fragment):
+    path = tmp_path / "x.h5"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(InputError, match=fragment):
+        load_result(path)
+
+
+def test_other_formats_and_versions_are_refused(tmp_path, solved_paper):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f.attrs["format"] = "something-else"
+    with pytest.raises(InputError, match="not an erosion result"):
+        load_result(other)
+    _, path = solved_paper["unicycle"]
+    newer = tmp_path / "newer.h5"
+    newer.write_bytes(path.read_bytes())
+    with h5py.File(newer, "r+") as f:
+        f.attrs["format_version"] = 99
+    with pytest.raises(InputError, match="layout version 99"):
+        load_result(newer)
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(path.read_bytes())
+    with h5py.File(truncated, "r+") as f:
+        del f["tube"]
+    with pytest.raises(InputError, match="incomplete"):
+        load_result(truncated)

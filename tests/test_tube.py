@@ -1,0 +1,75 @@
+"""The tube radius against THEORY.md §2's reference numbers and its limits."""
+
+import numpy as np
+import pytest
+
+from erosion_cli.tube import epsilon_constants, erosion_scale, selector, sigma_in_metric, tube_radius
+
+
+def test_contractive_branch_reference_numbers():
+    r = tube_radius([0.0, 1.0, 5.0], c=-2.5, sigma=0.08, n=6, T=5.0, delta=1e-4, epsilon=0.9, window=0.01)
+    np.testing.assert_allclose(r, [0.058473, 0.315841, 0.316712], atol=5e-7)
+
+
+def test_zero_rate_reference_number():
+    r = tube_radius(np.linspace(0, 3, 7), c=0.0, sigma=0.04, n=3, T=3.0, delta=1e-3, epsilon=0.9, window=0.01)
+    np.testing.assert_allclose(r, 0.333757, atol=5e-7)
+
+
+def test_nonnegative_branch_is_continuous_at_zero():
+    args = dict(sigma=0.04, n=3, T=3.0, delta=1e-3, epsilon=0.9, window=0.01)
+    r0 = tube_radius([0.0, 3.0], c=0.0, **args)
+    r_small = tube_radius([0.0, 3.0], c=1e-9, **args)
+    np.testing.assert_allclose(r_small, r0, rtol=1e-8)
+
+
+def test_nonnegative_branch_closed_form():
+    # e^{ct} sigma sqrt((1 - e^{-2cT})/(2c) (eps1 n + eps2 log(1/delta))) written out independently.
+    c, sigma, n, T, delta, eps = 0.3, 0.05, 4, 2.0, 1e-5, 0.7
+    e1 = np.log(1 / (1 - eps**2)) / eps**2
+    e2 = 2 / eps**2
+    t = np.array([0.0, 0.5, 2.0])
+    expected = np.exp(c * t) * sigma * np.sqrt((1 - np.exp(-2 * c * T)) / (2 * c) * (e1 * n + e2 * np.log(1 / delta)))
+    np.testing.assert_allclose(tube_radius(t, c, sigma, n, T, delta, eps, 0.01), expected, rtol=1e-12)
+
+
+def test_contractive_radius_grows_with_time_and_shrinks_with_delta():
+    t = np.linspace(0, 5, 101)
+    r = tube_radius(t, -1.0, 0.1, 2, 5.0, 1e-4, 0.9, 0.01)
+    assert np.all(np.diff(r) > 0)
+    assert np.all(tube_radius(t, -1.0, 0.1, 2, 5.0, 1e-6, 0.9, 0.01) > r)
+
+
+@pytest.mark.parametrize("bad", [dict(delta=0.0), dict(delta=1.0), dict(epsilon=1.0), dict(window=5.0)])
+def test_invalid_parameters_are_refused(bad):
+    args = dict(t=1.0, c=-1.0, sigma=0.1, n=2, T=5.0, delta=1e-3, epsilon=0.9, window=0.01) | bad
+    with pytest.raises(ValueError):
+        tube_radius(**args)
+
+
+def test_epsilon_constants():
+    e1, e2 = epsilon_constants(0.9)
+    assert e1 == pytest.approx(np.log(1 / 0.19) / 0.81)
+    assert e2 == pytest.approx(2 / 0.81)
+
+
+def test_sigma_in_metric_and_erosion_scale_invariants():
+    rng = np.random.default_rng(1)
+    M = rng.normal(size=(4, 4))
+    P = M @ M.T + 0.5 * np.eye(4)
+    g = rng.normal(size=(4, 3))
+    # sigma_P^2 = lambda_max(Theta g g^T Theta^T) with P = Theta^T Theta, Theta = chol(P)^T.
+    theta = np.linalg.cholesky(P).T
+    expected = np.sqrt(np.linalg.eigvalsh(theta @ g @ g.T @ theta.T).max())
+    assert sigma_in_metric(g, P) == pytest.approx(expected, rel=1e-12)
+    assert sigma_in_metric(g, P) <= np.sqrt(np.linalg.eigvalsh(g @ g.T).max() * np.linalg.eigvalsh(P).max()) + 1e-12
+    C = selector([0, 2], 4)
+    # Scaling P scales sigma_P by sqrt(alpha) and the erosion scale by 1/sqrt(alpha): erosion is invariant.
+    for alpha in (0.01, 7.0):
+        assert sigma_in_metric(g, alpha * P) * erosion_scale(alpha * P, C) == pytest.approx(
+            sigma_in_metric(g, P) * erosion_scale(P, C), rel=1e-10)
+    # The extent of {z: z^T P z <= 1} along C: max over the ellipsoid of ||C z||, by sampling its boundary.
+    z = rng.normal(size=(4, 200000))
+    z /= np.sqrt(np.einsum("ik,ij,jk->k", z, P, z))
+    assert np.linalg.norm(C @ z, axis=0).max() <= erosion_scale(P, C) + 1e-12
+    assert np.linalg.norm(C @ z, axis=0).max() > 0.98 * erosion_scale(P, C)
