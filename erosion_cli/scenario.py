@@ -9,6 +9,7 @@ field path, what was found and what was expected.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
@@ -20,7 +21,6 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
-    model_validator,
 )
 
 from .errors import InputError
@@ -264,32 +264,28 @@ class Scenario(Strict):
             raise ValueError(f"obstacle names must be unique, repeated: {duplicates}")
         return obstacles
 
-    @model_validator(mode="after")
-    def _window_within_horizon(self) -> "Scenario":
-        if not self.tube.window < self.horizon.T:
-            raise ValueError(
-                f"tube.window = {self.tube.window} must be smaller than horizon.T = {self.horizon.T}"
-            )
-        return self
-
 
 # ------------------------------------------------------------------------- loading
-def _yaml_position(root: yaml.Node | None, loc: tuple) -> tuple[int | None, int | None]:
+def _yaml_position(root: yaml.Node | None, loc: tuple, at_key: bool = False) -> tuple[int | None, int | None]:
     """1-based (line, column) of the node at pydantic location ``loc`` in a YAML tree.
 
     Discriminator tags that pydantic inserts into locations (``'sphere'`` in
     ``('obstacles', 0, 'sphere', 'radius')``) are skipped; the deepest node found
-    is returned.
+    is returned. With ``at_key`` the position of the last mapping key itself is
+    returned (for unknown keys).
     """
     node = root
     best = node
-    for key in loc:
+    for i, key in enumerate(loc):
         if isinstance(node, yaml.MappingNode):
-            match = next((v for k, v in node.value if k.value == key), None)
-            if match is None:
+            pair = next(((k, v) for k, v in node.value if k.value == key), None)
+            if pair is None:
                 # A key that is absent: either a tag or a missing field; stay here.
                 continue
-            node = match
+            if at_key and i == len(loc) - 1:
+                best = pair[0]
+                break
+            node = pair[1]
         elif isinstance(node, yaml.SequenceNode) and isinstance(key, int):
             if not 0 <= key < len(node.value):
                 break
@@ -327,18 +323,37 @@ _TAGS = frozenset(
 )
 
 
+def _field_names() -> set[str]:
+    """Every field name of every scenario section (for spelling suggestions)."""
+    names: set[str] = set()
+    stack = [Strict]
+    while stack:
+        cls = stack.pop()
+        stack.extend(cls.__subclasses__())
+        names.update(getattr(cls, "model_fields", {}).keys())
+    return names
+
+
 def _describe(error: dict) -> str:
     found = error.get("input")
     text = error["msg"]
     if error["type"] == "missing":
         return "required field is missing"
     if error["type"] == "extra_forbidden":
-        return "unknown key (check the spelling; see the README for the fields)"
+        key = str(error["loc"][-1])
+        close = difflib.get_close_matches(key, sorted(_field_names()), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else " (see the README for the fields)"
+        return f"unknown key {key!r}{hint}"
+    if error["type"] == "value_error":
+        return text.removeprefix("Value error, ")
     if isinstance(found, (dict, list)):
         found_text = type(found).__name__
     else:
         found_text = repr(found)
     return f"{text}; found {found_text}"
+
+
+_KINDS = {list: "a list", int: "an integer", float: "a number", str: "a string", bool: "a boolean"}
 
 
 def load_text(path: Path) -> str:
@@ -396,14 +411,17 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
         ) from None
     if not isinstance(data, dict):
         raise InputError(
-            source, f"the document is a {type(data).__name__}, expected a mapping of scenario fields"
+            source, f"the document is {_KINDS.get(type(data), 'a ' + type(data).__name__)}, "
+            "expected a mapping of scenario fields"
         )
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        line, column = _yaml_position(root, tuple(first["loc"]))
-        more = len(exc.errors()) - 1
+        # A misspelt key shows up as an unknown key and a missing one: name the typo first.
+        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+        first = errors[0]
+        line, column = _yaml_position(root, tuple(first["loc"]), at_key=first["type"] == "extra_forbidden")
+        more = len(errors) - 1
         message = _describe(first) + (f" (and {more} more problem(s))" if more else "")
         raise InputError(
             source, message, field=format_loc(tuple(first["loc"]), _TAGS) or "<root>",
@@ -569,6 +587,9 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
                 for j, (lo, hi) in enumerate(zip(w.lower, w.upper)):
                     if not lo < hi:
                         out.append((("workspace", "lower", j), f"lower {lo} must be below upper {hi}"))
+
+    if not s.tube.window < s.horizon.T:
+        out.append((("tube", "window"), f"the window {s.tube.window} s must be shorter than horizon.T = {s.horizon.T} s"))
 
     rate = s.tube.rate
     if isinstance(rate, SampledRate):

@@ -1,0 +1,3 @@
+name: broken
+model: {type: unicycle
+feedback: none
