@@ -169,6 +169,27 @@ def _keep_in_sampled_region(
         opti.subject_to(ca.vec(ca.repmat(ehi, 1, N) - err - pad_ends) >= 0)
 
 
+def _speed_margin(
+    loop: ClosedLoop,
+    plan: Plan,
+    obstacles: list[Obstacle],
+    workspace: Workspace | None,
+    scales: dict[str, float],
+    substeps: int,
+) -> float:
+    """Node margin, in tube-radius units, covering the motion between nodes: ``max v·h / (2·scale)``."""
+    h = float(plan.t[1] - plan.t[0])
+    x = replay(loop.f_numpy, plan.x[0], plan.u, plan.x_ref, h, substeps)
+    sets = [(o.axes, scales[o.name]) for o in obstacles]
+    if workspace is not None:
+        sets.append((workspace.axes, scales["workspace"]))
+    margin = 0.0
+    for axes, scale in sets:
+        step = np.linalg.norm(np.diff(x[:, list(axes)], axis=0), axis=1).max()  # distance per substep
+        margin = max(margin, step * substeps / 2.0 / scale)
+    return margin
+
+
 def solve_ocp(
     s: Scenario,
     loop: ClosedLoop,
@@ -292,9 +313,11 @@ def solve_ocp(
         dense = dense_check(loop, plan, obstacles, workspace, radius, scales, s.solver.dense_substeps, steps)
         if not success or dense.min_clearance >= 0 or solves > s.solver.margin_retries:
             break
-        # The path cuts a corner between nodes: raise the margin and warm-start.
-        worst_scale = scales.get(dense.worst, 1.0) or 1.0
-        margin += 2.0 * (-dense.min_clearance) / worst_scale
+        # The path leaves the inflated set between nodes. Between two nodes it moves at most
+        # v·h/2 away from the nearer one, so a node margin of v_max·h/2 (per unit of erosion
+        # scale, v_max the largest speed in an obstacle's coordinates) is sufficient; the new
+        # plan may move faster, hence the loop.
+        margin = max(margin, _speed_margin(loop, plan, obstacles, workspace, scales, steps * s.solver.dense_substeps))
         opti.set_initial(sol.value_variables())
     report = SolverReport(
         return_status=str(stats.get("return_status", "unknown")),

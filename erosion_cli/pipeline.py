@@ -16,7 +16,8 @@ from .cost import CostModel
 from .errors import InputError
 from .geometry import Obstacle, Workspace, build_obstacles, build_workspace
 from .models import ClosedLoop, build_closed_loop
-from .ocp import OcpSolution, solve_ocp
+from .diagnose import blocked_gaps, gaps, violations
+from .ocp import OcpSolution, node_depth, solve_ocp
 from .scenario import Scenario
 from .tube import TubeSettings, erosion_scale, selector, sigma_in_metric
 
@@ -62,6 +63,7 @@ class SolveOutcome:
     tube: TubeDesign
     ocp: OcpSolution
     timings: dict[str, float] = field(default_factory=dict)
+    diagnosis: tuple[str, ...] = ()
 
 
 def coordinate_sets(obstacles: list[Obstacle], workspace: Workspace | None) -> dict[str, tuple[int, ...]]:
@@ -151,4 +153,12 @@ def run_solve(s: Scenario, text: str, source: str) -> SolveOutcome:
     extent = np.sqrt(np.diag(np.linalg.inv(tube.contraction.metric)))
     ocp = solve_ocp(s, loop, cost, obstacles, workspace, tube.settings.radius, tube.scales, extent)
     timings["ocp_s"] = time.perf_counter() - start
-    return SolveOutcome(s, text, loop, cost, obstacles, workspace, tube, ocp, timings)
+    diagnosis: tuple[str, ...] = ()
+    if not ocp.report.success:
+        depth = node_depth(tube.settings.radius, ocp.plan.t)
+        largest = float(depth.max())
+        diagnosis = tuple(
+            violations(s, loop, ocp.plan, obstacles, workspace, depth + ocp.report.margin, tube.scales)
+            + blocked_gaps(gaps(obstacles, workspace), {k: v * largest for k, v in tube.scales.items()})
+        )
+    return SolveOutcome(s, text, loop, cost, obstacles, workspace, tube, ocp, timings, diagnosis)

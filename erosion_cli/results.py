@@ -160,6 +160,7 @@ def write_outcome(group: h5py.File, outcome: SolveOutcome) -> None:
                     "rk4_steps": outcome.scenario.solver.rk4_steps,
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
+                    "diagnosis": list(outcome.diagnosis) or None,
                     **{f"time_{k}": v for k, v in outcome.timings.items()}})
 
 
