@@ -13,9 +13,12 @@ its depth.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import casadi as ca
 import numpy as np
@@ -169,6 +172,30 @@ def _keep_in_sampled_region(
         opti.subject_to(ca.vec(ca.repmat(ehi, 1, N) - err - pad_ends) >= 0)
 
 
+@contextlib.contextmanager
+def _interrupts_recorded() -> Iterator[dict]:
+    """Record Ctrl-C during IPOPT, which CasADi turns into an ordinary solver failure.
+
+    Yields a dict whose ``'hit'`` entry becomes True on SIGINT; the caller
+    re-raises KeyboardInterrupt so that nothing is written for an interrupted solve.
+    """
+    state = {"hit": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield state
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        state["hit"] = True
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield state
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _speed_margin(
     loop: ClosedLoop,
     plan: Plan,
@@ -295,14 +322,17 @@ def solve_ocp(
     while True:
         opti.set_value(depth, (base + margin)[None, :])
         start = time.perf_counter()
-        try:
-            sol = opti.solve()
-            value, success = sol.value, True
-        except RuntimeError:
-            value, success = opti.debug.value, False
+        with _interrupts_recorded() as interrupt:
+            try:
+                sol = opti.solve()
+                value, success = sol.value, True
+            except RuntimeError:
+                value, success = opti.debug.value, False
+        if interrupt["hit"]:
+            raise KeyboardInterrupt
         elapsed += time.perf_counter() - start
         stats = opti.stats()
-        iterations += int(stats.get("iter_count", 0))
+        iterations += max(int(stats.get("iter_count", 0)), 0)
         solves += 1
         plan = Plan(
             t=t,

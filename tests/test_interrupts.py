@@ -1,0 +1,26 @@
+"""Ctrl-C leaves no partial file and an existing file byte-for-byte as it was."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "double_integrator_3d.yaml"
+
+
+@pytest.mark.parametrize("delay", [2.0, 3.5])
+def test_sigint_during_solve_keeps_the_existing_file(tmp_path, delay):
+    target = tmp_path / "result.h5"
+    target.write_bytes(b"the previous result")
+    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli", "solve", str(SCENARIO), "-o", str(target),
+                             "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted: nothing was written" in err
+    assert target.read_bytes() == b"the previous result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.h5"]
