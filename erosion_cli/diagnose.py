@@ -87,7 +87,7 @@ def blocked_gaps(found: list[Gap], depth: dict[str, float], limit: int = 3) -> l
     blocked = [g for g in found if g.width > 0 and depth.get(g.first, 0.0) + depth.get(g.second, 0.0) > g.width]
     lines = [
         f"the erosion depths {depth.get(g.first, 0.0):.3g} + {depth.get(g.second, 0.0):.3g} exceed the gap "
-        f"{g.width:.3g} between {g.first!r} and {g.second!r}: no path passes between them"
+        f"{g.width:.3g} between {g.first!r} and {g.second!r}: at the largest erosion no path passes between them"
         for g in blocked[:limit]
     ]
     if len(blocked) > limit:

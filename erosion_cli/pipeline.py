@@ -102,14 +102,21 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
 
 
 def check_endpoints(s: Scenario, source: str, obstacles: list[Obstacle], tube: TubeDesign) -> None:
-    """Refuse a start or goal inside an obstacle or its inflated version.
+    """Refuse an unusable tube, and a start or goal inside an obstacle or its inflated version.
 
     Raises
     ------
     InputError
-        Naming the point, the obstacle and by how much it is inside.
+        For a radius that overflows, or naming the point, the obstacle and by
+        how much it is inside.
     """
     T = float(s.horizon.T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        r_T = float(tube.settings.radius(T))
+    if not np.isfinite(r_T):
+        raise InputError(source, f"the tube radius is not finite at T = {T:g} s (contraction rate "
+                                 f"c = {tube.contraction.rate:.4g} 1/s, sigma_P = {tube.settings.sigma:.4g}): "
+                                 "expected a closed loop whose rate times the horizon stays moderate", field="tube")
     modes = s.goal.terminal if isinstance(s.goal.terminal, list) else [s.goal.terminal] * len(s.start)
     for label, point, time_s in (("start", np.asarray(s.start, float), 0.0),
                                  ("goal.state", np.asarray(s.goal.state, float), T)):

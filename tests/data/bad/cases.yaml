@@ -98,3 +98,6 @@ window_too_long.yaml:
 wrong_type.yaml:
   exit: 2
   fragment: horizon.T
+radius_overflow.yaml:
+  exit: 2
+  fragment: 'tube: the tube radius is not finite'

@@ -1,0 +1,80 @@
+"""``erosion check``: everything ``solve`` would face, without optimising.
+
+Validates the scenario, builds the closed loop, computes the contraction rate
+and the tube, checks the start and goal against the inflated obstacles and sets
+the erosion depth next to the narrowest gaps between obstacles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .diagnose import Gap, blocked_gaps, gaps
+from .geometry import build_obstacles, build_workspace
+from .models import build_closed_loop
+from .pipeline import TubeDesign, check_endpoints, design_tube
+from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Preflight:
+    """What ``check`` found.
+
+    Attributes
+    ----------
+    tube : TubeDesign
+    erosion : ndarray, shape (N+1,)
+        Largest erosion depth at the nodes.
+    gaps : list of Gap
+        Narrowest first.
+    blocked : list of str
+        Gaps narrower than the erosion of both sides, in words.
+    lines : list of str
+        The report.
+    """
+
+    tube: TubeDesign
+    erosion: np.ndarray
+    gaps: list[Gap]
+    blocked: list[str]
+    lines: list[str]
+
+
+def preflight(s: Scenario, source: str) -> Preflight:
+    """Run every check that needs no optimisation.
+
+    Raises
+    ------
+    InputError
+        For a start or goal inside an obstacle or its inflated version.
+    """
+    loop = build_closed_loop(s)
+    obstacles = build_obstacles(s, loop.state_names)
+    workspace = build_workspace(s, loop.state_names)
+    tube = design_tube(s, loop, obstacles, workspace)
+    check_endpoints(s, source, obstacles, tube)
+    t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
+    erosion = tube.erosion(t)
+    found = gaps(obstacles, workspace)
+    largest = float(tube.settings.radius(s.horizon.T))
+    blocked = blocked_gaps(found, {k: v * largest for k, v in tube.scales.items()})
+    c = tube.contraction
+    how = {"lmi": "certified by LMI", "sampled": "ESTIMATE: sampled bound, not a certificate",
+           "declared": "declared by the user, not checked"}[c.method]
+    lines = [
+        f"scenario        {s.name}: {loop.model} with {loop.feedback} feedback, n = {loop.n} states, p = {loop.p} inputs",
+        f"grid            T = {s.horizon.T:g} s, {s.horizon.intervals} intervals of {s.horizon.T / s.horizon.intervals:g} s",
+        f"contraction     c = {c.rate:+.6f} 1/s ({how}), cond(P) = {np.linalg.cond(c.metric):.3g}",
+        f"tube            sigma_P = {tube.settings.sigma:.6g}, radius {tube.settings.radius(0.0):.4f} at t = 0 to "
+        f"{tube.settings.radius(s.horizon.T):.4f} at T ({'c<0' if c.rate < 0 else 'c>=0'} branch)",
+        f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} in obstacle coordinates",
+        f"obstacles       {len(obstacles)}" + (", workspace box" if workspace is not None else ""),
+    ]
+    for g in found[:3]:
+        lines.append(f"gap             {g.width:.4g} between {g.first!r} and {g.second!r} "
+                     f"(the two sides erode {largest * (tube.scales.get(g.first, 0) + tube.scales.get(g.second, 0)):.4g})")
+    lines += [f"blocked         {b}" for b in blocked]
+    lines.append("start and goal  outside every obstacle and its inflated version")
+    return Preflight(tube, erosion, found, blocked, lines)

@@ -1,0 +1,33 @@
+"""`erosion check`: the pre-flight report without optimisation."""
+
+from typer.testing import CliRunner
+
+from erosion_cli.cli import app
+
+from .conftest import SCENARIOS
+
+runner = CliRunner()
+
+
+def test_check_reports_rate_tube_and_gaps():
+    result = runner.invoke(app, ["check", str(SCENARIOS / "double_integrator_3d.yaml")])
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "certified by LMI" in out
+    assert "max 0.4647" in out  # THEORY.md §3's erosion-optimal depth
+    # The narrowest gap, between the sphere 'centre' and the box 'slab', is 0.3 by construction.
+    assert "gap             0.3 between 'centre' and 'slab'" in out
+    assert "blocked" in out
+
+
+def test_check_labels_a_sampled_rate():
+    result = runner.invoke(app, ["check", str(SCENARIOS / "unicycle.yaml")])
+    assert result.exit_code == 0, result.output
+    assert "ESTIMATE" in result.stdout and "c>=0 branch" in result.stdout
+
+
+def test_check_refuses_a_start_inside_an_inflated_obstacle():
+    bad = SCENARIOS.parent / "tests" / "data" / "bad" / "start_in_inflated_obstacle.yaml"
+    result = runner.invoke(app, ["check", str(bad)])
+    assert result.exit_code == 2
+    assert "inflated obstacle 'low'" in result.stderr and "by 0.02035" in result.stderr
