@@ -16,6 +16,7 @@ Three ways to obtain ``c`` with ``μ_P(D_x f) ≤ c``:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import warnings
 
@@ -25,7 +26,7 @@ from scipy.optimize import minimize_scalar
 
 from .models import ClosedLoop
 from .scenario import DeclaredRate, LmiRate, SampledRate
-from .tube import erosion_scale, sigma_in_metric, tube_radius
+from .tube import erosion_scale, selector, sigma_in_metric, tube_radius
 
 #: Largest condition number allowed for the metric in the LMIs.
 MAX_CONDITION = 1e6
@@ -167,14 +168,130 @@ class TubeProblem:
         return r_T * max(erosion_scale(P, C) for C in self.selectors)
 
 
+def decoupled_blocks(A: np.ndarray, noise: np.ndarray) -> list[tuple[int, ...]]:
+    """Groups of states that the closed loop and the noise do not couple.
+
+    The connected components of the graph with an edge ``i — j`` wherever
+    ``A[i, j]``, ``A[j, i]`` or ``(g gᵀ)[i, j]`` is non-zero. A block-diagonal
+    metric over these blocks loses nothing for the rate: the LMI decouples.
+
+    Returns
+    -------
+    list of tuple of int
+        State indices of each block, in increasing order of their first index.
+    """
+    n = A.shape[0]
+    coupled = (np.abs(A) + np.abs(A.T) + np.abs(noise @ noise.T)) > 0
+    seen = np.zeros(n, bool)
+    blocks = []
+    for root in range(n):
+        if seen[root]:
+            continue
+        stack, members = [root], []
+        seen[root] = True
+        while stack:
+            i = stack.pop()
+            members.append(i)
+            for j in np.flatnonzero(coupled[i] & ~seen):
+                seen[j] = True
+                stack.append(int(j))
+        blocks.append(tuple(sorted(members)))
+    return blocks
+
+
+@dataclass(frozen=True)
+class BlockStructure:
+    """A closed loop split into decoupled blocks, identical blocks solved once.
+
+    Attributes
+    ----------
+    blocks : list of tuple of int
+        State indices of each block.
+    representative : list of int
+        For each block, the index of the first identical block (same dynamics,
+        noise and selected coordinates), whose metric it reuses.
+    selected : list of tuple of int
+        For each block, its positions (within the block) that an obstacle's
+        coordinates select.
+    """
+
+    blocks: list[tuple[int, ...]]
+    representative: list[int]
+    selected: list[tuple[int, ...]]
+
+    @classmethod
+    def of(cls, A: np.ndarray, noise: np.ndarray, selectors: list[np.ndarray]) -> "BlockStructure":
+        """Decompose ``A`` (n, n) with noise ``g`` (n, m) and obstacle selectors (d, n)."""
+        blocks = decoupled_blocks(A, noise)
+        used = np.zeros(A.shape[0], bool)
+        for C in selectors:
+            used |= np.any(C != 0, axis=0)
+        gg = noise @ noise.T
+        selected = [tuple(k for k, i in enumerate(b) if used[i]) for b in blocks]
+        representative: list[int] = []
+        for k, b in enumerate(blocks):
+            ix = np.ix_(b, b)
+            match = next((r for r in sorted(set(representative))
+                          if len(blocks[r]) == len(b) and selected[r] == selected[k]
+                          and np.array_equal(A[np.ix_(blocks[r], blocks[r])], A[ix])
+                          and np.array_equal(gg[np.ix_(blocks[r], blocks[r])], gg[ix])), k)
+            representative.append(match)
+        return cls(blocks, representative, selected)
+
+    @property
+    def distinct(self) -> list[int]:
+        """Indices of the blocks that are solved."""
+        return sorted(set(self.representative))
+
+    def describe(self) -> str:
+        """In words, for the output and the result file."""
+        if len(self.blocks) == 1:
+            return "one coupled block"
+        sizes = sorted({len(b) for b in self.blocks})
+        return (f"block-diagonal: {len(self.blocks)} decoupled blocks of size {'/'.join(map(str, sizes))}, "
+                f"{len(self.distinct)} distinct LMI(s)")
+
+    def assemble(self, metrics: dict[int, np.ndarray], n: int) -> np.ndarray:
+        """Block-diagonal metric (n, n) from one metric per distinct block."""
+        P = np.zeros((n, n))
+        for b, r in zip(self.blocks, self.representative):
+            P[np.ix_(b, b)] = metrics[r]
+        return P
+
+
+def _equalise_noise(P: np.ndarray, noise: np.ndarray, sigma: float) -> np.ndarray:
+    """Scale a block's metric so that its noise bound is ``sigma`` (the best common choice)."""
+    s = sigma_in_metric(noise, P)
+    return P * (sigma / s) ** 2 if s > 0 else P / np.linalg.eigvalsh(P).max()
+
+
+def _block_metrics(
+    A: np.ndarray,
+    noise: np.ndarray,
+    structure: BlockStructure,
+    make: Callable[[int, np.ndarray, tuple[int, ...]], np.ndarray | None],
+) -> dict[int, np.ndarray] | None:
+    """One metric per distinct block r from ``make(r, A_b, selected_b)``, noise-equalised; None if any fails."""
+    sigma = float(np.sqrt(np.linalg.eigvalsh(noise @ noise.T).max()))
+    out = {}
+    for r in structure.distinct:
+        b = structure.blocks[r]
+        P_b = make(r, A[np.ix_(b, b)], structure.selected[r])
+        if P_b is None:
+            return None
+        out[r] = _equalise_noise(P_b, noise[list(b), :], sigma)
+    return out
+
+
 def _search_erosion_metric(
-    A: np.ndarray, c_fast: float, P_fast: np.ndarray, problem: TubeProblem
+    A: np.ndarray, structure: BlockStructure, c_fast: float, P_fast: np.ndarray, problem: TubeProblem
 ) -> tuple[float, float, np.ndarray]:
-    """1-D search over c of the erosion-optimal metric; returns (erosion, c, P).
+    """1-D search over c of the erosion-optimal block-diagonal metric; returns (erosion, c, P).
 
     Candidates are the fastest rate with its metric, the Euclidean measure with
     ``P = I``, a grid between them refined by a bounded scalar search around its
-    best point. Every candidate's c is recomputed exactly from its metric.
+    best point. For each c, every distinct block solves its own small SDP.
+    Every candidate's c is recomputed exactly from its metric.
     """
     n = A.shape[0]
     mu2 = float(euclidean_measure(A))
@@ -185,12 +302,18 @@ def _search_erosion_metric(
     span = mu2 - c_fast
     if span > 1e-9:
 
+        def block_metric(A_b: np.ndarray, selected: tuple[int, ...], c: float) -> np.ndarray | None:
+            if not selected:
+                return _lmi_metric(A_b, c)
+            return _erosion_metric(A_b, c, [selector(selected, A_b.shape[0])])
+
         def score(c: float) -> float:
             if c not in cache:
-                P = _erosion_metric(A, c, problem.selectors)
-                if P is None:
+                metrics = _block_metrics(A, problem.noise, structure, lambda _, A_b, sel: block_metric(A_b, sel, c))
+                if metrics is None:
                     cache[c] = (np.inf, c, np.eye(n))
                 else:
+                    P = structure.assemble(metrics, n)
                     c_exact = metric_measure(A, P)
                     cache[c] = (problem.max_erosion(c_exact, P), c_exact, P)
             return cache[c][0]
@@ -207,23 +330,28 @@ def _search_erosion_metric(
 def lmi_contraction(A: np.ndarray, spec: LmiRate, problem: TubeProblem) -> Contraction:
     """Certified rate and metric of a linear closed loop.
 
-    With ``spec.objective == 'rate'`` the fastest rate's metric is returned;
-    with ``'erosion'`` the (c, P) pair that minimises the largest erosion depth
-    over the horizon, searched over ``c`` between the fastest rate and the
-    Euclidean measure.
+    The closed loop is split into decoupled blocks (identical blocks solved
+    once). With ``spec.objective == 'rate'`` the fastest rate's metric is
+    returned; with ``'erosion'`` the (c, P) pair that minimises the largest
+    erosion depth over the horizon, searched over ``c`` between the fastest
+    rate and the Euclidean measure.
     """
-    c_fast, P_fast = fastest_rate(A)
-    mu2 = float(euclidean_measure(A))
+    n = A.shape[0]
+    structure = BlockStructure.of(A, problem.noise, problem.selectors)
+    metrics = _block_metrics(A, problem.noise, structure, lambda _, A_b, sel: fastest_rate(A_b)[1])
+    P_fast = structure.assemble(metrics, n)
+    c_fast = metric_measure(A, P_fast)
     details = {
         "fastest_rate": c_fast,
         "spectral_abscissa": spectral_abscissa(A),
-        "euclidean_measure": mu2,
+        "euclidean_measure": float(euclidean_measure(A)),
         "objective": spec.objective,
+        "structure": structure.describe(),
     }
     if spec.objective == "rate":
         value, c, P = problem.max_erosion(c_fast, P_fast), c_fast, P_fast
     else:
-        value, c, P = _search_erosion_metric(A, c_fast, P_fast, problem)
+        value, c, P = _search_erosion_metric(A, structure, c_fast, P_fast, problem)
     details["max_erosion"] = value
     return Contraction(rate=c, method="lmi", metric=P, certified=True, details=details)
 

@@ -95,3 +95,41 @@ def test_unicycle_measure_at_zero_error_is_nonnegative_and_zero_at_v_equal_ky():
     np.testing.assert_allclose(at_ky, 0.0, atol=1e-12)
     # THEORY.md: about 0.06 at v = 0.94 with zero error.
     assert mu[np.argmin(np.abs(speeds - 0.94))].max() == pytest.approx(0.06, abs=0.01)
+
+
+def test_block_structure_of_the_double_integrator():
+    from erosion_cli.contraction import BlockStructure, decoupled_blocks
+
+    g = 0.08 * np.eye(6)
+    assert decoupled_blocks(DI_3D, g) == [(0, 3), (1, 4), (2, 5)]
+    structure = BlockStructure.of(DI_3D, g, [selector([0, 1, 2], 6)])
+    assert structure.distinct == [0] and structure.selected == [(0,), (0,), (0,)]
+    # A coupling noise term merges blocks.
+    g2 = g.copy()
+    g2[0, 1] = 0.01
+    assert decoupled_blocks(DI_3D, g2) == [(0, 1, 3, 4), (2, 5)]
+
+
+def test_block_diagonal_metric_loses_nothing_against_the_full_sdp():
+    from erosion_cli.contraction import _erosion_metric
+
+    C = selector([0, 1, 2], 6)
+    problem = TubeProblem(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [C])
+    result = lmi_contraction(DI_3D, LmiRate(method="lmi"), problem)
+    assert "3 decoupled blocks" in result.details["structure"]
+    full = _erosion_metric(DI_3D, result.rate, [C])
+    full_erosion = problem.max_erosion(metric_measure(DI_3D, full), full)
+    assert result.details["max_erosion"] <= full_erosion + 1e-4
+
+
+def test_many_identical_agents_solve_one_small_lmi():
+    k = 20
+    A = np.kron(np.eye(k), DI_3D)
+    n = 6 * k
+    selectors = [selector([6 * i, 6 * i + 1, 6 * i + 2], n) for i in range(k)]
+    problem = TubeProblem(0.08 * np.eye(n), n, 5.0, 1e-4, 0.9, 0.01, selectors)
+    result = lmi_contraction(A, LmiRate(method="lmi"), problem)
+    assert "60 decoupled blocks of size 2, 1 distinct" in result.details["structure"]
+    assert lmi_residual(A, result.metric, result.rate) <= 1e-9
+    # Same rate as one agent; the radius grows with n only through the theorem's eps1*n term.
+    assert result.rate == pytest.approx(-1.566, abs=2e-3)
