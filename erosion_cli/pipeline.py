@@ -42,8 +42,17 @@ class TubeDesign:
 
     @property
     def max_scale(self) -> float:
-        """Largest erosion scale over the obstacles and the workspace (1 without any)."""
-        return max(self.scales.values(), default=1.0)
+        """Largest erosion scale over the obstacles and the workspace.
+
+        Without any, the extent of the unit P-ball in all state coordinates.
+        """
+        if not self.scales:
+            return self.scales_for(tuple(range(self.settings.n)))
+        return max(self.scales.values())
+
+    def scales_for(self, axes: tuple[int, ...]) -> float:
+        """Erosion depth per unit radius in the state coordinates ``axes``."""
+        return erosion_scale(self.contraction.metric, selector(axes, self.settings.n))
 
     def erosion(self, t: np.ndarray) -> np.ndarray:
         """Largest erosion depth over the obstacle coordinate sets at times t."""
