@@ -8,16 +8,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import solve_bench  # noqa: E402
+import validate_bench  # noqa: E402
 
 
 def main() -> None:
-    """Run the solve benchmark, then the validation benchmark when it is present."""
+    """The solve benchmark (eroded against zero erosion), then the validation benchmark."""
     solve_bench.main()
-    try:
-        import validate_bench
-    except ImportError:
-        return
-    validate_bench.main()
+    validate_bench.main([])
 
 
 if __name__ == "__main__":

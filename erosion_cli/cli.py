@@ -115,8 +115,79 @@ def solve(
                 f"{output} holds the last iterate with status = 'failed'",
                 err=True,
             )
+            for line in outcome.diagnosis:
+                typer.echo(f"  {line}", err=True)
             return 3
         return 0
+
+    _run(body)
+
+
+@app.command()
+def check(scenario: Path = typer.Argument(..., help="Scenario YAML file.")) -> None:
+    """Validate a scenario and report what `solve` would face: rate, tube, erosion next to the gaps."""
+
+    def body() -> int:
+        from .preflight import preflight
+        from .scenario import load_scenario
+
+        s, _ = load_scenario(scenario)
+        for line in preflight(s, str(scenario)).lines:
+            typer.echo(line)
+        return 0
+
+    _run(body)
+
+
+@app.command()
+def plot(
+    results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`, validated or not."),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder for the figures (created if missing)."),
+    pdf: bool = typer.Option(False, "--pdf", help="Also write every figure as PDF."),
+    times: str = typer.Option("1,3,5", "--times", help="Snapshot times in seconds, comma-separated, clipped to the horizon."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing figure files."),
+) -> None:
+    """Figures of a result file: scene, snapshots, tube and cost (the last three need `erosion validate`)."""
+
+    def body() -> int:
+        from .plots import make_figures, parse_times
+
+        report = make_figures(results, output, times=parse_times(times), pdf=pdf, overwrite=overwrite)
+        for note in report.skipped:
+            typer.echo(f"note: {note}", err=True)
+        for path in report.written:
+            typer.echo(f"written         {path}")
+        return 0
+
+    _run(body)
+
+
+@app.command()
+def validate(
+    results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`."),
+    paths: int = typer.Option(None, "-n", "--paths", help="Paths to simulate (default: enough to certify delta "
+                              "at 95 % when nothing collides, about 3/delta)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the random streams (same seed, same result)."),
+    workers: int = typer.Option(None, "--workers", help="Worker processes (default: number of CPUs)."),
+    substeps: int = typer.Option(10, "--substeps", help="Fine simulation steps per control interval."),
+    max_paths: int = typer.Option(1_000_000, "--max-paths", help="Cap on the number of paths."),
+    force: bool = typer.Option(False, "--force", help="Validate a file whose optimisation failed."),
+) -> None:
+    """Monte-Carlo check of a plan: collisions and tube exits against delta, mean cost; adds /validation.
+
+    Exit code 4 when the collision (or tube-exit) probability is shown to exceed delta.
+    """
+
+    def body() -> int:
+        from .validation import ValidationOptions, exit_code, report_lines, validate_file
+
+        options = ValidationOptions(paths=paths, seed=seed, workers=workers, substeps=substeps,
+                                    max_paths=max_paths, force=force)
+        outcome = validate_file(results, options, progress=True)
+        for line in report_lines(outcome):
+            typer.echo(line)
+        typer.echo(f"written         {results} (/validation)")
+        return exit_code(outcome)
 
     _run(body)
 

@@ -1,0 +1,763 @@
+"""Monte-Carlo re-simulation of the stochastic closed loop (THEORY.md §5–7).
+
+The closed loop ``dX = f(X, u, x_ref) dt + g dW`` is simulated on a fine grid
+of step ``h = Δt / K`` (Δt the control interval, K substeps), from the stored
+plan only: ``u`` and ``x_ref`` are held on each control interval.
+
+Two samplers:
+
+``exact-ou`` (linear closed loops)
+    The deviation ``e = X − x`` from the deterministic closed loop ``x`` is an
+    Ornstein–Uhlenbeck process ``de = A_cl e dt + g dW`` whatever the plan, and
+    ``e_{j+1} = Φ e_j + L ξ_j`` with ``Φ = expm(A_cl h)``,
+    ``L Lᵀ = ∫_0^h e^{A s} g gᵀ e^{Aᵀ s} ds`` (Van Loan) is exact in
+    distribution on the grid.
+``euler-maruyama`` (any closed loop)
+    ``X_{j+1} = X_j + h f(X_j, u_k, x_ref_k) + √h g ξ_j``.
+
+Both work in *metric coordinates* ``y = T e`` with ``Tᵀ T = P`` (the tube's
+metric), rotated so that the Hessian of the running cost is diagonal there.
+Then the P-norm is ``‖e‖_P² = Σ y_i²`` and the quadratic part of the cost
+``eᵀ W e = Σ λ_i y_i²``: one squared array gives both. Collisions are screened
+with a Lipschitz bound: a point deviating by ``e`` from the deterministic state
+can only be in an obstacle ``O`` (coordinates ``C``) if
+``‖C e‖ ≥ dist(C x, O)``, and ``‖C e‖ ≤ s_O ‖e‖_P`` with
+``s_O = sqrt(λmax(C P⁻¹ Cᵀ))``; only paths that come that close in a block of
+steps (and every path that may leave the tube) are checked exactly, with the
+obstacles' own signed distances.
+
+Paths are simulated in chunks of columns; a chunk's result holds counters and
+streaming sums only (plus a few recorded paths), so memory does not grow with
+the number of paths. Chunk ``c`` draws from its own generator seeded by
+``SeedSequence(seed).spawn(...)[c]``, so results do not depend on how chunks
+are spread over worker processes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import multiprocessing
+import os
+import signal
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Callable, Iterator
+
+import numpy as np
+from scipy.linalg import expm
+
+from .cost import CostModel
+from .geometry import Obstacle, Workspace
+from .integrate import replay
+from .models import ClosedLoop, make_closed_loop
+from .ocp import Plan
+from .tube import erosion_scale, selector
+
+EXACT_OU = "exact-ou"
+EULER_MARUYAMA = "euler-maruyama"
+SAMPLERS = (EXACT_OU, EULER_MARUYAMA)
+
+#: Fine steps simulated between two rounds of checks (keeps the working set in cache).
+BLOCK_STEPS = 8
+
+#: Relative safety factor of the screening thresholds against rounding.
+_SCREEN_SLACK = 1e-9
+
+
+# ------------------------------------------------------------------ linear algebra
+def ou_transition(A: np.ndarray, g: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact one-step transition of ``de = A e dt + g dW`` (Van Loan's method).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Drift matrix, 1/s.
+    g : ndarray, shape (n, m)
+        Diffusion matrix, state units / sqrt(s).
+    h : float
+        Step, seconds.
+
+    Returns
+    -------
+    (Phi, Q) : ndarray, shape (n, n) each
+        ``e_{t+h} = Phi e_t + w`` with ``w ~ N(0, Q)``, ``Phi = expm(A h)`` and
+        ``Q = ∫_0^h e^{A s} g gᵀ e^{Aᵀ s} ds`` (symmetrised).
+    """
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = g @ g.T
+    M[n:, n:] = A.T
+    E = expm(M * h)
+    Phi = E[n:, n:].T
+    Q = Phi @ E[:n, n:]
+    return Phi, 0.5 * (Q + Q.T)
+
+
+def psd_factor(Q: np.ndarray) -> np.ndarray:
+    """A factor ``L`` (n, r) with ``L Lᵀ = Q`` for a symmetric PSD ``Q``, r = its numerical rank.
+
+    Eigenvalues below ``n · eps · λmax`` are treated as zero, so a rank-deficient
+    covariance needs only r normal variates per sample.
+    """
+    w, V = np.linalg.eigh(0.5 * (Q + Q.T))
+    top = float(w.max()) if w.size else 0.0
+    keep = w > Q.shape[0] * np.finfo(float).eps * max(top, 0.0)
+    return V[:, keep] * np.sqrt(w[keep])
+
+
+def cost_expansion(cost: CostModel, x: np.ndarray, u: np.ndarray, r: np.ndarray,
+                   t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact expansion ``ℓ(x + e, u, r, t) = ℓ₀ + aᵀ e + Σ_i W_i e_i²`` of the running cost.
+
+    The running cost of :class:`~erosion_cli.cost.CostModel` is quadratic in
+    the state with a diagonal Hessian ``2 W``, so the expansion is exact.
+
+    Parameters
+    ----------
+    cost : CostModel
+    x : ndarray, shape (k, n)
+        Expansion points.
+    u : ndarray, shape (k, p)
+    r : ndarray, shape (k, n)
+        Inputs and references at those points.
+    t : ndarray, shape (k,)
+        Times, seconds.
+
+    Returns
+    -------
+    (l0, a, W) : ndarray, shapes (k,), (k, n), (n,)
+        Value, gradient and half the Hessian diagonal.
+    """
+    dg = x - cost.guess_path(t).T
+    l0 = dg * dg @ cost.guess + u * u @ cost.input
+    a = 2.0 * cost.guess * dg
+    W = np.array(cost.guess, dtype=float)
+    if cost.uses_reference:
+        dr = x - r
+        l0 = l0 + dr * dr @ cost.reference
+        a = a + 2.0 * cost.reference * dr
+        W = W + cost.reference
+    return l0, a, W
+
+
+def metric_coordinates(P: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Coordinates ``y = T e`` with ``‖e‖_P² = ‖y‖²`` and ``eᵀ diag(W) e = Σ λ_i y_i²``.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        Symmetric positive definite metric.
+    W : ndarray, shape (n,)
+        Diagonal of the quadratic form.
+
+    Returns
+    -------
+    (T, T_inv, lam) : ndarray, shapes (n, n), (n, n), (n,)
+    """
+    Theta = np.linalg.cholesky(0.5 * (P + P.T)).T  # Θᵀ Θ = P
+    Theta_inv = np.linalg.inv(Theta)
+    H = Theta_inv.T @ np.diag(W) @ Theta_inv
+    lam, V = np.linalg.eigh(0.5 * (H + H.T))
+    return V.T @ Theta, Theta_inv @ V, lam
+
+
+# --------------------------------------------------------------------- the problem
+@dataclass(frozen=True)
+class Simulation:
+    """Everything a worker needs to simulate paths of one plan (picklable).
+
+    Times are in seconds; ``M = S + 1`` fine-grid nodes, ``S = N K`` steps.
+
+    Attributes
+    ----------
+    sampler : {'exact-ou', 'euler-maruyama'}
+    h : float
+        Fine step, seconds.
+    substeps : int
+        K, fine steps per control interval.
+    t : ndarray, shape (M,)
+        Fine-grid times.
+    x_fine : ndarray, shape (M, n)
+        Deterministic closed-loop states on the fine grid.
+    T, T_inv : ndarray, shape (n, n)
+        Metric coordinates ``y = T (X − x)`` (see :func:`metric_coordinates`).
+    lam : ndarray, shape (n,)
+        Quadratic cost weights in metric coordinates.
+    b : ndarray, shape (M, n)
+        Gradient of the running cost (input of the interval starting at the
+        node; the last interval's at ``t = T``) in metric coordinates.
+    weights : ndarray, shape (M,)
+        Trapezoid weights of the fine grid, seconds.
+    boundary : ndarray of int, shape (q,)
+        Interior control-interval boundaries where the input switches.
+    boundary_coef : ndarray, shape (q, n)
+        ``(h/2)(a_left − a_right)`` there, in metric coordinates: the trapezoid
+        correction for the switch of ``x_ref``.
+    running_nominal : ndarray, shape (M,)
+        ``ℓ`` along the deterministic path (input as for ``b``).
+    running_fine : float
+        Trapezoid integral of ``ℓ`` along the deterministic path.
+    terminal_nominal : float
+        ``Φ(x_T)`` of the deterministic path.
+    radius2 : ndarray, shape (M,)
+        Squared tube radius ``r_P(t)²``.
+    threshold : ndarray, shape (M,)
+        Screening threshold on ``‖e‖_P²``: a path is checked exactly on a block
+        of steps when ``‖e‖_P²`` reaches the smallest threshold of the block
+        there (below it the path is inside the tube and no obstacle is reachable).
+    obstacles : list of Sphere or Box
+    workspace : Workspace or None
+    cost : CostModel
+    F : ndarray, shape (n, n + r) or None
+        ``[Φ_y | L_y]``, the exact step in metric coordinates (exact-ou).
+    noise_step : ndarray, shape (n, m) or None
+        ``√h g`` (euler-maruyama).
+    loop_spec : tuple or None
+        Arguments of :func:`~erosion_cli.models.make_closed_loop` (euler-maruyama).
+    u, x_ref : ndarray, shapes (N, p), (N, n)
+        The plan's held input and reference.
+    """
+
+    sampler: str
+    h: float
+    substeps: int
+    t: np.ndarray
+    x_fine: np.ndarray
+    T: np.ndarray
+    T_inv: np.ndarray
+    lam: np.ndarray
+    b: np.ndarray
+    weights: np.ndarray
+    boundary: np.ndarray
+    boundary_coef: np.ndarray
+    running_nominal: np.ndarray
+    running_fine: float
+    terminal_nominal: float
+    radius2: np.ndarray
+    threshold: np.ndarray
+    obstacles: list[Obstacle]
+    workspace: Workspace | None
+    cost: CostModel
+    F: np.ndarray | None
+    noise_step: np.ndarray | None
+    loop_spec: tuple | None
+    u: np.ndarray
+    x_ref: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.x_fine.shape[1]
+
+    @property
+    def steps(self) -> int:
+        """Number S of fine steps."""
+        return self.t.size - 1
+
+    @property
+    def noise_dim(self) -> int:
+        """Normal variates drawn per path and step."""
+        return self.F.shape[1] - self.n if self.F is not None else self.noise_step.shape[1]
+
+    @property
+    def cost_fine(self) -> float:
+        """Deterministic cost on the fine grid (trapezoid running cost plus terminal cost)."""
+        return self.running_fine + self.terminal_nominal
+
+    def drift(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+        """The closed-loop drift ``f(x, u, r)`` on (n, batch) arrays (euler-maruyama)."""
+        return make_closed_loop(*self.loop_spec).f_numpy
+
+
+def fine_nominal(loop: ClosedLoop, plan: Plan, substeps: int, rk4_steps: int) -> np.ndarray:
+    """Deterministic closed loop on the fine grid, (N K + 1, n).
+
+    RK4 with ``rk4_steps`` steps per fine step, i.e. ``K · rk4_steps`` per
+    control interval: the optimiser's integrator, K times finer.
+    """
+    dt = float(plan.t[1] - plan.t[0])
+    x = replay(loop.f_numpy, plan.x[0], plan.u, plan.x_ref, dt, substeps * rk4_steps)
+    return x[::rk4_steps]
+
+
+def prepare_simulation(
+    loop: ClosedLoop,
+    plan: Plan,
+    cost: CostModel,
+    obstacles: list[Obstacle],
+    workspace: Workspace | None,
+    metric: np.ndarray,
+    radius: Callable[[np.ndarray], np.ndarray],
+    substeps: int,
+    rk4_steps: int = 1,
+    sampler: str | None = None,
+) -> Simulation:
+    """Precompute the fine grid, the sampler's matrices and the check thresholds.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    plan : Plan
+        Uniform node grid ``t`` (N+1,), ``u`` (N, p), ``x_ref`` (N, n) held on intervals.
+    cost : CostModel
+    obstacles : list of Sphere or Box
+        The original (not inflated) obstacles.
+    workspace : Workspace or None
+    metric : ndarray, shape (n, n)
+        The tube's metric P.
+    radius : callable
+        ``r_P(t)`` for an array of times.
+    substeps : int
+        K ≥ 1 fine steps per control interval.
+    rk4_steps : int
+        RK4 steps per fine step for the deterministic path.
+    sampler : {'exact-ou', 'euler-maruyama'} or None
+        Default: exact-ou for a linear closed loop, euler-maruyama otherwise.
+
+    Raises
+    ------
+    ValueError
+        For an unknown sampler, exact-ou on a nonlinear loop, or K < 1.
+    """
+    if substeps < 1:
+        raise ValueError(f"substeps must be >= 1, got {substeps}")
+    sampler = sampler or (EXACT_OU if loop.is_linear else EULER_MARUYAMA)
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler {sampler!r}, expected one of {SAMPLERS}")
+    if sampler == EXACT_OU and not loop.is_linear:
+        raise ValueError("the exact Ornstein-Uhlenbeck sampler needs a linear closed loop")
+    n, N, K = loop.n, plan.u.shape[0], substeps
+    h = float(plan.t[1] - plan.t[0]) / K
+    M = N * K + 1
+    x_fine = fine_nominal(loop, plan, K, rk4_steps)
+    t = plan.t[0] + h * np.arange(M)
+    t[-1] = plan.t[-1]
+
+    # Running cost: interval k(i) = min(i // K, N − 1) at node i ("right" input), and the
+    # interval ending at node i ("left") where the input switches.
+    k_right = np.minimum(np.arange(M) // K, N - 1)
+    l_right, a_right, W = cost_expansion(cost, x_fine, plan.u[k_right], plan.x_ref[k_right], t)
+    T, T_inv, lam = metric_coordinates(metric, W)
+    weights = np.full(M, h)
+    weights[[0, -1]] = 0.5 * h
+    boundary = np.arange(1, N) * K
+    l_left, a_left, _ = cost_expansion(cost, x_fine[boundary], plan.u[np.arange(N - 1)],
+                                       plan.x_ref[np.arange(N - 1)], t[boundary])
+    coef = 0.5 * h * (a_left - a_right[boundary]) @ T_inv
+    switch = np.any(coef != 0.0, axis=1)
+    running_fine = float(weights @ l_right + 0.5 * h * np.sum(l_left - l_right[boundary]))
+    terminal_nominal = float(cost.terminal_cost(x_fine[-1][:, None])[0])
+
+    r = np.asarray(radius(t), dtype=float)
+    radius2 = r * r
+    threshold = radius2 * (1.0 - _SCREEN_SLACK)
+    sets = [(o.axes, o.distance) for o in obstacles]
+    if workspace is not None:
+        sets.append((workspace.axes, workspace.clearance))
+    for axes, distance in sets:
+        scale = erosion_scale(metric, selector(axes, n))
+        clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
+        threshold = np.minimum(threshold, (clearance / scale) ** 2 * (1.0 - _SCREEN_SLACK))
+
+    F = noise_step = loop_spec = None
+    if sampler == EXACT_OU:
+        Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
+        F = np.hstack([T @ Phi @ T_inv, psd_factor(T @ Q @ T.T)])
+    else:
+        noise_step = math.sqrt(h) * loop.noise
+        loop_spec = (loop.model, loop.feedback, loop.state_names, loop.input_names, loop.noise, loop.parameters)
+    return Simulation(
+        sampler=sampler, h=h, substeps=K, t=t, x_fine=x_fine, T=T, T_inv=T_inv, lam=lam,
+        b=a_right @ T_inv, weights=weights, boundary=boundary[switch], boundary_coef=coef[switch],
+        running_nominal=l_right, running_fine=running_fine, terminal_nominal=terminal_nominal,
+        radius2=radius2, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
+        F=F, noise_step=noise_step, loop_spec=loop_spec,
+        u=np.asarray(plan.u, float), x_ref=np.asarray(plan.x_ref, float),
+    )
+
+
+# ------------------------------------------------------------------ chunk results
+@dataclass(frozen=True)
+class ChunkResult:
+    """Counters and streaming sums over a set of paths (one chunk, or merged chunks).
+
+    Attributes
+    ----------
+    paths : int
+    collisions : int
+        Paths that entered an obstacle or left the workspace at a grid node.
+    tube_exits : int
+        Paths with ``‖X_t − x_t‖_P > r_P(t)`` at a grid node.
+    first_collision_times : ndarray, shape (collisions,)
+        First grid time in an obstacle (or outside the workspace) per colliding path, seconds.
+    sum_d, sum_d2 : ndarray, shape (M,)
+        ``Σ_paths d`` and ``Σ_paths d²`` with ``d = ℓ(X_t) − ℓ(x_t)``.
+    cost_sum, cost_sum2 : float
+        ``Σ_paths (J − J_fine)`` and its square sum, J the path's cost.
+    terminal_sum : ndarray, shape (n,)
+        ``Σ_paths (X_T − x_T)``.
+    terminal_outer : ndarray, shape (n, n)
+        ``Σ_paths (X_T − x_T)(X_T − x_T)ᵀ``.
+    sample_paths : ndarray, shape (k, M, n)
+        Recorded paths.
+    sample_costs : ndarray, shape (k,)
+        Their costs J.
+    screened : int
+        Path-blocks that needed an exact check (a diagnostic of the screening).
+    peak_rss_mib : float
+        Largest peak resident memory of the processes that simulated the paths, MiB
+        (NaN where the platform does not report it).
+    """
+
+    paths: int
+    collisions: int
+    tube_exits: int
+    first_collision_times: np.ndarray
+    sum_d: np.ndarray
+    sum_d2: np.ndarray
+    cost_sum: float
+    cost_sum2: float
+    terminal_sum: np.ndarray
+    terminal_outer: np.ndarray
+    sample_paths: np.ndarray
+    sample_costs: np.ndarray
+    screened: int
+    peak_rss_mib: float
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process since it started its program, MiB (NaN if unknown).
+
+    Linux: ``VmHWM`` of ``/proc/self/status``, which belongs to the current
+    program (``getrusage`` would also count the parent's pages that a spawned
+    child shares between fork and exec). Elsewhere: ``getrusage``.
+    """
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
+    try:
+        import resource
+    except ImportError:  # Windows
+        return math.nan
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10  # bytes on macOS, KiB elsewhere
+
+
+def merge(results: list[ChunkResult]) -> ChunkResult:
+    """Combine chunk results, in the given order (deterministic sums)."""
+    if not results:
+        raise ValueError("nothing to merge")
+    return ChunkResult(
+        paths=sum(r.paths for r in results),
+        collisions=sum(r.collisions for r in results),
+        tube_exits=sum(r.tube_exits for r in results),
+        first_collision_times=np.concatenate([r.first_collision_times for r in results]),
+        sum_d=np.sum([r.sum_d for r in results], axis=0),
+        sum_d2=np.sum([r.sum_d2 for r in results], axis=0),
+        cost_sum=float(sum(r.cost_sum for r in results)),
+        cost_sum2=float(sum(r.cost_sum2 for r in results)),
+        terminal_sum=np.sum([r.terminal_sum for r in results], axis=0),
+        terminal_outer=np.sum([r.terminal_outer for r in results], axis=0),
+        sample_paths=np.concatenate([r.sample_paths for r in results]),
+        sample_costs=np.concatenate([r.sample_costs for r in results]),
+        screened=sum(r.screened for r in results),
+        peak_rss_mib=max(r.peak_rss_mib for r in results),
+    )
+
+
+class _Accumulator:
+    """Checks and sums over blocks of fine steps for one chunk of paths."""
+
+    def __init__(self, sim: Simulation, paths: int, sample_columns: np.ndarray) -> None:
+        self.sim = sim
+        B, n = BLOCK_STEPS, sim.n
+        self.G = np.vstack([np.ones(n), sim.lam])  # rows: ‖y‖², Σ λ y²
+        self.squares = np.empty((B, n, paths))
+        self.forms = np.empty((B, 2, paths))
+        self.d = np.empty((B, paths))
+        self.sum_d = np.zeros(sim.t.size)
+        self.sum_d2 = np.zeros(sim.t.size)
+        self.cost = np.zeros(paths)
+        self.exited = np.zeros(paths, dtype=bool)
+        self.collided = np.zeros(paths, dtype=bool)
+        self.first_hit = np.full(paths, np.nan)
+        self.columns = np.asarray(sample_columns, dtype=np.intp)
+        self.samples = np.empty((self.columns.size, sim.t.size, n))
+        self.samples[:, 0, :] = sim.x_fine[0]
+        self.screened = 0
+        if self._hits(sim.x_fine[0][None, :, None])[0, 0]:
+            self.collided[:] = True
+            self.first_hit[:] = sim.t[0]
+
+    def _hits(self, X: np.ndarray) -> np.ndarray:
+        """In an obstacle or outside the workspace, (B, k) for states X (B, n, k)."""
+        B, _, k = X.shape
+        hit = np.zeros((B, k), dtype=bool)
+        sets = [(o.axes, o.distance) for o in self.sim.obstacles]
+        if self.sim.workspace is not None:
+            sets.append((self.sim.workspace.axes, self.sim.workspace.clearance))
+        for axes, distance in sets:
+            z = X[:, list(axes), :].transpose(1, 0, 2).reshape(len(axes), B * k)
+            hit |= (distance(z) < 0.0).reshape(B, k)
+        return hit
+
+    def block(self, i0: int, nb: int, Y: np.ndarray, lin: np.ndarray) -> None:
+        """Account for nodes ``i0+1 … i0+nb``.
+
+        Parameters
+        ----------
+        i0 : int
+            Node before the block.
+        nb : int
+            Nodes in the block.
+        Y : ndarray, shape (nb, n, paths)
+            Deviations in metric coordinates.
+        lin : ndarray, shape (nb, paths)
+            ``bᵀ y`` at those nodes.
+        """
+        sim, nodes = self.sim, slice(i0 + 1, i0 + nb + 1)
+        S = np.square(Y, out=self.squares[:nb])
+        forms = np.matmul(self.G, S, out=self.forms[:nb])
+        q, quad = forms[:, 0], forms[:, 1]
+        flagged = np.flatnonzero(q.max(axis=0) >= sim.threshold[nodes].min())
+        if flagged.size:
+            self._exact(i0, nb, Y, q, flagged)
+        d = np.add(lin, quad, out=self.d[:nb])
+        self.sum_d[nodes] += d.sum(axis=1)
+        self.sum_d2[nodes] += np.einsum("bc,bc->b", d, d)
+        self.cost += sim.weights[nodes] @ d
+        lo, hi = np.searchsorted(sim.boundary, [i0 + 1, i0 + nb + 1])
+        for coef, node in zip(sim.boundary_coef[lo:hi], sim.boundary[lo:hi]):
+            self.cost += coef @ Y[node - i0 - 1]
+        if self.columns.size:
+            X = sim.x_fine[nodes, :, None] + np.matmul(sim.T_inv, Y[:, :, self.columns])
+            self.samples[:, nodes, :] = X.transpose(2, 0, 1)
+
+    def _exact(self, i0: int, nb: int, Y: np.ndarray, q: np.ndarray, cols: np.ndarray) -> None:
+        """Exact tube and obstacle checks of paths ``cols`` on a block."""
+        sim, nodes = self.sim, slice(i0 + 1, i0 + nb + 1)
+        self.screened += cols.size
+        self.exited[cols] |= (q[:, cols] > sim.radius2[nodes, None]).any(axis=0)
+        X = sim.x_fine[nodes, :, None] + np.matmul(sim.T_inv, Y[:, :, cols])
+        hit = self._hits(X)
+        new = hit.any(axis=0) & ~self.collided[cols]
+        if new.any():
+            first = np.argmax(hit[:, new], axis=0)
+            self.collided[cols[new]] = True
+            self.first_hit[cols[new]] = sim.t[i0 + 1 + first]
+
+    def finish(self, y_final: np.ndarray) -> ChunkResult:
+        """Add the terminal cost from the final deviations y (n, paths) and summarise."""
+        sim = self.sim
+        e = sim.T_inv @ y_final
+        terminal = sim.cost.terminal_cost(sim.x_fine[-1][:, None] + e)
+        cost = self.cost + (terminal - sim.terminal_nominal)
+        return ChunkResult(
+            paths=cost.size,
+            collisions=int(self.collided.sum()),
+            tube_exits=int(self.exited.sum()),
+            first_collision_times=self.first_hit[self.collided],
+            sum_d=self.sum_d,
+            sum_d2=self.sum_d2,
+            cost_sum=float(cost.sum()),
+            cost_sum2=float(cost @ cost),
+            terminal_sum=e.sum(axis=1),
+            terminal_outer=e @ e.T,
+            sample_paths=self.samples,
+            sample_costs=cost[self.columns] + sim.cost_fine,
+            screened=self.screened,
+            peak_rss_mib=peak_rss_mib(),
+        )
+
+
+def _run_exact_ou(sim: Simulation, rng: np.random.Generator, acc: _Accumulator, paths: int) -> np.ndarray:
+    """Exact OU steps in metric coordinates; returns the final deviations y (n, paths).
+
+    Buffer row layout per node: ``[bᵀy ; y (n rows) ; ξ (r rows)]``, so one
+    matrix product ``[b_{i+1}ᵀ F ; F] @ [y_i ; ξ_i]`` writes ``[bᵀy ; y]`` of
+    the next node without temporaries.
+    """
+    n, r, B = sim.n, sim.noise_dim, BLOCK_STEPS
+    buf = np.zeros((B + 1, 1 + n + r, paths))
+    step = np.empty((B, 1 + n, n + r))
+    step[:, 1:, :] = sim.F
+    for i0 in range(0, sim.steps, B):
+        nb = min(B, sim.steps - i0)
+        step[:nb, 0, :] = sim.b[i0 + 1:i0 + nb + 1] @ sim.F
+        for j in range(nb):
+            rng.standard_normal(out=buf[j, 1 + n:])
+            np.matmul(step[j], buf[j, 1:], out=buf[j + 1, :1 + n])
+        acc.block(i0, nb, buf[1:nb + 1, 1:1 + n], buf[1:nb + 1, 0])
+        buf[0, 1:1 + n] = buf[nb, 1:1 + n]
+    return buf[0, 1:1 + n].copy()
+
+
+def _run_euler(sim: Simulation, rng: np.random.Generator, acc: _Accumulator, paths: int) -> np.ndarray:
+    """Euler–Maruyama steps of X; returns the final deviations y (n, paths)."""
+    n, B, K = sim.n, BLOCK_STEPS, sim.substeps
+    f = sim.drift()
+    X = np.empty((B + 1, n, paths))
+    X[0] = sim.x_fine[0][:, None]
+    xi = np.empty((sim.noise_dim, paths))
+    E = np.empty((B, n, paths))
+    Y = np.empty((B, n, paths))
+    lin = np.empty((B, paths))
+    for i0 in range(0, sim.steps, B):
+        nb = min(B, sim.steps - i0)
+        for j in range(nb):
+            k = (i0 + j) // K
+            rng.standard_normal(out=xi)
+            np.matmul(sim.noise_step, xi, out=X[j + 1])
+            X[j + 1] += X[j]
+            X[j + 1] += sim.h * f(X[j], sim.u[k][:, None], sim.x_ref[k][:, None])
+        nodes = slice(i0 + 1, i0 + nb + 1)
+        np.subtract(X[1:nb + 1], sim.x_fine[nodes, :, None], out=E[:nb])
+        np.matmul(sim.T, E[:nb], out=Y[:nb])
+        np.einsum("bn,bnc->bc", sim.b[nodes], Y[:nb], out=lin[:nb])
+        acc.block(i0, nb, Y[:nb], lin[:nb])
+        X[0] = X[nb]
+    return Y[nb - 1].copy()
+
+
+def simulate_chunk(sim: Simulation, paths: int, seed: np.random.SeedSequence,
+                   sample_columns: np.ndarray | None = None) -> ChunkResult:
+    """Simulate ``paths`` independent paths with the generator seeded by ``seed``.
+
+    Parameters
+    ----------
+    sim : Simulation
+    paths : int
+        Number of paths (columns), ≥ 1.
+    seed : SeedSequence
+        Seeds this chunk's PCG64 generator.
+    sample_columns : ndarray of int, shape (k,), optional
+        Columns whose full paths are recorded (none by default).
+    """
+    rng = np.random.Generator(np.random.PCG64(seed))
+    acc = _Accumulator(sim, paths, np.empty(0, np.intp) if sample_columns is None else sample_columns)
+    run = _run_exact_ou if sim.sampler == EXACT_OU else _run_euler
+    return acc.finish(run(sim, rng, acc, paths))
+
+
+# ------------------------------------------------------------------- many chunks
+@dataclass(frozen=True)
+class ChunkPlan:
+    """How the paths are split: chunk sizes, seeds and recorded columns.
+
+    Attributes
+    ----------
+    sizes : list of int
+        Paths per chunk (all ``chunk_size`` but the last).
+    seeds : list of SeedSequence
+        ``SeedSequence(seed).spawn(len(sizes) + 1)[:-1]``.
+    columns : list of ndarray
+        Recorded columns per chunk; the recorded paths are a uniform random
+        subset of all paths drawn with the last spawned seed.
+    """
+
+    sizes: list[int]
+    seeds: list[np.random.SeedSequence]
+    columns: list[np.ndarray]
+
+
+def plan_chunks(paths: int, seed: int, chunk_size: int, samples: int) -> ChunkPlan:
+    """Split ``paths`` into fixed-size chunks with independent seeds."""
+    if paths < 1 or chunk_size < 1:
+        raise ValueError("need paths >= 1 and chunk_size >= 1")
+    count = -(-paths // chunk_size)
+    sizes = [chunk_size] * (count - 1) + [paths - chunk_size * (count - 1)]
+    children = np.random.SeedSequence(seed).spawn(count + 1)
+    picked = np.sort(np.random.default_rng(children[-1]).choice(paths, size=min(samples, paths), replace=False))
+    starts = np.arange(count) * chunk_size
+    columns = [picked[(picked >= s) & (picked < s + size)] - s for s, size in zip(starts, sizes)]
+    return ChunkPlan(sizes, children[:-1], columns)
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(sim: Simulation) -> None:
+    # Ctrl-C is handled by the parent, which cancels the pending chunks.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORKER["sim"] = sim
+
+
+def _run_in_worker(paths: int, seed: np.random.SeedSequence, columns: np.ndarray) -> ChunkResult:
+    return simulate_chunk(_WORKER["sim"], paths, seed, columns)
+
+
+@contextlib.contextmanager
+def single_threaded_children() -> Iterator[None]:
+    """Let processes started inside the block use one BLAS/OpenMP thread each.
+
+    Worker processes already run in parallel; threaded BLAS inside each would
+    oversubscribe the cores. The variables are read by the libraries when a
+    child process loads them, so they are set only while workers start.
+    """
+    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def run_chunks(
+    sim: Simulation,
+    chunks: ChunkPlan,
+    workers: int,
+    progress: Callable[[int], None] | None = None,
+) -> ChunkResult:
+    """Simulate all chunks, in this process (``workers == 1``) or in worker processes.
+
+    Workers are started with the ``spawn`` method (no fork of a process that
+    may hold threads) and receive the simulation once. Results are merged in
+    chunk order, so the counts and sums do not depend on ``workers``.
+
+    Parameters
+    ----------
+    sim : Simulation
+    chunks : ChunkPlan
+    workers : int
+        Processes, ≥ 1.
+    progress : callable, optional
+        Called with the number of paths of every finished chunk.
+    """
+    tasks = list(zip(chunks.sizes, chunks.seeds, chunks.columns))
+    results: list[ChunkResult | None] = [None] * len(tasks)
+    workers = max(1, min(workers, len(tasks)))
+    if workers == 1:
+        for c, task in enumerate(tasks):
+            results[c] = simulate_chunk(sim, *task)
+            if progress:
+                progress(task[0])
+        return merge(results)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(sim,)) as pool:
+        futures = {}
+        try:
+            with single_threaded_children():
+                for c, task in enumerate(tasks):
+                    futures[pool.submit(_run_in_worker, *task)] = c
+            for future in as_completed(futures):
+                c = futures[future]
+                results[c] = future.result()
+                if progress:
+                    progress(tasks[c][0])
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    return merge(results)

@@ -1,0 +1,468 @@
+"""``erosion validate``: Monte-Carlo check of a stored plan (THEORY.md §5–7).
+
+Reads a result file, re-simulates the stochastic closed loop from the stored
+plan (see :mod:`erosion_cli.montecarlo`), counts collisions with the original
+obstacles and exits from the tube, estimates the expected cost, compares them
+with δ and with the deterministic cost, and appends a ``/validation`` group to
+the file (atomically).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import h5py
+import numpy as np
+
+from . import montecarlo as mc
+from . import stats
+from .contraction import metric_measure
+from .cost import CostModel
+from .errors import InputError
+from .models import ClosedLoop
+from .results import StoredResult, load_result, update_file
+
+#: Paths per chunk: the unit of seeding and of work handed to a worker.
+CHUNK_SIZE = 2000
+
+#: Paths recorded for plots.
+SAMPLE_PATHS = 200
+
+#: Memory allowed for the recorded paths (float64), bytes; fewer are kept on very fine grids.
+SAMPLE_BUDGET = 128 * 2**20
+
+#: Relative difference between the replayed and the stored node states above which the report warns.
+REPLAY_TOLERANCE = 1e-3
+
+#: Exit code when a probability is shown to exceed δ.
+EXIT_VIOLATED = 4
+
+ESTIMATE_NOTE = (
+    "All probabilities and costs in this group are Monte-Carlo estimates from {paths} simulated paths "
+    "on a grid of step {step:g} s; verdicts are 95 % confidence statements (one-sided Clopper-Pearson "
+    "bounds), not proofs."
+)
+
+
+@dataclass(frozen=True)
+class ValidationOptions:
+    """What ``erosion validate`` was asked to do.
+
+    Attributes
+    ----------
+    paths : int or None
+        Number of paths; None for the smallest count that certifies δ when
+        nothing fails, rounded up to two significant digits.
+    seed : int
+        Seed of ``numpy.random.SeedSequence``, ≥ 0.
+    workers : int or None
+        Worker processes; None for ``os.cpu_count()``.
+    substeps : int
+        Fine steps per control interval.
+    max_paths : int
+        Cap on the default number of paths; an explicit ``paths`` may not exceed it.
+    force : bool
+        Validate a file whose optimisation failed.
+    chunk_size : int
+        Paths per chunk.
+    samples : int
+        Paths recorded for plots; fewer on grids so fine that they would need
+        more than :data:`SAMPLE_BUDGET` bytes.
+    """
+
+    paths: int | None = None
+    seed: int = 0
+    workers: int | None = None
+    substeps: int = 10
+    max_paths: int = 1_000_000
+    force: bool = False
+    chunk_size: int = CHUNK_SIZE
+    samples: int = SAMPLE_PATHS
+
+
+@dataclass(frozen=True)
+class BinomialSummary:
+    """Failures among the paths, with one-sided 95 % Clopper–Pearson bounds and the verdict.
+
+    Attributes
+    ----------
+    count, paths : int
+    rate : float
+        ``count / paths``.
+    cp_low, cp_upper : float
+        One-sided 95 % lower and upper confidence bounds.
+    verdict : {'certified', 'inconclusive', 'violated'}
+        Against ``δ``.
+    """
+
+    count: int
+    paths: int
+    rate: float
+    cp_low: float
+    cp_upper: float
+    verdict: str
+
+    @classmethod
+    def of(cls, count: int, paths: int, delta: float) -> "BinomialSummary":
+        """Summarise ``count`` failures in ``paths`` paths against ``delta``."""
+        return cls(count, paths, count / paths, stats.cp_lower(count, paths), stats.cp_upper(count, paths),
+                   stats.verdict(count, paths, delta))
+
+
+@dataclass(frozen=True)
+class ValidationOutcome:
+    """Everything a validation found, for the report and the result file.
+
+    Attributes
+    ----------
+    path : Path
+    name : str
+    paths, seed, workers, substeps, chunk_size : int
+    paths_note : str
+        How the number of paths was chosen.
+    sampler : {'exact-ou', 'euler-maruyama'}
+    step : float
+        Fine step h, seconds.
+    delta : float
+    rate_certified : bool
+    rate_method : {'lmi', 'sampled', 'declared'}
+    collisions, tube_exits : BinomialSummary
+    first_collision_times : ndarray, shape (c,)
+        Seconds.
+    cost : MeanEstimate
+        Monte-Carlo mean cost with its 95 % interval.
+    cost_deterministic : float
+        J_d stored by the solver.
+    cost_deterministic_fine : float
+        J_d recomputed on the fine grid (trapezoid).
+    cost_gap_bound : float
+        Paper Corollary 1 bound on ``E[J_s] − J_d``; NaN when it does not apply.
+    gap_rate : float
+        Rate c used in the bound (``μ_P(A_cl)``); NaN when it does not apply.
+    sample_t : ndarray, shape (M,)
+    nominal_fine_x : ndarray, shape (M, n)
+    sample_paths : ndarray, shape (k, M, n)
+    path_costs_sample : ndarray, shape (k,)
+    running_cost_mean, running_cost_std, running_cost_nominal : ndarray, shape (M,)
+    terminal_deviation_mean : ndarray, shape (n,)
+    terminal_deviation_cov : ndarray, shape (n, n)
+    replay_error : float
+        Largest difference between the fine deterministic path at the nodes and the stored states.
+    screened : int
+        Path-blocks checked exactly after screening.
+    worker_peak_rss_mib : float
+        Peak resident memory of the largest simulating process, MiB.
+    wall_time_s : float
+        Simulation wall time, seconds.
+    """
+
+    path: Path
+    name: str
+    paths: int
+    seed: int
+    workers: int
+    substeps: int
+    chunk_size: int
+    paths_note: str
+    sampler: str
+    step: float
+    delta: float
+    rate_certified: bool
+    rate_method: str
+    collisions: BinomialSummary
+    tube_exits: BinomialSummary
+    first_collision_times: np.ndarray
+    cost: stats.MeanEstimate
+    cost_deterministic: float
+    cost_deterministic_fine: float
+    cost_gap_bound: float
+    gap_rate: float
+    sample_t: np.ndarray
+    nominal_fine_x: np.ndarray
+    sample_paths: np.ndarray
+    path_costs_sample: np.ndarray
+    running_cost_mean: np.ndarray
+    running_cost_std: np.ndarray
+    running_cost_nominal: np.ndarray
+    terminal_deviation_mean: np.ndarray
+    terminal_deviation_cov: np.ndarray
+    replay_error: float
+    screened: int
+    worker_peak_rss_mib: float
+    wall_time_s: float
+
+    @property
+    def violated(self) -> bool:
+        """True when the collision or the tube-exit probability is shown to exceed δ."""
+        return stats.VIOLATED in (self.collisions.verdict, self.tube_exits.verdict)
+
+    @property
+    def estimate_note(self) -> str:
+        """A sentence saying that the figures are Monte-Carlo estimates."""
+        return ESTIMATE_NOTE.format(paths=self.paths, step=self.step)
+
+
+# -------------------------------------------------------------------------- inputs
+def _check_options(source: str, o: ValidationOptions) -> None:
+    for flag, value, least in (("--paths", o.paths, 1), ("--seed", o.seed, 0), ("--workers", o.workers, 1),
+                               ("--substeps", o.substeps, 1), ("--max-paths", o.max_paths, 1)):
+        if value is not None and value < least:
+            raise InputError(source, f"must be at least {least}, got {value}", field=flag)
+    if o.paths is not None and o.paths > o.max_paths:
+        raise InputError(source, f"{o.paths} paths exceed --max-paths {o.max_paths}; raise --max-paths",
+                         field="--paths")
+
+
+def choose_paths(delta: float, requested: int | None, max_paths: int) -> tuple[int, str]:
+    """Number of paths and a sentence saying how it was chosen.
+
+    By default, the smallest N for which zero collisions certify ``p < δ`` at
+    95 % (``1 − 0.05^{1/N} < δ``, about 3/δ), rounded up to two significant
+    digits and capped at ``max_paths``.
+    """
+    needed = stats.paths_to_certify(delta)
+    if requested is not None:
+        if requested < needed:
+            return requested, f"requested; at least {needed} paths are needed to certify delta = {delta:g}"
+        return requested, "requested"
+    default = stats.round_up(needed)
+    if default > max_paths:
+        return max_paths, (f"capped by --max-paths; {needed} paths are needed to certify delta = {delta:g}, "
+                           f"so the verdict cannot be 'certified'")
+    return default, f"default: zero collisions in {default} paths certify delta = {delta:g} at 95 %"
+
+
+def cost_gap_bound(loop: ClosedLoop, cost: CostModel, metric: np.ndarray, sigma_P: float,
+                   T: float) -> tuple[float, float]:
+    """Paper Corollary 1 bound on ``E[J_s] − J_d`` for a linear closed loop with the quadratic cost.
+
+    ``E[J_s] − J_d ≤ (L/2) ∫_0^T E‖X_t − x_t‖² dt + (L_T/2) E‖X_T − x_T‖²`` with
+    ``L = 2 max(w_guess + w_reference)``, ``L_T = 2 max(w_terminal)`` and
+    ``E‖X_t − x_t‖² ≤ λmax(P⁻¹) n σ_P² (e^{2ct} − 1)/(2c)`` (``n σ_P² t`` at c = 0),
+    with ``c = μ_P(A_cl)``, the exact rate of the linear loop in the metric P
+    (the LMI rate when P came from the LMI; a sound rate whatever P is).
+
+    Returns
+    -------
+    (bound, c) : float
+        NaN for both when the closed loop is not linear.
+    """
+    if not loop.is_linear:
+        return math.nan, math.nan
+    c = metric_measure(loop.A_cl, metric)
+    W = cost.guess + (cost.reference if cost.uses_reference else 0.0)
+    L, L_T = 2.0 * float(np.max(W)), 2.0 * float(np.max(cost.terminal))
+    k = float(np.linalg.eigvalsh(np.linalg.inv(metric)).max()) * loop.n * sigma_P**2
+    x = 2.0 * c * T
+    if abs(x) < 1e-6:
+        at_T, integral = k * T * (1.0 + x / 2.0), k * T * T / 2.0 * (1.0 + x / 3.0)
+    else:
+        at_T, integral = k * math.expm1(x) / (2.0 * c), k * (math.expm1(x) - x) / (4.0 * c * c)
+    return 0.5 * L * integral + 0.5 * L_T * at_T, c
+
+
+# --------------------------------------------------------------------- progress
+@contextlib.contextmanager
+def progress_bar(total: int, enabled: bool) -> Iterator[Callable[[int], None]]:
+    """A transient rich progress bar on stderr (off when stderr is not a terminal); yields ``advance(paths)``."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    show = enabled and sys.stderr.isatty()
+    with Progress(TextColumn("simulating paths"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=Console(stderr=True), transient=True, disable=not show) as bar:
+        task = bar.add_task("paths", total=total)
+        yield lambda n: bar.advance(task, n)
+
+
+# -------------------------------------------------------------------------- run
+def run_validation(path: str | Path, options: ValidationOptions = ValidationOptions(),
+                   progress: bool = False) -> ValidationOutcome:
+    """Simulate a stored plan and summarise; nothing is written.
+
+    Parameters
+    ----------
+    path : str or Path
+        Result file written by ``erosion solve``.
+    options : ValidationOptions
+    progress : bool
+        Show a progress bar on stderr (only when it is a terminal).
+
+    Raises
+    ------
+    InputError
+        For a bad option, an unreadable result file, or a failed optimisation without ``force``.
+    """
+    path = Path(path)
+    _check_options(str(path), options)
+    stored = load_result(path)
+    if stored.status != "solved" and not options.force:
+        raise InputError(str(path), f"has status {stored.status!r}: the optimisation did not converge, so the "
+                                    "stored plan is not a solution; pass --force to validate it anyway")
+    delta = stored.tube.delta
+    paths, note = choose_paths(delta, options.paths, options.max_paths)
+    workers = options.workers or os.cpu_count() or 1
+    sim = mc.prepare_simulation(stored.loop, stored.plan, stored.cost, stored.obstacles, stored.workspace,
+                                stored.contraction.metric, stored.tube.radius, options.substeps, stored.rk4_steps)
+    samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
+    chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
+    start = time.perf_counter()
+    with progress_bar(paths, progress) as advance:
+        total = mc.run_chunks(sim, chunks, workers, advance)
+    wall = time.perf_counter() - start
+    return summarise(stored, sim, total, options, paths, note, min(workers, len(chunks.sizes)), wall)
+
+
+def summarise(stored: StoredResult, sim: mc.Simulation, total: mc.ChunkResult, options: ValidationOptions,
+              paths: int, note: str, workers: int, wall: float) -> ValidationOutcome:
+    """Turn merged chunk results into a :class:`ValidationOutcome`."""
+    delta = stored.tube.delta
+    N = total.paths
+    mean_d = total.sum_d / N
+    var_d = np.maximum(total.sum_d2 - N * mean_d * mean_d, 0.0) / max(N - 1, 1)
+    bound, c = cost_gap_bound(stored.loop, stored.cost, stored.contraction.metric, stored.tube.sigma,
+                              float(stored.plan.t[-1] - stored.plan.t[0]))
+    e_mean = total.terminal_sum / N
+    e_cov = (total.terminal_outer - N * np.outer(e_mean, e_mean)) / max(N - 1, 1)
+    return ValidationOutcome(
+        path=stored.path, name=stored.name, paths=paths, seed=options.seed, workers=workers,
+        substeps=options.substeps, chunk_size=options.chunk_size, paths_note=note, sampler=sim.sampler,
+        step=sim.h, delta=delta, rate_certified=stored.contraction.certified, rate_method=stored.contraction.method,
+        collisions=BinomialSummary.of(total.collisions, N, delta),
+        tube_exits=BinomialSummary.of(total.tube_exits, N, delta),
+        first_collision_times=np.sort(total.first_collision_times),
+        cost=stats.mean_interval(total.cost_sum, total.cost_sum2, N, offset=sim.cost_fine),
+        cost_deterministic=stored.report.objective, cost_deterministic_fine=sim.cost_fine,
+        cost_gap_bound=bound, gap_rate=c,
+        sample_t=sim.t, nominal_fine_x=sim.x_fine, sample_paths=total.sample_paths,
+        path_costs_sample=total.sample_costs, running_cost_mean=sim.running_nominal + mean_d,
+        running_cost_std=np.sqrt(var_d), running_cost_nominal=sim.running_nominal,
+        terminal_deviation_mean=e_mean, terminal_deviation_cov=e_cov,
+        replay_error=float(np.abs(sim.x_fine[::sim.substeps] - stored.plan.x).max()),
+        screened=total.screened, worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall,
+    )
+
+
+# ------------------------------------------------------------------------ write
+def write_group(f: h5py.File, outcome: ValidationOutcome) -> None:
+    """Write (or replace) the ``/validation`` group of an open result file."""
+    if "validation" in f:
+        del f["validation"]
+    g = f.create_group("validation")
+    c, e = outcome.collisions, outcome.tube_exits
+    attrs = {
+        "paths": outcome.paths, "seed": outcome.seed, "substeps": outcome.substeps, "sampler": outcome.sampler,
+        "step": outcome.step, "chunk_size": outcome.chunk_size, "workers": outcome.workers,
+        "paths_note": outcome.paths_note,
+        "collisions": c.count, "collision_rate": c.rate, "collision_cp_low": c.cp_low,
+        "collision_cp_upper": c.cp_upper, "verdict": c.verdict,
+        "tube_exits": e.count, "tube_exit_rate": e.rate, "tube_exit_cp_low": e.cp_low,
+        "tube_exit_cp_upper": e.cp_upper, "tube_verdict": e.verdict,
+        "cp_bounds": "one-sided 95 % Clopper-Pearson lower and upper confidence bounds",
+        "cost_mean": outcome.cost.mean, "cost_ci_low": outcome.cost.low, "cost_ci_high": outcome.cost.high,
+        "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
+        "cost_deterministic_fine": outcome.cost_deterministic_fine, "cost_gap_bound": outcome.cost_gap_bound,
+        "cost_gap_rate": outcome.gap_rate, "delta": outcome.delta, "rate_certified": bool(outcome.rate_certified),
+        "rate_method": outcome.rate_method, "estimate_note": outcome.estimate_note,
+        "replay_error": outcome.replay_error, "wall_time_s": outcome.wall_time_s,
+        "screened_path_blocks": outcome.screened, "worker_peak_rss_mib": outcome.worker_peak_rss_mib,
+    }
+    for key, value in attrs.items():
+        g.attrs[key] = value
+    g.create_dataset("sample_t", data=outcome.sample_t)
+    g.create_dataset("nominal_fine_x", data=outcome.nominal_fine_x)
+    g.create_dataset("sample_paths", data=outcome.sample_paths.astype(np.float32),
+                     compression="gzip", compression_opts=1, shuffle=True)
+    g.create_dataset("path_costs_sample", data=outcome.path_costs_sample)
+    g.create_dataset("running_cost_mean", data=outcome.running_cost_mean)
+    g.create_dataset("running_cost_std", data=outcome.running_cost_std)
+    g.create_dataset("running_cost_nominal", data=outcome.running_cost_nominal)
+    g.create_dataset("first_collision_times", data=outcome.first_collision_times)
+    g.create_dataset("terminal_deviation_mean", data=outcome.terminal_deviation_mean)
+    g.create_dataset("terminal_deviation_cov", data=outcome.terminal_deviation_cov)
+
+
+def write_validation(path: str | Path, outcome: ValidationOutcome) -> None:
+    """Append ``/validation`` to a result file atomically (an interrupted write leaves it as it was)."""
+    update_file(Path(path), lambda f: write_group(f, outcome))
+
+
+def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
+                  progress: bool = False) -> ValidationOutcome:
+    """Run the validation and write ``/validation`` into the result file."""
+    outcome = run_validation(path, options, progress)
+    write_validation(path, outcome)
+    return outcome
+
+
+def exit_code(outcome: ValidationOutcome) -> int:
+    """0, or :data:`EXIT_VIOLATED` when the collision or tube-exit probability is shown to exceed δ."""
+    return EXIT_VIOLATED if outcome.violated else 0
+
+
+# ----------------------------------------------------------------------- report
+def _verdict_line(label: str, s: BinomialSummary, delta: float, rate_note: str) -> str:
+    if s.verdict == stats.CERTIFIED:
+        text = (f"CERTIFIED: P({label}) < delta = {delta:g} with 95 % confidence "
+                f"(upper bound {s.cp_upper:.3g})")
+    elif s.verdict == stats.VIOLATED:
+        text = (f"VIOLATED: P({label}) is ABOVE delta = {delta:g} with 95 % confidence "
+                f"(lower bound {s.cp_low:.3g} > {delta:g}); the plan does NOT meet its chance constraint")
+    else:
+        needed = stats.paths_to_certify(delta)
+        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not certified "
+                f"(upper bound {s.cp_upper:.3g} >= {delta:g}"
+                + (f"; at least {needed} paths are needed" if s.paths < needed else "") + ")")
+    return text + rate_note
+
+
+def report_lines(o: ValidationOutcome) -> list[str]:
+    """Human-readable summary of a validation (stdout)."""
+    if o.rate_certified:
+        rate_note = ""
+    else:
+        how = "a sampled (not certified) contraction rate" if o.rate_method == "sampled" else \
+            "a declared (unchecked) contraction rate"
+        rate_note = f"; Monte-Carlo ESTIMATE, and the tube rests on {how}"
+    sampler = ("exact Ornstein-Uhlenbeck deviation (linear closed loop)" if o.sampler == mc.EXACT_OU
+               else "Euler-Maruyama")
+    c, e = o.collisions, o.tube_exits
+    lines = [
+        f"validation      {o.path} ({o.name}): {o.paths} paths ({o.paths_note}), seed {o.seed}, "
+        f"{o.workers} worker(s), {o.wall_time_s:.1f} s",
+        f"sampler         {sampler}, step h = {o.step:.6g} s ({o.substeps} substeps per control interval, "
+        f"{o.sample_t.size} grid times); replay of the plan within {o.replay_error:.2g} of the stored states",
+        f"collisions      {c.count} / {c.paths} paths (rate {c.rate:.3g}) hit an obstacle or left the workspace; "
+        f"95 % Clopper-Pearson bounds (one-sided) [{c.cp_low:.3g}, {c.cp_upper:.3g}]",
+        f"verdict         {_verdict_line('collision', c, o.delta, rate_note)}",
+    ]
+    if c.count:
+        t = o.first_collision_times
+        lines.append(f"first contact   earliest {t.min():.4g} s, median {np.median(t):.4g} s, latest {t.max():.4g} s")
+    lines += [
+        f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) left the tube ||X - x||_P <= r_P(t); "
+        f"95 % bounds (one-sided) [{e.cp_low:.3g}, {e.cp_upper:.3g}]",
+        f"tube verdict    {_verdict_line('tube exit', e, o.delta, rate_note)}",
+        f"cost            E[J_s] = {o.cost.mean:.6g}, 95 % CI [{o.cost.low:.6g}, {o.cost.high:.6g}] (Monte Carlo); "
+        f"J_d = {o.cost_deterministic:.6g} (stored), {o.cost_deterministic_fine:.6g} (fine grid)",
+    ]
+    gap_low, gap_high = o.cost.low - o.cost_deterministic_fine, o.cost.high - o.cost_deterministic_fine
+    if math.isnan(o.cost_gap_bound):
+        lines.append("cost gap bound  not applicable (Theorem 2 needs Lipschitz costs; the quadratic cost is not)")
+    else:
+        status = "within" if gap_low <= o.cost_gap_bound else "ABOVE (check the model)"
+        lines.append(f"cost gap        E[J_s] - J_d = {o.cost.mean - o.cost_deterministic_fine:.4g} "
+                     f"[{gap_low:.4g}, {gap_high:.4g}], {status} the Corollary 1 bound {o.cost_gap_bound:.4g} "
+                     f"(c = {o.gap_rate:+.4g} 1/s)")
+    if o.replay_error > REPLAY_TOLERANCE * max(1.0, float(np.abs(o.nominal_fine_x).max())):
+        lines.append(f"WARNING         the stored node states differ from the replayed plan by up to "
+                     f"{o.replay_error:.3g}: the plan's discretisation is coarse or the solve did not converge")
+    lines.append(f"note            {o.estimate_note}")
+    return lines
