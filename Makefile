@@ -1,4 +1,4 @@
-# Quick start: `make demo` (install, solve, validate and plot the default scenario)
+# Quick start: `make demo` (install, then solve, validate and plot the default scenario)
 # and `make test` (install, run the test suite). Both work on a fresh machine.
 PYTHON ?= python3
 VENV := .venv
@@ -20,12 +20,17 @@ install: $(STAMP)
 demo: $(STAMP)
 	@mkdir -p $(RESULTS)
 	$(BIN)/erosion solve $(SCENARIO) -o $(RESULTS)/demo.h5 --overwrite
+	$(BIN)/erosion validate $(RESULTS)/demo.h5
+	$(BIN)/erosion plot $(RESULTS)/demo.h5 -o figures/demo --overwrite
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py
+
+reproduce: $(STAMP)
+	$(BIN)/python bench/reproduce.py
 
 clean:
 	rm -rf $(VENV) $(RESULTS) .pytest_cache

@@ -1,0 +1,145 @@
+"""Reproduce the paper's two case studies end to end (``make reproduce``).
+
+For the 3-D double integrator and the unicycle this solves the scenario,
+validates the plan by Monte Carlo and draws the figures, each step through the
+``erosion`` command line, then prints one markdown table read back from the
+result files and writes it to ``results/reproduce.md``.
+
+Usage::
+
+    python bench/reproduce.py [--paths-di N] [--paths-uni N] [--workers W]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+FIGURES = ROOT / "figures"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case study: its scenario file, short name and number of Monte-Carlo paths."""
+
+    name: str
+    scenario: Path
+    paths: int
+
+
+def erosion(*args: str, accept: tuple[int, ...] = (0,)) -> float:
+    """Run one ``erosion`` command, echo its output and return how long it took (s).
+
+    Parameters
+    ----------
+    *args : str
+        The command and its arguments, e.g. ``"solve", "scenario.yaml", ...``.
+    accept : tuple of int
+        Exit codes that count as success.
+
+    Raises
+    ------
+    SystemExit
+        With the command's exit code when it is not accepted.
+    """
+    command = [sys.executable, "-m", "erosion_cli.cli", *args]
+    print("$ erosion " + " ".join(args), flush=True)
+    start = time.perf_counter()
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    for stream in (done.stdout, done.stderr):
+        if stream.strip():
+            print("  " + stream.strip().replace("\n", "\n  "), flush=True)
+    if done.returncode not in accept:
+        print(f"reproduce: `erosion {args[0]}` failed with exit code {done.returncode}", file=sys.stderr)
+        raise SystemExit(done.returncode)
+    return elapsed
+
+
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str]:
+    """One table row read from a solved and validated result file."""
+    with h5py.File(result, "r") as f:
+        con, v = f["contraction"].attrs, f["validation"].attrs
+        how = "certified (LMI)" if bool(con["certified"]) else (
+            "sampled estimate" if _text(con["method"]) == "sampled" else "declared, not checked")
+        return [
+            _text(f.attrs["name"]),
+            f"{float(con['rate']):+.4f} 1/s",
+            how,
+            f"{float(np.max(f['tube/erosion'][()])):.4f}",
+            f"{float(f['solver'].attrs['objective']):.4f}",
+            f"{float(v['cost_mean']):.4f} [{float(v['cost_ci_low']):.4f}, {float(v['cost_ci_high']):.4f}]",
+            f"{int(v['collisions'])} / {int(v['paths'])}",
+            f"{float(v['collision_cp_upper']):.2e}",
+            _text(v["verdict"]),
+            *(f"{timings[step]:.1f}" for step in ("solve", "validate", "plot")),
+        ]
+
+
+HEADER = ["scenario", "contraction rate c", "obtained by", "max erosion", "J_d",
+          "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound", "verdict (Monte Carlo)",
+          "solve (s)", "validate (s)", "plot (s)"]
+
+
+def markdown(rows: list[list[str]]) -> str:
+    """A markdown table of the rows under :data:`HEADER`."""
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "|".join("---" for _ in HEADER) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def run(case: Case, workers: int | None) -> list[str]:
+    """Solve, validate and plot one case; return its table row."""
+    result = RESULTS / f"{case.name}.h5"
+    timings = {
+        "solve": erosion("solve", str(case.scenario.relative_to(ROOT)), "-o", str(result.relative_to(ROOT)),
+                         "--overwrite"),
+        # Exit code 4 (the Monte Carlo shows a violation) still writes /validation: report it in the table.
+        "validate": erosion("validate", str(result.relative_to(ROOT)), "-n", str(case.paths),
+                            *(("--workers", str(workers)) if workers else ()), accept=(0, 4)),
+        "plot": erosion("plot", str(result.relative_to(ROOT)), "-o", str((FIGURES / case.name).relative_to(ROOT)),
+                        "--pdf", "--overwrite"),
+    }
+    return summary_row(case, result, timings)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the options, run both cases and write the summary table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--paths-di", type=int, default=100_000,
+                        help="Monte-Carlo paths for the double integrator (default 1e5, as in the paper).")
+    parser.add_argument("--paths-uni", type=int, default=100_000,
+                        help="Monte-Carlo paths for the unicycle (default 1e5; the paper used 1e4).")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="Worker processes of `erosion validate` (its default when omitted).")
+    args = parser.parse_args(argv)
+    cases = [
+        Case("double_integrator_3d", ROOT / "scenarios" / "double_integrator_3d.yaml", args.paths_di),
+        Case("unicycle", ROOT / "scenarios" / "unicycle.yaml", args.paths_uni),
+    ]
+    RESULTS.mkdir(exist_ok=True)
+    rows = [run(case, args.workers) for case in cases]
+    table = markdown(rows)
+    (RESULTS / "reproduce.md").write_text(table)
+    print()
+    print(table, end="")
+    print(f"\nwritten {(RESULTS / 'reproduce.md').relative_to(ROOT)}; figures in "
+          f"{', '.join(str((FIGURES / c.name).relative_to(ROOT)) for c in cases)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
