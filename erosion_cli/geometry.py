@@ -5,20 +5,21 @@ optimiser keeps the nominal state at a distance of at least the erosion depth
 ``d_k`` from every obstacle at every node:
 
 * sphere with centre a and radius ρ: ``‖z − a‖² ≥ (ρ + d)²`` (exact);
-* box ``{z : lower ≤ z ≤ upper}``, written ``G z ≤ h``: ``dist(z, box) ≥ d`` holds
-  iff some ``λ ≥ 0`` has ``‖Gᵀλ‖ ≤ 1`` and ``λᵀ(G z − h) ≥ d`` (the dual
-  distance formulation, exact, one λ per node);
+* polytope ``{z : G z ≤ h}`` (a box is one): ``dist(z, O) ≥ d`` holds iff some
+  ``λ ≥ 0`` has ``‖Gᵀλ‖ ≤ 1`` and ``λᵀ(G z − h) ≥ d`` (the dual distance
+  formulation, exact, one λ per node);
 * workspace box: ``lower + d ≤ z ≤ upper − d``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import casadi as ca
 import numpy as np
 
-from .scenario import BoxObstacle, Scenario, SphereObstacle
+from .scenario import BoxObstacle, PolytopeObstacle, Scenario, SphereObstacle
 
 
 @dataclass(frozen=True)
@@ -45,9 +46,106 @@ class Sphere:
         return {"center": self.center, "radius": self.radius}
 
 
+def dual_guess(G: np.ndarray, h: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """A feasible λ (m, k) of the dual distance formulation for points z (d, k).
+
+    The unit multiplier ``e_i / ‖G_i‖`` of the face whose hyperplane is farthest
+    from each point; it satisfies ``λ ≥ 0`` and ``‖Gᵀλ‖ = 1``.
+    """
+    norms = np.linalg.norm(G, axis=1)
+    face = np.argmax((G @ z - h[:, None]) / norms[:, None], axis=0)
+    lam = np.zeros((G.shape[0], z.shape[1]))
+    lam[face, np.arange(z.shape[1])] = 1.0 / norms[face]
+    return lam
+
+
+def add_dual_distance_constraints(opti: ca.Opti, G: np.ndarray, h: np.ndarray, Z: ca.MX, depth: ca.MX) -> ca.MX:
+    """``dist(z_k, {z : G z ≤ h}) ≥ d_k`` for every column of Z (d, N+1), exactly.
+
+    By duality, the distance of z to the polytope is ``max λᵀ(G z − h)`` over
+    ``λ ≥ 0, ‖Gᵀλ‖ ≤ 1``; so the constraint holds iff some such λ has
+    ``λᵀ(G z − h) ≥ d``. One λ (m, N+1) variable per node; it is returned for
+    warm starts.
+    """
+    lam = opti.variable(G.shape[0], Z.shape[1])
+    opti.subject_to(ca.vec(lam) >= 0)
+    normal = ca.mtimes(ca.DM(G.T), lam)
+    opti.subject_to(ca.sum1(normal * normal) <= 1)
+    slack = ca.mtimes(ca.DM(G), Z) - ca.repmat(ca.DM(h), 1, Z.shape[1])
+    opti.subject_to(ca.sum1(lam * slack) >= depth)
+    return lam
+
+
+def _face_sets(G: np.ndarray) -> list[tuple[int, ...]]:
+    """Sets of at most d linearly independent rows of G (m, d): the candidate active sets."""
+    m, d = G.shape
+    return [a for size in range(1, d + 1) for a in combinations(range(m), size)
+            if np.linalg.matrix_rank(G[list(a)]) == size]
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """A convex polytope ``{z : G z ≤ h}`` in coordinates ``axes`` (state indices).
+
+    Attributes
+    ----------
+    G : ndarray, shape (m, d)
+    h : ndarray, shape (m,)
+    """
+
+    name: str
+    axes: tuple[int, ...]
+    G: np.ndarray
+    h: np.ndarray
+    shape = "polytope"
+
+    def halfspaces(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, h)``."""
+        return self.G, self.h
+
+    def distance(self, z: np.ndarray) -> np.ndarray:
+        """Signed Euclidean distance of points z (d, k): negative inside (minus the depth).
+
+        Inside, the depth is ``min_i (h_i − G_i z)/‖G_i‖``. Outside, the nearest
+        point lies on a face of some dimension, the affine set where at most d
+        independent constraints are active: every such set is tried (projection
+        of z onto it), and the nearest feasible projection is the distance.
+        """
+        G, h = self.G, self.h
+        norms = np.linalg.norm(G, axis=1)
+        signed = np.max((G @ z - h[:, None]) / norms[:, None], axis=0)
+        outside = signed > 0
+        if not outside.any():
+            return signed
+        zo = z[:, outside]
+        best = np.full(zo.shape[1], np.inf)
+        tol = 1e-9 * max(1.0, float(np.abs(h).max()))
+        for active in _face_sets(G):
+            Ga = G[list(active)]
+            y = zo - Ga.T @ np.linalg.solve(Ga @ Ga.T, Ga @ zo - h[list(active), None])
+            feasible = np.all(G @ y <= h[:, None] + tol, axis=0)
+            dist = np.linalg.norm(zo - y, axis=0)
+            best = np.where(feasible & (dist < best), dist, best)
+        out = signed.copy()
+        out[outside] = best
+        return out
+
+    def dual_guess(self, z: np.ndarray) -> np.ndarray:
+        """Initial multipliers (m, k) for points z (d, k)."""
+        return dual_guess(self.G, self.h, z)
+
+    def add_constraints(self, opti: ca.Opti, Z: ca.MX, depth: ca.MX) -> ca.MX:
+        """Exact dual distance constraints for every column of Z; returns the λ variable."""
+        return add_dual_distance_constraints(opti, self.G, self.h, Z, depth)
+
+    def attributes(self) -> dict:
+        """HDF5 attributes."""
+        return {"G": self.G, "h": self.h}
+
+
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box in coordinates ``axes`` (state indices)."""
+    """An axis-aligned box in coordinates ``axes`` (state indices): a polytope with exact distance."""
 
     name: str
     axes: tuple[int, ...]
@@ -70,41 +168,19 @@ class Box:
         return G, np.concatenate([self.upper, -self.lower])
 
     def dual_guess(self, z: np.ndarray) -> np.ndarray:
-        """A feasible-looking λ (2d, k) for points z (d, k): the outward unit normal split by sign."""
-        G, h = self.halfspaces()
-        below = self.lower[:, None] - z
-        above = z - self.upper[:, None]
-        w = np.maximum(above, 0.0) - np.maximum(below, 0.0)
-        norm = np.linalg.norm(w, axis=0)
-        inside = norm == 0
-        if inside.any():
-            # Inside: push out through the nearest face.
-            slack = h[:, None] - G @ z[:, inside]
-            face = np.argmin(slack, axis=0)
-            lam_in = np.zeros((G.shape[0], int(inside.sum())))
-            lam_in[face, np.arange(face.size)] = 1.0
-        lam = np.vstack([np.maximum(w, 0.0), np.maximum(-w, 0.0)]) / np.where(norm > 0, norm, 1.0)
-        if inside.any():
-            lam[:, inside] = lam_in
-        return lam
+        """Initial multipliers (2d, k) for points z (d, k)."""
+        return dual_guess(*self.halfspaces(), z)
 
     def add_constraints(self, opti: ca.Opti, Z: ca.MX, depth: ca.MX) -> ca.MX:
-        """Dual distance constraints for every column of Z (d, N+1); returns the λ variable."""
-        G, h = self.halfspaces()
-        lam = opti.variable(G.shape[0], Z.shape[1])
-        opti.subject_to(ca.vec(lam) >= 0)
-        normal = ca.mtimes(ca.DM(G.T), lam)
-        opti.subject_to(ca.sum1(normal * normal) <= 1)
-        slack = ca.mtimes(ca.DM(G), Z) - ca.repmat(ca.DM(h), 1, Z.shape[1])
-        opti.subject_to(ca.sum1(lam * slack) >= depth)
-        return lam
+        """Exact dual distance constraints for every column of Z; returns the λ variable."""
+        return add_dual_distance_constraints(opti, *self.halfspaces(), Z, depth)
 
     def attributes(self) -> dict:
         """HDF5 attributes."""
         return {"lower": self.lower, "upper": self.upper}
 
 
-Obstacle = Sphere | Box
+Obstacle = Sphere | Box | Polytope
 
 
 @dataclass(frozen=True)
@@ -137,6 +213,8 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
             out.append(Sphere(o.name, axes, np.asarray(o.center, float), float(o.radius)))
         elif isinstance(o, BoxObstacle):
             out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float)))
+        elif isinstance(o, PolytopeObstacle):
+            out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float)))
     return out
 
 

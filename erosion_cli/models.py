@@ -20,8 +20,11 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from .expressions import Expression, compile_program, parse
 from .scenario import (
     DoubleIntegratorModel,
+    ExpressionFeedback,
+    ExpressionModel,
     LinearFeedback,
     LinearModel,
     Scenario,
@@ -32,10 +35,35 @@ from .scenario import (
 
 
 class NumpyOps:
-    """Math namespace for vectorised numpy evaluation (columns are samples)."""
+    """Math namespace for vectorised numpy evaluation (columns are samples).
+
+    Besides ``stack`` and ``matmul`` it provides every function of
+    :data:`erosion_cli.expressions.FUNCTIONS` (elementwise) and ``power``.
+    """
 
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
+    tan = staticmethod(np.tan)
+    asin = staticmethod(np.arcsin)
+    acos = staticmethod(np.arccos)
+    atan = staticmethod(np.arctan)
+    sinh = staticmethod(np.sinh)
+    cosh = staticmethod(np.cosh)
+    tanh = staticmethod(np.tanh)
+    exp = staticmethod(np.exp)
+    log = staticmethod(np.log)
+    sqrt = staticmethod(np.sqrt)
+    abs = staticmethod(np.abs)
+    atan2 = staticmethod(np.arctan2)
+    min = staticmethod(np.minimum)
+    max = staticmethod(np.maximum)
+    power = staticmethod(np.power)
+    constant = staticmethod(np.float64)
+
+    @staticmethod
+    def broadcast(value: Any, like: np.ndarray) -> np.ndarray:
+        """``value`` (a scalar or an array) broadcast to the shape of ``like``."""
+        return np.broadcast_to(value, np.shape(like))
 
     @staticmethod
     def stack(rows: list) -> np.ndarray:
@@ -49,10 +77,35 @@ class NumpyOps:
 
 
 class CasadiOps:
-    """Math namespace producing CasADi symbolic expressions."""
+    """Math namespace producing CasADi symbolic expressions (SX or MX alike).
+
+    Provides the same functions as :class:`NumpyOps`; ``abs``, ``min`` and
+    ``max`` are CasADi's ``fabs``, ``fmin`` and ``fmax``.
+    """
 
     sin = staticmethod(ca.sin)
     cos = staticmethod(ca.cos)
+    tan = staticmethod(ca.tan)
+    asin = staticmethod(ca.asin)
+    acos = staticmethod(ca.acos)
+    atan = staticmethod(ca.atan)
+    sinh = staticmethod(ca.sinh)
+    cosh = staticmethod(ca.cosh)
+    tanh = staticmethod(ca.tanh)
+    exp = staticmethod(ca.exp)
+    log = staticmethod(ca.log)
+    sqrt = staticmethod(ca.sqrt)
+    abs = staticmethod(ca.fabs)
+    atan2 = staticmethod(ca.atan2)
+    min = staticmethod(ca.fmin)
+    max = staticmethod(ca.fmax)
+    power = staticmethod(ca.power)
+    constant = staticmethod(ca.DM)
+
+    @staticmethod
+    def broadcast(value: Any, like: Any) -> Any:
+        """``value`` as an expression of the type of ``like`` (a constant ``DM`` becomes SX or MX)."""
+        return value + 0 * like if isinstance(value, (ca.DM, float, int)) else value
 
     @staticmethod
     def stack(rows: list) -> Any:
@@ -75,9 +128,9 @@ class ClosedLoop:
     Attributes
     ----------
     model : str
-        Name of the open-loop model (``double_integrator``, ``unicycle``, ``linear``).
+        Name of the open-loop model (``double_integrator``, ``unicycle``, ``linear``, ``expression``).
     feedback : str
-        Name of the feedback law (``linear``, ``unicycle_tracking``, ``none``).
+        Name of the feedback law (``linear``, ``unicycle_tracking``, ``expression``, ``none``).
     state_names, input_names : tuple of str
         Names of the n states and the p feed-forward inputs.
     uses_reference : bool
@@ -171,6 +224,120 @@ def _unicycle_drift(gains: tuple[float, float, float] | None) -> Drift:
     return drift
 
 
+def _expression_drift(
+    states: tuple[str, ...],
+    inputs: tuple[str, ...],
+    dynamics: tuple[Expression, ...],
+    law: tuple[Expression, ...] | None,
+    K: np.ndarray | None,
+    parameters: dict[str, float],
+) -> Drift:
+    """Drift of an expression model under an expression, a linear or no feedback law.
+
+    The applied input ``w`` is the law's value (expression feedback), ``u + K (x − r)``
+    (linear feedback) or ``u``; the dynamics are evaluated at ``(x, w)``. An
+    expression law is substituted into the dynamics and both are compiled into
+    one program, so subexpressions they share are computed once.
+
+    Parameters
+    ----------
+    states, inputs : tuple of str
+    dynamics : tuple of Expression
+        One per state, in state order.
+    law : tuple of Expression or None
+        One per input, in input order, for expression feedback.
+    K : ndarray, shape (p, n), or None
+        Gain of linear feedback.
+    parameters : dict
+        Values of the model's and the law's parameters.
+    """
+    substitutions = dict(zip(inputs, (e.tree for e in law))) if law is not None else {}
+    program = compile_program([e.tree for e in dynamics], substitutions)
+
+    def drift(x: Any, u: Any, r: Any, ops: Any) -> Any:
+        env = {name: ops.constant(value) for name, value in parameters.items()}
+        env.update((name, x[i]) for i, name in enumerate(states))
+        if law is not None:
+            env.update((name, u[j]) for j, name in enumerate(inputs))
+            env.update((f"ref_{name}", r[i]) for i, name in enumerate(states))
+        elif K is not None:
+            correction = ops.matmul(K, x - r)
+            env.update((name, u[j] + correction[j]) for j, name in enumerate(inputs))
+        else:
+            env.update((name, u[j]) for j, name in enumerate(inputs))
+        return ops.stack([ops.broadcast(value, x[0]) for value in program.run(env, ops)])
+
+    return drift
+
+
+def _linear_part(drift: Drift, n: int, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(A_cl, B_u, B_r)`` when the drift is exactly linear, ``f = A_cl x + B_u u + B_r r``, else None.
+
+    Exact symbolic test: the CasADi Jacobian with respect to ``(x, u, r)`` must
+    not depend on them and the drift must vanish at zero.
+    """
+    x, u, r = ca.SX.sym("x", n), ca.SX.sym("u", p), ca.SX.sym("r", n)
+    z = ca.vertcat(x, u, r)
+    f = drift(x, u, r, CasadiOps)
+    J = ca.jacobian(f, z)
+    if ca.depends_on(J, z):
+        return None
+    f0, J0 = ca.Function("affine", [x, u, r], [f, J])(np.zeros(n), np.zeros(p), np.zeros(n))
+    J0 = np.asarray(J0, float).reshape(n, 2 * n + p)
+    if not (np.all(np.isfinite(J0)) and np.all(np.asarray(f0, float) == 0.0)):
+        return None
+    return J0[:, :n], J0[:, n:n + p], J0[:, n + p:]
+
+
+def _expression_loop(
+    feedback: str,
+    state_names: tuple[str, ...],
+    input_names: tuple[str, ...],
+    noise: np.ndarray,
+    params: dict,
+) -> ClosedLoop:
+    """Closed loop of an expression model (see :func:`make_closed_loop` for ``params``).
+
+    The loop's ``parameters`` are stored in one canonical form (tuples of
+    strings and of floats, ``K`` an array) whether they come from a scenario
+    or from a result file, so a rebuilt loop writes the same attributes.
+    """
+    canonical: dict = {"dynamics": _texts(params["dynamics"])}
+    for key in ("model", "feedback"):
+        names = _texts(params.get(f"{key}_parameter_names", ()))
+        if names and (key == "model" or feedback == "expression"):
+            canonical[f"{key}_parameter_names"] = names
+            canonical[f"{key}_parameter_values"] = tuple(float(v) for v in params[f"{key}_parameter_values"])
+    model_parameters = dict(zip(canonical.get("model_parameter_names", ()), canonical.get("model_parameter_values", ())))
+    allowed = [*state_names, *input_names, *model_parameters]
+    dynamics = tuple(parse(text, allowed) for text in canonical["dynamics"])
+    law, K, feedback_parameters, uses_reference = None, None, {}, False
+    if feedback == "expression":
+        canonical["law"] = _texts(params["law"])
+        feedback_parameters = dict(zip(canonical.get("feedback_parameter_names", ()),
+                                       canonical.get("feedback_parameter_values", ())))
+        references = [f"ref_{name}" for name in state_names]
+        law = tuple(parse(text, [*allowed, *references, *feedback_parameters]) for text in canonical["law"])
+        uses_reference = any(e.names & set(references) for e in law)
+    elif feedback == "linear":
+        K = canonical["K"] = np.asarray(params["K"], dtype=float)
+        uses_reference = True
+    elif feedback != "none":
+        raise ValueError(f"an expression model does not support feedback {feedback!r}")
+    if len(dynamics) != len(state_names) or (law is not None and len(law) != len(input_names)):
+        raise ValueError("an expression model needs one expression per state and one law per input")
+    drift = _expression_drift(state_names, input_names, dynamics, law, K, {**model_parameters, **feedback_parameters})
+    linear = _linear_part(drift, len(state_names), len(input_names))
+    A_cl, B_u, B_r = linear if linear is not None else (None, None, None)
+    return ClosedLoop("expression", feedback, state_names, input_names, uses_reference, noise, drift,
+                      A_cl=A_cl, B_u=B_u, B_r=B_r, parameters=canonical)
+
+
+def _texts(values: Any) -> tuple[str, ...]:
+    """Strings from a sequence of ``str`` or ``bytes`` (as read back from HDF5)."""
+    return tuple(v.decode() if isinstance(v, bytes) else str(v) for v in values)
+
+
 def open_loop_matrices(model: DoubleIntegratorModel | LinearModel) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of a linear open-loop model."""
     if isinstance(model, DoubleIntegratorModel):
@@ -198,16 +365,35 @@ def make_closed_loop(
 
     Parameters
     ----------
-    model : {'double_integrator', 'linear', 'unicycle'}
-    feedback : {'linear', 'unicycle_tracking', 'none'}
+    model : {'double_integrator', 'linear', 'unicycle', 'expression'}
+    feedback : {'linear', 'unicycle_tracking', 'expression', 'none'}
     state_names, input_names : tuple of str
     noise : ndarray, shape (n, m)
     parameters : dict
         ``A`` (n, n) and ``B`` (n, p) for linear models, ``K`` (p, n) for linear
-        feedback, ``kx``, ``ky``, ``ktheta`` for the unicycle tracking law.
+        feedback, ``kx``, ``ky``, ``ktheta`` for the unicycle tracking law. For
+        an expression model: ``dynamics`` (n strings, in state order),
+        ``model_parameter_names`` and ``model_parameter_values`` (optional),
+        and for expression feedback ``law`` (p strings, in input order),
+        ``feedback_parameter_names`` and ``feedback_parameter_values`` (optional).
+
+    Raises
+    ------
+    ValueError
+        For an unsupported model/feedback pair.
+    ParseError
+        For an expression that does not parse (a scenario is checked before).
+
+    Notes
+    -----
+    An expression closed loop is linear (``A_cl`` set, LMI and the exact
+    Ornstein–Uhlenbeck sampler available) exactly when its symbolic Jacobian
+    is constant and its drift vanishes at zero; otherwise it is nonlinear.
     """
     n = len(state_names)
     params = dict(parameters)
+    if model == "expression":
+        return _expression_loop(feedback, state_names, input_names, noise, params)
     if model == "unicycle":
         if feedback == "unicycle_tracking":
             gains = (float(params["kx"]), float(params["ky"]), float(params["ktheta"]))
@@ -235,7 +421,19 @@ def build_closed_loop(s: Scenario) -> ClosedLoop:
     states, inputs = model_dimensions(s.model)
     g = noise_matrix(s.noise.g, len(states))
     params: dict = {}
-    if isinstance(s.model, UnicycleModel):
+    if isinstance(s.model, ExpressionModel):
+        params.update(dynamics=tuple(s.model.dynamics[x] for x in states))
+        if s.model.parameters:
+            params.update(model_parameter_names=tuple(s.model.parameters),
+                          model_parameter_values=tuple(s.model.parameters.values()))
+        if isinstance(s.feedback, ExpressionFeedback):
+            params.update(law=tuple(s.feedback.law[w] for w in inputs))
+            if s.feedback.parameters:
+                params.update(feedback_parameter_names=tuple(s.feedback.parameters),
+                              feedback_parameter_values=tuple(s.feedback.parameters.values()))
+        if isinstance(s.feedback, LinearFeedback):
+            params.update(K=np.asarray(s.feedback.K, dtype=float))
+    elif isinstance(s.model, UnicycleModel):
         if isinstance(s.feedback, UnicycleTracking):
             params.update(kx=s.feedback.kx, ky=s.feedback.ky, ktheta=s.feedback.ktheta)
     else:

@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .cost import CostModel
-from .geometry import Box, Obstacle, Workspace
+from .geometry import Box, Obstacle, Polytope, Workspace
 from .integrate import replay, rk4_interval
 from .models import CasadiOps, ClosedLoop
 from .scenario import SampledRate, Scenario
@@ -287,11 +287,11 @@ def solve_ocp(
     depth = opti.parameter(1, N + 1)
     base = node_depth(radius, t)
     guess_x = cost.guess_path(t)  # (n, N+1)
-    duals: list[tuple[Box, ca.MX]] = []
+    duals: list[tuple[Box | Polytope, ca.MX]] = []
     for o in obstacles:
         Z = X[list(o.axes), :]
         lam = o.add_constraints(opti, Z, scales[o.name] * depth)
-        if isinstance(o, Box):
+        if isinstance(o, (Box, Polytope)):
             duals.append((o, lam))
     if workspace is not None:
         workspace.add_constraints(opti, X[list(workspace.axes), :], scales["workspace"] * depth)

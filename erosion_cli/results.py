@@ -24,7 +24,8 @@ from . import __version__
 from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
-from .geometry import Box, Obstacle, Sphere, Workspace
+from .expressions import ParseError
+from .geometry import Box, Obstacle, Polytope, Sphere, Workspace
 from .models import ClosedLoop, make_closed_loop
 from .ocp import DenseCheck, Plan, SolverReport
 from .pipeline import SolveOutcome
@@ -110,7 +111,7 @@ def write_outcome(group: h5py.File, outcome: SolveOutcome) -> None:
         if isinstance(value, np.ndarray):
             cl.create_dataset(key, data=value)
         else:
-            cl.attrs[key] = value
+            _set_attrs(cl, {key: value})  # expression models: tuples of strings become string arrays
     if loop.is_linear:
         cl.create_dataset("A_cl", data=loop.A_cl)
 
@@ -227,6 +228,11 @@ def _strings(value) -> tuple[str, ...]:
     return tuple(v.decode() if isinstance(v, bytes) else str(v) for v in value)
 
 
+def _is_text_array(value) -> bool:
+    """True for an attribute holding an array of strings (an expression model's formulas and names)."""
+    return isinstance(value, np.ndarray) and value.dtype.kind in "OSU"
+
+
 def _scalar(value):
     if isinstance(value, bytes):
         return value.decode()
@@ -270,12 +276,18 @@ def _read(path: Path, f: h5py.File) -> StoredResult:
     nominal, cl, con, tb, cg, sv = (f[k] for k in ("nominal", "closed_loop", "contraction", "tube", "cost", "solver"))
     state_names = _strings(cl.attrs["state_names"])
     input_names = _strings(cl.attrs["input_names"])
-    params: dict = {k: _scalar(v) for k, v in cl.attrs.items() if k not in ("model", "feedback", "state_names", "input_names")}
+    params: dict = {k: _strings(v) if _is_text_array(v) else _scalar(v) for k, v in cl.attrs.items()
+                    if k not in ("model", "feedback", "state_names", "input_names")}
     for key in ("A", "B", "K"):
         if key in cl:
             params[key] = cl[key][()]
-    loop = make_closed_loop(_scalar(cl.attrs["model"]), _scalar(cl.attrs["feedback"]), state_names, input_names,
-                            cl["noise"][()], params)
+    try:
+        loop = make_closed_loop(_scalar(cl.attrs["model"]), _scalar(cl.attrs["feedback"]), state_names, input_names,
+                                cl["noise"][()], params)
+    except ParseError as exc:
+        raise InputError(str(path), f"/closed_loop holds an expression that does not parse: {exc}") from None
+    except ValueError as exc:
+        raise InputError(str(path), f"/closed_loop cannot be rebuilt: {exc}") from None
     plan = Plan(nominal["t"][()], nominal["x"][()], nominal["u"][()], nominal["x_ref"][()])
     details = {k: _scalar(v) for k, v in con.attrs.items() if k not in ("rate", "method", "certified")}
     contraction = Contraction(float(con.attrs["rate"]), _scalar(con.attrs["method"]), con["metric"][()],
@@ -292,6 +304,8 @@ def _read(path: Path, f: h5py.File) -> StoredResult:
             obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
         elif shape == "box":
             obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+        elif shape == "polytope":
+            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
         else:
             raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
         scales[name] = float(og.attrs["erosion_scale"])

@@ -17,19 +17,33 @@ import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     ValidationError,
     field_validator,
 )
+from scipy.optimize import linprog
 
 from .errors import InputError
+from .expressions import ParseError, name_problem, parse
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 UnitInterval = Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
 Matrix = list[list[FiniteFloat]]
+
+
+def _number_as_text(value: object) -> object:
+    """Let a plain YAML number (``0``, ``1.5``) stand for the expression of that number."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return repr(float(value))
+    return value
+
+
+#: The text of an arithmetic expression (see :mod:`erosion_cli.expressions`); a number is accepted.
+ExpressionText = Annotated[str, BeforeValidator(_number_as_text)]
 
 
 class Strict(BaseModel):
@@ -63,8 +77,22 @@ class LinearModel(Strict):
     inputs: list[str] | None = None
 
 
+class ExpressionModel(Strict):
+    """A model given by one expression per state derivative.
+
+    ``dynamics`` maps every state name to the expression of its derivative in
+    the states, the applied inputs (by their names) and the ``parameters``.
+    """
+
+    type: Literal["expression"]
+    states: Annotated[list[str], Field(min_length=1)]
+    inputs: Annotated[list[str], Field(min_length=1)]
+    parameters: dict[str, FiniteFloat] = {}
+    dynamics: dict[str, ExpressionText]
+
+
 ModelSpec = Annotated[
-    Union[DoubleIntegratorModel, UnicycleModel, LinearModel], Field(discriminator="type")
+    Union[DoubleIntegratorModel, UnicycleModel, LinearModel, ExpressionModel], Field(discriminator="type")
 ]
 
 
@@ -91,8 +119,21 @@ class NoFeedback(Strict):
     type: Literal["none"]
 
 
+class ExpressionFeedback(Strict):
+    """A feedback law given by one expression per input, for an expression model.
+
+    ``law`` maps every input name to the applied input, an expression in the
+    states, the feed-forward inputs (by their names), the references
+    ``ref_<state>``, the model's parameters and the law's own ``parameters``.
+    """
+
+    type: Literal["expression"]
+    law: dict[str, ExpressionText]
+    parameters: dict[str, FiniteFloat] = {}
+
+
 FeedbackSpec = Annotated[
-    Union[LinearFeedback, UnicycleTracking, NoFeedback], Field(discriminator="type")
+    Union[LinearFeedback, UnicycleTracking, NoFeedback, ExpressionFeedback], Field(discriminator="type")
 ]
 
 
@@ -156,7 +197,17 @@ class BoxObstacle(Strict):
     upper: list[FiniteFloat]
 
 
-ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle], Field(discriminator="shape")]
+class PolytopeObstacle(Strict):
+    """A bounded convex polytope ``{z : G z ≤ h}`` in the named state coordinates."""
+
+    name: str
+    shape: Literal["polytope"]
+    axes: list[str]
+    G: Matrix
+    h: list[FiniteFloat]
+
+
+ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle, PolytopeObstacle], Field(discriminator="shape")]
 
 
 class Workspace(Strict):
@@ -313,8 +364,8 @@ def format_loc(loc: tuple, tags: frozenset[str] = frozenset()) -> str:
 
 _TAGS = frozenset(
     {
-        "double_integrator", "unicycle", "linear", "unicycle_tracking", "none",
-        "sphere", "box", "lmi", "sampled", "declared",
+        "double_integrator", "unicycle", "linear", "unicycle_tracking", "none", "expression",
+        "sphere", "box", "polytope", "lmi", "sampled", "declared",
         # pydantic's names for union members of plain types
         "float", "list[float]", "list[list[float]]", "list[nullable[float]]",
         "nullable[float]", "str", "list[str]", "list[literal['equality','cost','free']]",
@@ -455,7 +506,9 @@ def load_scenario(path: str | Path) -> tuple[Scenario, str]:
 
 
 # ----------------------------------------------------------------- dimension checks
-def model_dimensions(model: DoubleIntegratorModel | UnicycleModel | LinearModel) -> tuple[list[str], list[str]]:
+def model_dimensions(
+    model: DoubleIntegratorModel | UnicycleModel | LinearModel | ExpressionModel,
+) -> tuple[list[str], list[str]]:
     """State and input names of a model specification (before it is built)."""
     if isinstance(model, DoubleIntegratorModel):
         letters = "xyz" if model.axes <= 3 else None
@@ -465,6 +518,8 @@ def model_dimensions(model: DoubleIntegratorModel | UnicycleModel | LinearModel)
         return pos + vel, inp
     if isinstance(model, UnicycleModel):
         return ["px", "py", "theta"], ["v", "omega"]
+    if isinstance(model, ExpressionModel):
+        return list(model.states), list(model.inputs)
     n = len(model.A)
     p = len(model.B[0]) if model.B and model.B[0] else 0
     states = model.states or [f"x{i + 1}" for i in range(n)]
@@ -479,6 +534,30 @@ def _matrix_problem(value: list, rows: int, cols: int, what: str) -> str | None:
         found = f"{arr_rows} rows of lengths {sorted(widths)}" if arr_rows else "an empty matrix"
         return f"expected a {rows}x{cols} matrix ({what}), found {found}"
     return None
+
+
+def _polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tuple, str]]:
+    """Shape, boundedness and a non-empty interior of ``{z : G z ≤ h}``."""
+    m = len(o.G)
+    if (p := _matrix_problem(o.G, m, d, f"one row per face, one column per axis ({d})")) or m == 0:
+        return [(loc + ("G",), p or "expected at least one face")]
+    if len(o.h) != m:
+        return [(loc + ("h",), f"expected {m} values (one per row of G), found {len(o.h)}")]
+    G, h = np.asarray(o.G, float), np.asarray(o.h, float)
+    norms = np.linalg.norm(G, axis=1)
+    if np.any(norms == 0):
+        return [(loc + ("G", int(np.argmin(norms))), "a face normal is zero")]
+    # Chebyshev ball: max s with G z + s ‖G_i‖ ≤ h; s > 0 means a non-empty interior.
+    res = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[G, norms], b_ub=h,
+                  bounds=[(None, None)] * d + [(None, 1e9)], method="highs")
+    if res.status != 0 or -res.fun <= 1e-12:
+        return [(loc + ("h",), "the polytope {z : G z <= h} is empty or has no interior")]
+    for i in range(d):
+        for sign in (1.0, -1.0):
+            ray = linprog(-sign * np.eye(d)[i], A_ub=G, b_ub=h, bounds=[(None, None)] * d, method="highs")
+            if ray.status == 3:
+                return [(loc + ("G",), f"the polytope is unbounded along {o.axes[i]}; expected a bounded obstacle")]
+    return []
 
 
 def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
@@ -514,6 +593,7 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
         out.append((("model", "states"), "state names must be unique"))
 
     fb = s.feedback
+    out += _expression_problems(m, fb)
     if isinstance(fb, LinearFeedback):
         if (q := _matrix_problem(fb.K, p, n, f"K maps the {n} states to the {p} inputs")):
             out.append((("feedback", "K"), q))
@@ -569,6 +649,8 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
         if isinstance(o, SphereObstacle):
             if len(o.center) != d:
                 out.append((loc + ("center",), f"expected {d} values (one per axis), found {len(o.center)}"))
+        elif isinstance(o, PolytopeObstacle):
+            out.extend(_polytope_problems(loc, o, d))
         else:
             for key in ("lower", "upper"):
                 if len(getattr(o, key)) != d:
@@ -609,5 +691,75 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
                 out.append((("tube", "rate", "metric"), "expected a symmetric positive definite matrix"))
     if isinstance(rate, LmiRate) and isinstance(m, UnicycleModel):
         out.append((("tube", "rate", "method"), "lmi needs a linear closed loop; use 'sampled' or 'declared' for the unicycle"))
+    if isinstance(rate, LmiRate) and isinstance(m, ExpressionModel) and not out:
+        from .models import build_closed_loop  # deferred: models imports this module
+
+        if not build_closed_loop(s).is_linear:
+            out.append((("tube", "rate", "method"),
+                        "lmi needs a linear closed loop, and this expression model's closed-loop drift is not "
+                        "linear in the states, inputs and references (its Jacobian is not constant, or the drift "
+                        "is not zero at zero); use 'sampled' or 'declared'"))
+    return out
+
+
+def _expression_problems(m: ModelSpec, fb: FeedbackSpec) -> list[tuple[tuple, str]]:
+    """Names and formulas of an expression model and an expression feedback law.
+
+    Every expression is parsed with the names it may use, so that a syntax
+    error or an unknown name is reported at its field, e.g. ``model.dynamics.px``.
+    """
+    if isinstance(fb, ExpressionFeedback) and not isinstance(m, ExpressionModel):
+        return [(("feedback", "type"), f"feedback type 'expression' needs model.type: expression, found {m.type!r}")]
+    if not isinstance(m, ExpressionModel):
+        return []
+    out: list[tuple[tuple, str]] = []
+    for key in ("states", "inputs"):
+        for i, name in enumerate(getattr(m, key)):
+            if (q := name_problem(name)) is not None:
+                out.append((("model", key, i), q))
+    if len(set(m.inputs)) != len(m.inputs):
+        out.append((("model", "inputs"), "input names must be unique"))
+    if (both := sorted(set(m.states) & set(m.inputs))):
+        out.append((("model", "inputs"), f"names used for both a state and an input: {both}"))
+    variables = set(m.states) | set(m.inputs)
+    for name in m.parameters:
+        if (q := name_problem(name)) is not None:
+            out.append((("model", "parameters", name), q))
+        elif name in variables:
+            out.append((("model", "parameters", name), f"parameter {name!r} has the name of a state or an input"))
+    if isinstance(fb, ExpressionFeedback):
+        for name in fb.parameters:
+            if (q := name_problem(name)) is not None:
+                out.append((("feedback", "parameters", name), q))
+            elif name in variables or name in m.parameters:
+                out.append((("feedback", "parameters", name),
+                            f"parameter {name!r} has the name of a state, an input or a model parameter"))
+    if out:
+        return out
+    out += _formula_problems(("model", "dynamics"), m.dynamics, m.states, "state",
+                             [*m.states, *m.inputs, *m.parameters])
+    if isinstance(fb, ExpressionFeedback):
+        references = [f"ref_{x}" for x in m.states]
+        out += _formula_problems(("feedback", "law"), fb.law, m.inputs, "input",
+                                 [*m.states, *m.inputs, *references, *m.parameters, *fb.parameters])
+    return out
+
+
+def _formula_problems(loc: tuple, formulas: dict[str, str], keys: list[str], what: str,
+                      allowed: list[str]) -> list[tuple[tuple, str]]:
+    """One parsable expression per key, no expression for anything else."""
+    out: list[tuple[tuple, str]] = []
+    missing = [k for k in keys if k not in formulas]
+    if missing:
+        out.append((loc, f"no expression for {what}(s) {missing}; expected one per {what}: {keys}"))
+    for key, text in formulas.items():
+        if key not in keys:
+            out.append((loc + (key,), f"{key!r} is not {'an' if what[0] in 'aeiou' else 'a'} {what}; "
+                                      f"expected one expression per {what}: {keys}"))
+            continue
+        try:
+            parse(text, allowed)
+        except ParseError as exc:
+            out.append((loc + (key,), str(exc)))
     return out
 
