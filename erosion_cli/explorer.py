@@ -1,0 +1,242 @@
+"""``erosion tube``: the contraction rate, the tube and how tight it is.
+
+Reports the rate and how it was obtained, the metric, σ_P, the radius and the
+erosion over time, how the radius depends on the bound's free parameters ε and
+Δt, and, for linear closed loops, the tightness of the erosion against the
+simulated deviation process ``e = X − x`` (an Ornstein–Uhlenbeck process
+``de = A_cl e dt + g dW``, sampled exactly on the grid).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .geometry import build_obstacles, build_workspace
+from .models import ClosedLoop, build_closed_loop
+from .montecarlo import ou_transition, psd_factor
+from .pipeline import TubeDesign, coordinate_sets, design_tube
+from .scenario import Scenario
+from .tube import TubeSettings, epsilon_constants, selector, tube_radius
+
+
+@dataclass(frozen=True)
+class Tightness:
+    """The erosion against the simulated deviation.
+
+    Attributes
+    ----------
+    paths : int
+    substeps : int
+        Simulation steps per control interval.
+    statistic : float
+        Empirical (1−δ)-quantile of ``sup_t ‖C e_t‖`` (or the maximum over the
+        paths when there are fewer than 10/δ of them).
+    statistic_kind : str
+        ``'quantile'`` or ``'maximum'``.
+    ratio : float
+        Largest erosion divided by ``statistic``: ≥ 1 for a sound tube.
+    exits : int
+        Paths with ``‖e_t‖_P > r_P(t)`` at some simulated time.
+    t : ndarray, shape (M,)
+        Simulation times, s.
+    norms_P, norms_C : ndarray, shape (k, M)
+        ``‖e_t‖_P`` and ``‖C e_t‖`` of the first k paths, for plots.
+    """
+
+    paths: int
+    substeps: int
+    statistic: float
+    statistic_kind: str
+    ratio: float
+    exits: int
+    t: np.ndarray
+    norms_P: np.ndarray
+    norms_C: np.ndarray
+
+
+@dataclass(frozen=True)
+class Exploration:
+    """Everything ``erosion tube`` reports.
+
+    Attributes
+    ----------
+    design : TubeDesign
+    t : ndarray, shape (N+1,)
+        Node times, s.
+    radius, erosion : ndarray, shape (N+1,)
+        ``r_P(t)`` and the largest erosion depth in obstacle coordinates.
+    coordinates : tuple of int
+        State indices of the obstacle coordinates with the largest erosion scale.
+    sweep : list of (epsilon, window, radius_T)
+        The radius at T over a grid of ε (and Δt for c < 0).
+    best_epsilon : float
+        The ε minimising the radius for the scenario's window.
+    tightness : Tightness or None
+    """
+
+    design: TubeDesign
+    t: np.ndarray
+    radius: np.ndarray
+    erosion: np.ndarray
+    coordinates: tuple[int, ...]
+    sweep: list[tuple[float, float, float]]
+    best_epsilon: float
+    tightness: Tightness | None
+
+    def as_json(self) -> dict:
+        """The keys documented for ``erosion tube --json``."""
+        d = self.design
+        out = {
+            "rate": d.contraction.rate,
+            "method": d.contraction.method,
+            "certified": d.contraction.certified,
+            "structure": d.contraction.details.get("structure"),
+            "metric_condition": float(np.linalg.cond(d.contraction.metric)),
+            "sigma": d.settings.sigma,
+            "n": d.settings.n,
+            "delta": d.settings.delta,
+            "epsilon": d.settings.epsilon,
+            "window": d.settings.window,
+            "radius_start": float(self.radius[0]),
+            "radius_min": float(self.radius.min()),
+            "radius_max": float(self.radius.max()),
+            "erosion_start": float(self.erosion[0]),
+            "erosion_min": float(self.erosion.min()),
+            "erosion_max": float(self.erosion.max()),
+            "erosion_final": float(self.erosion[-1]),
+            "best_epsilon": self.best_epsilon,
+        }
+        if self.tightness is not None:
+            k = self.tightness
+            out["tightness"] = {"ratio": k.ratio, "statistic": k.statistic, "statistic_kind": k.statistic_kind,
+                                "paths": k.paths, "substeps": k.substeps, "tube_exits": k.exits}
+        return out
+
+
+def best_epsilon(n: int, log_term: float) -> float:
+    """The ε ∈ (0, 1) minimising ``ε1 n + ε2 log_term`` (the radius's only ε-dependence).
+
+    The radius factorises into a part that depends on (c, σ, t, Δt) and
+    ``sqrt(ε1 n + ε2 L)`` with ``L = log(1/δ)`` (c ≥ 0) or ``log(2T/(δΔt))`` (c < 0),
+    so the best ε depends on n and L only. Any fixed ε gives a valid bound.
+    """
+    def f(eps: float) -> float:
+        e1, e2 = epsilon_constants(eps)
+        return e1 * n + e2 * log_term
+
+    return float(minimize_scalar(f, bounds=(1e-3, 1 - 1e-9), method="bounded", options={"xatol": 1e-10}).x)
+
+
+def radius_sweep(settings: TubeSettings) -> list[tuple[float, float, float]]:
+    """``r(T)`` over ε ∈ {0.5, …, 0.99} and, for c < 0, Δt from T/1e4 to T/10."""
+    epsilons = [0.5, 0.7, 0.8, 0.9, 0.95, 0.99]
+    windows = [settings.window] if settings.c >= 0 else sorted(
+        {settings.window, *np.geomspace(settings.T * 1e-4, settings.T / 10, 5).tolist()})
+    return [(eps, w, float(tube_radius(settings.T, settings.c, settings.sigma, settings.n, settings.T,
+                                       settings.delta, eps, w)))
+            for w in windows for eps in epsilons]
+
+
+def deviation_tightness(
+    loop: ClosedLoop,
+    design: TubeDesign,
+    axes: tuple[int, ...],
+    T: float,
+    intervals: int,
+    paths: int,
+    substeps: int = 2,
+    seed: int = 0,
+    keep: int = 200,
+    chunk: int = 5000,
+) -> Tightness:
+    """Simulate the deviation process exactly and compare it with the tube.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        A linear closed loop.
+    design : TubeDesign
+    axes : tuple of int
+        Obstacle coordinates in which the deviation is measured.
+    T : float
+        Horizon, s.
+    intervals : int
+        Control intervals; the simulation takes ``substeps`` steps in each.
+    paths : int
+    substeps : int
+    seed : int
+        Seed of ``numpy.random.SeedSequence``; chunk c uses the c-th spawned child.
+    keep : int
+        Paths whose norms are kept for plotting.
+    chunk : int
+        Paths simulated at once.
+    """
+    if not loop.is_linear:
+        raise ValueError("the deviation process is simulated exactly only for linear closed loops")
+    M = intervals * substeps
+    h = T / M
+    t = np.linspace(0.0, T, M + 1)
+    Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
+    L = psd_factor(Q)
+    P = design.contraction.metric
+    Theta = np.linalg.cholesky(P).T  # ‖e‖_P = ‖Θ e‖
+    C = selector(axes, loop.n)
+    r = design.settings.radius(t)
+    sups = np.empty(paths)
+    exits = 0
+    kept_P, kept_C = [], []
+    children = np.random.SeedSequence(seed).spawn(-(-paths // chunk))
+    for c, child in enumerate(children):
+        rng = np.random.default_rng(child)
+        size = min(chunk, paths - c * chunk)
+        e = np.zeros((loop.n, size))
+        sup = np.zeros(size)
+        out = np.zeros(size, bool)
+        record = min(max(keep - c * chunk, 0), size)
+        nP = np.zeros((record, M + 1))
+        nC = np.zeros((record, M + 1))
+        for j in range(1, M + 1):
+            e = Phi @ e + L @ rng.standard_normal((L.shape[1], size))
+            dev = np.sqrt(np.einsum("ij,ij->j", C @ e, C @ e))
+            normP = np.linalg.norm(Theta @ e, axis=0)
+            np.maximum(sup, dev, out=sup)
+            out |= normP > r[j]
+            if record:
+                nP[:, j] = normP[:record]
+                nC[:, j] = dev[:record]
+        sups[c * chunk:c * chunk + size] = sup
+        exits += int(out.sum())
+        if record:
+            kept_P.append(nP)
+            kept_C.append(nC)
+    delta = design.settings.delta
+    if paths >= 10 / delta:
+        statistic, kind = float(np.quantile(sups, 1 - delta)), "quantile"
+    else:
+        statistic, kind = float(sups.max()), "maximum"
+    erosion_max = float(design.settings.radius(T)) * design.scales_for(axes)
+    return Tightness(paths, substeps, statistic, kind, erosion_max / statistic, exits, t,
+                     np.vstack(kept_P) if kept_P else np.zeros((0, M + 1)),
+                     np.vstack(kept_C) if kept_C else np.zeros((0, M + 1)))
+
+
+def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int = 0) -> Exploration:
+    """Tube report of a validated scenario, with the tightness when ``paths`` is given."""
+    loop = build_closed_loop(s)
+    obstacles = build_obstacles(s, loop.state_names)
+    workspace = build_workspace(s, loop.state_names)
+    design = design_tube(s, loop, obstacles, workspace)
+    t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
+    sets = coordinate_sets(obstacles, workspace)
+    axes = max(sets.values(), key=lambda a: design.scales_for(a)) if sets else tuple(range(loop.n))
+    settings = design.settings
+    log_term = np.log(1 / settings.delta) if settings.c >= 0 else np.log(2 * settings.T / (settings.delta * settings.window))
+    tightness = None
+    if paths:
+        tightness = deviation_tightness(loop, design, axes, float(s.horizon.T), s.horizon.intervals, paths,
+                                        substeps, seed)
+    return Exploration(design, t, settings.radius(t), design.erosion(t), axes, radius_sweep(settings),
+                       best_epsilon(settings.n, float(log_term)), tightness)
