@@ -192,6 +192,118 @@ def validate(
     _run(body)
 
 
+@app.command()
+def tube(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of the report."),
+    paths: int = typer.Option(0, "--paths", min=0, help="Simulate this many paths of the deviation process "
+                              "(linear closed loops) and report the tube's tightness."),
+    substeps: int = typer.Option(2, "--substeps", min=1, help="Simulation steps per control interval."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the simulation."),
+    plot_file: Path = typer.Option(None, "--plot", help="With --paths: write the paths under r(t) to this "
+                                   "figure (PNG or PDF)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing figure."),
+) -> None:
+    """Contraction rate, metric, radius and erosion over time; with --paths, how tight the tube is."""
+
+    def body() -> int:
+        import json
+
+        from .errors import InputError, OutputExists
+        from .explorer import explore
+        from .scenario import load_scenario
+
+        if plot_file is not None and not paths:
+            raise InputError(str(plot_file), "--plot needs --paths N (the figure shows simulated paths)")
+        if plot_file is not None and plot_file.exists() and not overwrite:
+            raise OutputExists(f"{plot_file}: exists; pass --overwrite to replace it")
+        s, _ = load_scenario(scenario)
+        try:
+            e = explore(s, paths or None, substeps, seed)
+        except ValueError as exc:
+            raise InputError(str(scenario), str(exc), field="model") from None
+        if plot_file is not None:
+            from .plots import deviation_figure, save_figure
+
+            save_figure(deviation_figure(e, s.name), plot_file, overwrite=True)
+        if as_json:
+            typer.echo(json.dumps(e.as_json(), indent=2))
+            return 0
+        for line in _tube_lines(e):
+            typer.echo(line)
+        if plot_file is not None:
+            typer.echo(f"written         {plot_file}")
+        return 0
+
+    _run(body)
+
+
+def _tube_lines(e) -> list[str]:
+    """Human-readable report of a tube exploration."""
+    d = e.design
+    c = d.contraction
+    how = {"lmi": "certified by LMI", "sampled": "ESTIMATE: sampled bound, not a certificate",
+           "declared": "declared by the user, not checked"}[c.method]
+    lines = [f"contraction     c = {c.rate:+.6f} 1/s ({how})"]
+    if "structure" in c.details:
+        lines.append(f"structure       {c.details['structure']}")
+    lines += [
+        f"metric          cond(P) = {np.linalg.cond(c.metric):.4g}, sigma_P = {d.settings.sigma:.6g}, n = {d.settings.n}",
+        f"bound           delta = {d.settings.delta:g}, epsilon = {d.settings.epsilon:g}, window = {d.settings.window:g} s "
+        f"({'c<0' if c.rate < 0 else 'c>=0'} branch); best epsilon for this window {e.best_epsilon:.4f}",
+        f"radius r_P      start {e.radius[0]:.4f}, min {e.radius.min():.4f}, max {e.radius.max():.4f}",
+        f"erosion         start {e.erosion[0]:.4f}, min {e.erosion.min():.4f}, max {e.erosion.max():.4f}, "
+        f"final {e.erosion[-1]:.4f} (coordinates {', '.join(map(str, e.coordinates))})",
+        "sweep           r_P(T) for epsilon (rows: window)",
+    ]
+    epsilons = sorted({eps for eps, _, _ in e.sweep})
+    lines.append("                window    " + "  ".join(f"{x:>7g}" for x in epsilons))
+    for w in sorted({w for _, w, _ in e.sweep}):
+        row = {eps: r for eps, ww, r in e.sweep if ww == w}
+        lines.append(f"                {w:<9.3g} " + "  ".join(f"{row[x]:7.4f}" for x in epsilons))
+    if e.tightness is not None:
+        k = e.tightness
+        word = "(1-delta)-quantile" if k.statistic_kind == "quantile" else "MAXIMUM over the paths (fewer than 10/delta)"
+        lines += [
+            f"simulation      {k.paths} paths of the deviation process, exact OU, {k.substeps} steps per interval",
+            f"tightness       {word} of sup_t deviation = {k.statistic:.4f}; erosion max / that = {k.ratio:.3f}"
+            + ("" if k.ratio >= 1 else "  <-- below 1: the tube is NOT sound here"),
+            f"tube exits      {k.exits} of {k.paths} paths (the bound allows a fraction delta)",
+        ]
+    return lines
+
+
+@app.command()
+def compare(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file."),
+    paths: int = typer.Option(None, "-n", "--paths", min=1, help="Monte-Carlo paths per rule (default about 3/delta)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed, the same for every rule."),
+    workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
+    rules: str = typer.Option("none,erosion,gaussian-pointwise,euclidean-shortcut", "--rules",
+                              help="Comma-separated tightening rules."),
+) -> None:
+    """Solve and validate one scenario under several constraint-tightening rules; print one table."""
+
+    def body() -> int:
+        from .compare import compare as run_compare
+        from .compare import table
+        from .errors import InputError
+        from .scenario import load_scenario
+        from .tightening import RULES
+        from .validation import ValidationOptions
+
+        chosen = tuple(r.strip() for r in rules.split(",") if r.strip())
+        unknown = [r for r in chosen if r not in RULES]
+        if unknown or not chosen:
+            raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
+        s, text = load_scenario(scenario)
+        results = run_compare(s, text, str(scenario), chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
+        typer.echo(table(results, s.tube.delta))
+        return 0
+
+    _run(body)
+
+
 def entry() -> None:
     """Console-script entry point."""
     app(prog_name="erosion")

@@ -26,7 +26,7 @@ from scipy.optimize import minimize_scalar
 
 from .models import ClosedLoop
 from .scenario import DeclaredRate, LmiRate, SampledRate
-from .tube import erosion_scale, selector, sigma_in_metric, tube_radius
+from .tube import erosion_scale, resolve_bound, selector, sigma_in_metric, tube_radius
 
 #: Largest condition number allowed for the metric in the LMIs.
 MAX_CONDITION = 1e6
@@ -157,14 +157,15 @@ class TubeProblem:
     n: int
     T: float
     delta: float
-    epsilon: float
-    window: float
+    epsilon: float | str
+    window: float | str
     selectors: list[np.ndarray]
 
     def max_erosion(self, c: float, P: np.ndarray) -> float:
         """Largest erosion over the horizon and over the obstacle coordinate sets."""
         sigma = sigma_in_metric(self.noise, P)
-        r_T = float(tube_radius(self.T, c, sigma, self.n, self.T, self.delta, self.epsilon, self.window))
+        eps, window = resolve_bound(self.epsilon, self.window, c, self.n, self.T, self.delta)
+        r_T = float(tube_radius(self.T, c, sigma, self.n, self.T, self.delta, eps, window))
         return r_T * max(erosion_scale(P, C) for C in self.selectors)
 
 

@@ -12,14 +12,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .geometry import build_obstacles, build_workspace
 from .models import ClosedLoop, build_closed_loop
 from .montecarlo import ou_transition, psd_factor
 from .pipeline import TubeDesign, coordinate_sets, design_tube
 from .scenario import Scenario
-from .tube import TubeSettings, epsilon_constants, selector, tube_radius
+from .tube import TubeSettings, best_epsilon, log_term, selector, tube_radius
+
+
+#: Paths whose norms are kept for the figure (the paper's Fig. 1 shows 5000).
+KEEP_FOR_PLOTS = 5000
 
 
 @dataclass(frozen=True)
@@ -73,7 +76,7 @@ class Exploration:
     sweep : list of (epsilon, window, radius_T)
         The radius at T over a grid of ε (and Δt for c < 0).
     best_epsilon : float
-        The ε minimising the radius for the scenario's window.
+        The ε minimising the radius for the scenario's window (what ``epsilon: auto`` takes).
     tightness : Tightness or None
     """
 
@@ -114,20 +117,6 @@ class Exploration:
             out["tightness"] = {"ratio": k.ratio, "statistic": k.statistic, "statistic_kind": k.statistic_kind,
                                 "paths": k.paths, "substeps": k.substeps, "tube_exits": k.exits}
         return out
-
-
-def best_epsilon(n: int, log_term: float) -> float:
-    """The ε ∈ (0, 1) minimising ``ε1 n + ε2 log_term`` (the radius's only ε-dependence).
-
-    The radius factorises into a part that depends on (c, σ, t, Δt) and
-    ``sqrt(ε1 n + ε2 L)`` with ``L = log(1/δ)`` (c ≥ 0) or ``log(2T/(δΔt))`` (c < 0),
-    so the best ε depends on n and L only. Any fixed ε gives a valid bound.
-    """
-    def f(eps: float) -> float:
-        e1, e2 = epsilon_constants(eps)
-        return e1 * n + e2 * log_term
-
-    return float(minimize_scalar(f, bounds=(1e-3, 1 - 1e-9), method="bounded", options={"xatol": 1e-10}).x)
 
 
 def radius_sweep(settings: TubeSettings) -> list[tuple[float, float, float]]:
@@ -175,7 +164,9 @@ def deviation_tightness(
         Paths simulated at once.
     """
     if not loop.is_linear:
-        raise ValueError("the deviation process is simulated exactly only for linear closed loops")
+        raise ValueError("--paths simulates the deviation process exactly, which needs a linear closed loop; for a "
+                         "nonlinear one the deviation depends on the plan: solve, then `erosion validate` counts "
+                         "the tube exits and `erosion plot` draws them")
     M = intervals * substeps
     h = T / M
     t = np.linspace(0.0, T, M + 1)
@@ -233,10 +224,9 @@ def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int 
     sets = coordinate_sets(obstacles, workspace)
     axes = max(sets.values(), key=lambda a: design.scales_for(a)) if sets else tuple(range(loop.n))
     settings = design.settings
-    log_term = np.log(1 / settings.delta) if settings.c >= 0 else np.log(2 * settings.T / (settings.delta * settings.window))
     tightness = None
     if paths:
         tightness = deviation_tightness(loop, design, axes, float(s.horizon.T), s.horizon.intervals, paths,
-                                        substeps, seed)
+                                        substeps, seed, keep=min(paths, KEEP_FOR_PLOTS))
     return Exploration(design, t, settings.radius(t), design.erosion(t), axes, radius_sweep(settings),
-                       best_epsilon(settings.n, float(log_term)), tightness)
+                       best_epsilon(settings.n, log_term(settings.c, settings.T, settings.delta, settings.window)), tightness)

@@ -19,7 +19,7 @@ from .models import ClosedLoop, build_closed_loop
 from .diagnose import blocked_gaps, gaps, violations
 from .ocp import OcpSolution, node_depth, solve_ocp
 from .scenario import Scenario
-from .tube import TubeSettings, erosion_scale, selector, sigma_in_metric
+from .tube import TubeSettings, erosion_scale, resolve_bound, selector, sigma_in_metric
 
 
 @dataclass(frozen=True)
@@ -97,14 +97,15 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         selectors=[selector(a, loop.n) for a in distinct],
     )
     c = contraction(loop, s.tube.rate, problem)
+    epsilon, window = resolve_bound(s.tube.epsilon, s.tube.window, c.rate, loop.n, float(s.horizon.T), s.tube.delta)
     settings = TubeSettings(
         c=c.rate,
         sigma=sigma_in_metric(loop.noise, c.metric),
         n=loop.n,
         T=float(s.horizon.T),
         delta=s.tube.delta,
-        epsilon=s.tube.epsilon,
-        window=s.tube.window,
+        epsilon=epsilon,
+        window=window,
     )
     scales = {name: erosion_scale(c.metric, selector(axes, loop.n)) for name, axes in sets.items()}
     return TubeDesign(c, settings, scales)

@@ -23,6 +23,7 @@ import re
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import h5py
 import matplotlib
@@ -40,6 +41,9 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from .errors import InputError, OutputExists  # noqa: E402
 from .results import StoredResult, atomic_path, load_result  # noqa: E402
 from .tube import selector  # noqa: E402
+
+if TYPE_CHECKING:
+    from .explorer import Exploration
 
 #: Figure names, in the order they are written.
 FIGURES = ("scene", "snapshots", "tube", "cost")
@@ -674,3 +678,48 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
         finally:
             plt.close(fig)
     return PlotReport(written, skipped)
+
+
+def deviation_figure(exploration: Exploration, name: str) -> Figure:
+    """The paper's Fig. 1 style: simulated ``‖X_t − x_t‖`` of many paths under the radius.
+
+    Two panels: the P-norm against ``r_P(t)`` and the deviation in the obstacle
+    coordinates against the erosion depth.
+    """
+    k = exploration.tightness
+    design = exploration.design
+    t_nodes = exploration.t
+    series = [(k.norms_P, exploration.radius, r"$\|X_t - x_t\|_P$", r"tube radius $r_P(t)$"),
+              (k.norms_C, exploration.erosion, r"$\|C(X_t - x_t)\|$, obstacle coordinates", "erosion depth")]
+    fig, panels = plt.subplots(1, 2, figsize=(13, 5.0))
+    for ax, (values, bound, what, bound_label) in zip(panels, series):
+        ax.add_collection(LineCollection([np.column_stack([k.t, d]) for d in values], color=SAMPLE,
+                                         linewidth=0.4, alpha=0.25, rasterized=True))
+        ax.plot(t_nodes, bound, color=OBSTACLE, linewidth=2.2, label=bound_label)
+        ax.plot([], [], color=SAMPLE, label=f"{what}, {len(values)} of {k.paths} simulated paths")
+        ax.set_xlim(t_nodes[0], t_nodes[-1])
+        ax.set_ylim(0, 1.1 * max(float(bound.max()), float(values.max()) if values.size else 0.0))
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel("deviation (state units)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8.5, framealpha=0.9)
+    word = "empirical (1−δ)-quantile" if k.statistic_kind == "quantile" else "maximum over the paths"
+    panels[1].set_title(f"{word} of sup ‖C(X−x)‖ = {k.statistic:.4g}; erosion {exploration.erosion.max():.4g} "
+                        f"(tightness {k.ratio:.3g})", fontsize=9.5)
+    panels[0].set_title(f"{k.exits} of {k.paths} paths leave the tube (δ = {design.settings.delta:g})", fontsize=9.5)
+    how = "certified (LMI)" if design.contraction.certified else f"{design.contraction.method}, not certified"
+    fig.suptitle(f"{name}: deviation process and probabilistic tube, c = {design.contraction.rate:+.4g} 1/s, {how}",
+                 fontsize=10.5)
+    fig.tight_layout()
+    return fig
+
+
+def save_figure(fig: Figure, target: str | Path, overwrite: bool) -> Path:
+    """Write a figure atomically (format from the suffix) and close it."""
+    target = Path(target)
+    try:
+        with atomic_path(target, overwrite=overwrite) as tmp:
+            fig.savefig(tmp, format=target.suffix.lstrip(".") or "png", dpi=DPI, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return target

@@ -269,11 +269,15 @@ RateSpec = Annotated[Union[LmiRate, SampledRate, DeclaredRate], Field(discrimina
 
 
 class Tube(Strict):
-    """Probabilistic-tube parameters (THEORY.md §2): δ, ε, the window Δt, the rate."""
+    """Probabilistic-tube parameters (THEORY.md §2): δ, ε, the window Δt, the rate.
+
+    ``epsilon`` and ``window`` may be ``auto``: the values minimising the radius
+    at T (any fixed values give a valid bound, so the best ones do too).
+    """
 
     delta: UnitInterval
-    epsilon: UnitInterval
-    window: PositiveFloat = 0.01
+    epsilon: UnitInterval | Literal["auto"]
+    window: PositiveFloat | Literal["auto"] = 0.01
     rate: RateSpec
 
 
@@ -670,7 +674,7 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
                     if not lo < hi:
                         out.append((("workspace", "lower", j), f"lower {lo} must be below upper {hi}"))
 
-    if not s.tube.window < s.horizon.T:
+    if s.tube.window != "auto" and not s.tube.window < s.horizon.T:
         out.append((("tube", "window"), f"the window {s.tube.window} s must be shorter than horizon.T = {s.horizon.T} s"))
 
     rate = s.tube.rate

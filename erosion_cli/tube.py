@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 
 def epsilon_constants(epsilon: float) -> tuple[float, float]:
@@ -19,6 +20,53 @@ def epsilon_constants(epsilon: float) -> tuple[float, float]:
         raise ValueError(f"epsilon must be in (0, 1), got {epsilon}")
     e2 = epsilon**2
     return float(np.log(1.0 / (1.0 - e2)) / e2), float(2.0 / e2)
+
+
+def log_term(c: float, T: float, delta: float, window: float) -> float:
+    """The logarithm under the radius's square root: ``log(1/δ)`` (c ≥ 0) or ``log(2T/(δΔt))`` (c < 0)."""
+    return float(np.log(1.0 / delta) if c >= 0 else np.log(2.0 * T / (delta * window)))
+
+
+def best_epsilon(n: int, log_value: float) -> float:
+    """The ε ∈ (0, 1) minimising ``ε1 n + ε2 L``, the radius's only dependence on ε.
+
+    The radius factorises into a part that depends on (c, σ, t, Δt) and
+    ``sqrt(ε1 n + ε2 L)`` with ``L`` from :func:`log_term`, so the best ε
+    depends on n and L only; ε is a free parameter of the bound chosen before
+    any data, so every choice, the best included, gives a valid tube.
+    """
+    def f(eps: float) -> float:
+        e1, e2 = epsilon_constants(eps)
+        return e1 * n + e2 * log_value
+
+    return float(minimize_scalar(f, bounds=(1e-3, 1 - 1e-9), method="bounded", options={"xatol": 1e-10}).x)
+
+
+def resolve_bound(epsilon: float | str, window: float | str, c: float, n: int, T: float,
+                  delta: float) -> tuple[float, float]:
+    """The bound's free parameters ``(ε, Δt)``, with ``'auto'`` ones chosen to minimise ``r(T)``.
+
+    Both are parameters of the bound fixed before any data: every value in
+    (0, 1) × (0, T) gives a valid tube, so the one with the smallest radius does
+    too. The radius is largest at T (it grows with t), hence the criterion. For
+    c ≥ 0 the window does not enter the radius; ``'auto'`` then gives T/100.
+    """
+    def eps_for(w: float) -> float:
+        return best_epsilon(n, log_term(c, T, delta, w)) if epsilon == "auto" else float(epsilon)
+
+    if window != "auto":
+        return eps_for(float(window)), float(window)
+    if c >= 0:
+        return eps_for(T / 100), T / 100
+
+    def radius_T(log_w: float) -> float:
+        w = float(np.exp(log_w))
+        return float(tube_radius(T, c, 1.0, n, T, delta, eps_for(w), w))
+
+    best = minimize_scalar(radius_T, bounds=(np.log(T * 1e-7), np.log(T / 2)), method="bounded",
+                           options={"xatol": 1e-6})
+    w = float(np.exp(best.x))
+    return eps_for(w), w
 
 
 def tube_radius(

@@ -73,3 +73,37 @@ def test_sigma_in_metric_and_erosion_scale_invariants():
     z /= np.sqrt(np.einsum("ik,ij,jk->k", z, P, z))
     assert np.linalg.norm(C @ z, axis=0).max() <= erosion_scale(P, C) + 1e-12
     assert np.linalg.norm(C @ z, axis=0).max() > 0.98 * erosion_scale(P, C)
+
+
+def test_auto_bound_parameters_beat_every_grid_point():
+    from erosion_cli.tube import resolve_bound
+
+    for c, n, T, delta in ((-2.5, 6, 5.0, 1e-4), (-0.5, 1, 5.0, 1e-3), (0.3, 3, 3.0, 1e-3)):
+        eps, window = resolve_bound("auto", "auto", c, n, T, delta)
+        best = float(tube_radius(T, c, 1.0, n, T, delta, eps, window))
+        for e in np.linspace(0.3, 0.99, 15):
+            for w in np.geomspace(T * 1e-6, T / 3, 15):
+                assert best <= float(tube_radius(T, c, 1.0, n, T, delta, e, w)) * (1 + 1e-6)
+        # A fixed value is kept as it is.
+        assert resolve_bound(0.9, 0.01, c, n, T, delta) == (0.9, 0.01)
+        # Only epsilon automatic: the window stays.
+        assert resolve_bound("auto", 0.02, c, n, T, delta)[1] == 0.02
+
+
+def test_auto_tube_is_stored_with_the_values_it_used(tmp_path):
+    import yaml
+
+    from erosion_cli.explorer import explore
+    from erosion_cli.scenario import parse_scenario
+
+    from .conftest import scenario_dict
+
+    data = scenario_dict("double_integrator_3d.yaml")
+    data["tube"]["epsilon"] = "auto"
+    data["tube"]["window"] = "auto"
+    e = explore(parse_scenario(yaml.safe_dump(data)))
+    settings = e.design.settings
+    assert 0 < settings.epsilon < 1 and 0 < settings.window < 5.0
+    np.testing.assert_allclose(e.radius, tube_radius(e.t, settings.c, settings.sigma, 6, 5.0, 1e-4,
+                                                     settings.epsilon, settings.window), rtol=1e-12)
+    assert e.erosion.max() < 0.4647  # better than the paper's epsilon = 0.9, window = 0.01

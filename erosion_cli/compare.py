@@ -1,0 +1,116 @@
+"""``erosion compare``: one scenario under several constraint-tightening rules.
+
+Each rule (see :mod:`erosion_cli.tightening`) inflates the obstacles its own
+way; the OCP is solved for each and the plan validated by Monte Carlo against
+the original obstacles, with the same seed and number of paths for every rule.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .cost import CostModel
+from .geometry import build_obstacles, build_workspace
+from .models import build_closed_loop
+from .ocp import solve_ocp
+from .pipeline import SolveOutcome, check_endpoints, design_tube
+from .results import save_outcome
+from .scenario import Scenario
+from .tightening import RULES, tightening
+from .validation import ValidationOptions, ValidationOutcome, run_validation
+
+
+@dataclass(frozen=True)
+class RuleResult:
+    """One row of the comparison.
+
+    Attributes
+    ----------
+    rule : str
+    guarantee : str
+        What the rule promises, in words.
+    max_tightening : float
+        Largest inflation of any obstacle over the horizon, obstacle coordinates.
+    solved : bool
+    return_status : str
+    objective : float
+        J_d of the rule's plan.
+    solve_time_s : float
+    validation : ValidationOutcome or None
+        None when the solve failed.
+    """
+
+    rule: str
+    guarantee: str
+    max_tightening: float
+    solved: bool
+    return_status: str
+    objective: float
+    solve_time_s: float
+    validation: ValidationOutcome | None
+
+
+def compare(s: Scenario, text: str, source: str, rules: tuple[str, ...] = RULES,
+            options: ValidationOptions = ValidationOptions()) -> list[RuleResult]:
+    """Solve and validate ``s`` under each rule.
+
+    Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
+    are left out with their reason as the guarantee and no validation.
+    """
+    loop = build_closed_loop(s)
+    obstacles = build_obstacles(s, loop.state_names)
+    workspace = build_workspace(s, loop.state_names)
+    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
+    design = design_tube(s, loop, obstacles, workspace)
+    check_endpoints(s, source, obstacles, design)
+    extent = np.sqrt(np.diag(np.linalg.inv(design.contraction.metric)))
+    t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
+    out: list[RuleResult] = []
+    with tempfile.TemporaryDirectory(prefix="erosion-compare-") as folder:
+        for rule in rules:
+            try:
+                tg = tightening(rule, s, loop, design, obstacles, workspace)
+            except ValueError as exc:
+                out.append(RuleResult(rule, f"not applicable: {exc}", float("nan"), False, "not run",
+                                      float("nan"), 0.0, None))
+                continue
+            depth = float(np.max(tg.radius(t))) * max(tg.scales.values(), default=0.0)
+            start = time.perf_counter()
+            sol = solve_ocp(s, loop, cost, obstacles, workspace, tg.radius, tg.scales, extent)
+            elapsed = time.perf_counter() - start
+            validation = None
+            if sol.report.success:
+                # The plan is validated against the original obstacles; the stored tube is the sound one,
+                # so tube exits are counted against the tool's own tube for every rule.
+                path = Path(folder) / f"{rule}.h5"
+                save_outcome(path, SolveOutcome(s, text, loop, cost, obstacles, workspace, design, sol), False)
+                validation = run_validation(path, options)
+            out.append(RuleResult(rule, tg.guarantee, depth, sol.report.success, sol.report.return_status,
+                                  sol.report.objective, elapsed, validation))
+    return out
+
+
+def table(results: list[RuleResult], delta: float) -> str:
+    """The comparison as a markdown table."""
+    lines = [
+        f"| rule | max tightening | J_d | Monte-Carlo mean cost [95 % CI] | collisions / paths | CP upper (δ = {delta:g}) "
+        "| verdict | solve [s] | guarantee |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        if r.validation is None:
+            lines.append(f"| {r.rule} | {r.max_tightening:.4g} | {r.objective:.5g} | – | – | – | "
+                         f"{r.return_status} | {r.solve_time_s:.2f} | {r.guarantee} |")
+            continue
+        v = r.validation
+        lines.append(
+            f"| {r.rule} | {r.max_tightening:.4g} | {r.objective:.5g} | {v.cost.mean:.5g} "
+            f"[{v.cost.low:.5g}, {v.cost.high:.5g}] | {v.collisions.count} / {v.paths} | {v.collisions.cp_upper:.2g} "
+            f"| {v.collisions.verdict} | {r.solve_time_s:.2f} | {r.guarantee} |"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,123 @@
+"""Constraint-tightening rules compared by ``erosion compare``.
+
+Each rule turns a scenario into the depth by which the obstacles are inflated,
+as a radius function ``r(t)`` and per-obstacle scales (depth = scale · r(t)),
+the form the OCP takes:
+
+``none``
+    No erosion: the nominal plan.
+``erosion``
+    This tool's sound probabilistic tube (THEORY.md §2–3).
+``gaussian-pointwise``
+    Linear closed loops only: the exact Gaussian covariance ``Σ_k`` of the
+    deviation at each node and a per-node quantile with Boole's inequality over
+    the N+1 nodes, ``d_k = sqrt(λmax(C Σ_k Cᵀ) · χ²_d⁻¹(1 − δ/(N+1)))``. It says
+    nothing about the state between nodes.
+``euclidean-shortcut``
+    The metric's rate plugged into the Euclidean formula with σ unchanged
+    (THEORY.md §3): not sound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.stats import chi2
+
+from .geometry import Obstacle, Workspace
+from .models import ClosedLoop
+from .montecarlo import ou_transition
+from .pipeline import TubeDesign, coordinate_sets
+from .scenario import Scenario
+from .tube import selector, tube_radius
+
+RULES = ("none", "erosion", "gaussian-pointwise", "euclidean-shortcut")
+
+
+@dataclass(frozen=True)
+class Tightening:
+    """A rule's inflation of the obstacles.
+
+    Attributes
+    ----------
+    rule : str
+    radius : callable
+        ``r(t)`` for an array of times (s).
+    scales : dict
+        Depth per unit radius per obstacle name and ``'workspace'``.
+    guarantee : str
+        What the rule promises, in words.
+    """
+
+    rule: str
+    radius: Callable[[np.ndarray], np.ndarray]
+    scales: dict[str, float]
+    guarantee: str
+
+
+def _zero(t: np.ndarray) -> np.ndarray:
+    return np.zeros_like(np.asarray(t, float))
+
+
+def node_covariances(loop: ClosedLoop, t: np.ndarray) -> np.ndarray:
+    """Exact covariance of the deviation ``e = X − x`` at the node times, shape (N+1, n, n)."""
+    out = np.zeros((t.size, loop.n, loop.n))
+    Phi, Q = ou_transition(loop.A_cl, loop.noise, float(t[1] - t[0]))
+    for k in range(1, t.size):
+        out[k] = Phi @ out[k - 1] @ Phi.T + Q
+    return out
+
+
+def gaussian_pointwise(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None) -> Tightening:
+    """Per-node Gaussian quantiles with Boole's inequality over the nodes (linear closed loops)."""
+    if not loop.is_linear:
+        raise ValueError("gaussian-pointwise needs a linear closed loop")
+    sets = coordinate_sets(obstacles, workspace)
+    axes_all = set(sets.values())
+    if len(axes_all) > 1:
+        raise ValueError("gaussian-pointwise needs every obstacle in the same coordinates")
+    axes = next(iter(axes_all)) if axes_all else tuple(range(loop.n))
+    N = s.horizon.intervals
+    t = np.linspace(0.0, s.horizon.T, N + 1)
+    Sigma = node_covariances(loop, t)
+    C = selector(axes, loop.n)
+    spread = np.array([np.linalg.eigvalsh(C @ S @ C.T).max() for S in Sigma])
+    q = chi2.ppf(1.0 - s.tube.delta / (N + 1), len(axes))
+    depth = np.sqrt(np.maximum(spread, 0.0) * q)
+
+    def radius(tt: np.ndarray) -> np.ndarray:
+        return np.interp(np.asarray(tt, float), t, depth)
+
+    return Tightening("gaussian-pointwise", radius, {name: 1.0 for name in sets},
+                      f"P(collision at a node) <= delta by Boole over the {N + 1} nodes; nothing between nodes")
+
+
+def euclidean_shortcut(s: Scenario, loop: ClosedLoop, design: TubeDesign) -> Tightening:
+    """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound)."""
+    c = float(design.contraction.details.get("fastest_rate", design.contraction.rate))
+    sigma = float(np.sqrt(np.linalg.eigvalsh(loop.noise @ loop.noise.T).max()))
+    T = float(s.horizon.T)
+
+    def radius(tt: np.ndarray) -> np.ndarray:
+        return tube_radius(tt, c, sigma, loop.n, T, s.tube.delta, design.settings.epsilon, design.settings.window)
+
+    return Tightening("euclidean-shortcut", radius, {name: 1.0 for name in design.scales},
+                      "none: the metric's rate does not hold in the Euclidean norm (THEORY.md 3)")
+
+
+def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: TubeDesign,
+               obstacles: list[Obstacle], workspace: Workspace | None) -> Tightening:
+    """The named rule for a scenario whose tube design is ``design``."""
+    if rule == "none":
+        return Tightening("none", _zero, dict(design.scales), "none")
+    if rule == "erosion":
+        kind = "certified" if design.contraction.certified else "conditional on the sampled contraction rate"
+        return Tightening("erosion", design.settings.radius, dict(design.scales),
+                          f"P(collision over [0, T]) <= delta ({kind})")
+    if rule == "gaussian-pointwise":
+        return gaussian_pointwise(s, loop, obstacles, workspace)
+    if rule == "euclidean-shortcut":
+        return euclidean_shortcut(s, loop, design)
+    raise ValueError(f"unknown rule {rule!r}; expected one of {', '.join(RULES)}")

@@ -1,0 +1,67 @@
+"""`erosion tube` and `erosion compare` through the CLI."""
+
+import json
+
+import matplotlib.image as mpimg
+import pytest
+from typer.testing import CliRunner
+
+from erosion_cli.cli import app
+
+from .conftest import SCENARIOS, scenario_dict, write_scenario
+
+runner = CliRunner()
+
+
+def test_tube_json_has_the_documented_keys():
+    result = runner.invoke(app, ["tube", str(SCENARIOS / "double_integrator_3d.yaml"), "--json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    for key in ("rate", "method", "sigma", "n", "window", "erosion_max", "erosion_final"):
+        assert key in data
+    assert data["method"] == "lmi" and data["n"] == 6
+    assert data["erosion_max"] == pytest.approx(0.4647, abs=1e-4)
+    assert "tightness" not in data
+
+
+def test_tube_paths_and_plot(tmp_path):
+    figure = tmp_path / "fig1.png"
+    args = ["tube", str(SCENARIOS / "paper_fig1_stable.yaml"), "--paths", "2000", "--plot", str(figure), "--json"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["tightness"]["statistic_kind"] == "maximum" and data["tightness"]["paths"] == 2000
+    assert data["rate"] == pytest.approx(-0.5)
+    assert mpimg.imread(figure).ndim == 3
+    again = runner.invoke(app, args)
+    assert again.exit_code == 2 and "--overwrite" in again.stderr
+
+
+def test_tube_refusals(tmp_path):
+    result = runner.invoke(app, ["tube", str(SCENARIOS / "unicycle.yaml"), "--paths", "10"])
+    assert result.exit_code == 2 and "linear closed loop" in result.stderr
+    result = runner.invoke(app, ["tube", str(SCENARIOS / "unicycle.yaml"), "--plot", str(tmp_path / "x.png")])
+    assert result.exit_code == 2 and "--plot needs --paths" in result.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_compare_table(tmp_path):
+    data = scenario_dict("double_integrator_3d.yaml")
+    data["horizon"]["intervals"] = 100
+    path = write_scenario(tmp_path / "di.yaml", data)
+    result = runner.invoke(app, ["compare", str(path), "-n", "4000", "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    rows = {line.split("|")[1].strip(): line for line in result.stdout.splitlines()
+            if line.startswith("| ") and not line.startswith("| rule")}
+    assert set(rows) == {"none", "erosion", "gaussian-pointwise", "euclidean-shortcut"}
+    collisions = {rule: int(line.split("|")[5].split("/")[0]) for rule, line in rows.items()}
+    # The nominal plan grazes the obstacles: about half of the paths collide. The sound tube: none.
+    assert collisions["none"] > 1000
+    assert collisions["erosion"] == 0
+    assert "nothing between nodes" in rows["gaussian-pointwise"]
+    assert "not sound" in rows["euclidean-shortcut"] or "does not hold" in rows["euclidean-shortcut"]
+
+
+def test_compare_rejects_unknown_rules():
+    result = runner.invoke(app, ["compare", str(SCENARIOS / "double_integrator_3d.yaml"), "--rules", "none,magic"])
+    assert result.exit_code == 2 and "magic" in result.stderr
