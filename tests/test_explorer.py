@@ -20,7 +20,7 @@ def test_fig1_paths_stay_under_the_radius(name):
     # The tube fails with probability at most δ = 1e-3: in 5000 paths, 15 or more exits has
     # probability below 1e-4 (binomial tail), so more would contradict the theorem.
     assert k.exits < 15
-    assert k.norms_P.shape == (200, s.horizon.intervals * 2 + 1)
+    assert k.norms_P.shape == (5000, s.horizon.intervals * 2 + 1)  # all paths are kept for the figure
     # For a scalar system with P = 1, ‖e‖_P = |e|: the two recorded norms coincide.
     np.testing.assert_allclose(k.norms_P, k.norms_C, rtol=1e-12)
 
