@@ -8,13 +8,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import solve_bench  # noqa: E402
+import swarm_bench  # noqa: E402
 import validate_bench  # noqa: E402
 
 
 def main() -> None:
-    """The solve benchmark (eroded against zero erosion), then the validation benchmark."""
+    """The solve benchmark (eroded against zero erosion), the validation benchmark, the swarms."""
     solve_bench.main()
     validate_bench.main([])
+    swarm_bench.main()
 
 
 if __name__ == "__main__":

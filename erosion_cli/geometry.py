@@ -180,7 +180,61 @@ class Box:
         return {"lower": self.lower, "upper": self.upper}
 
 
-Obstacle = Sphere | Box | Polytope
+@dataclass(frozen=True)
+class PairSeparation:
+    """Two agents kept ``distance`` apart: ``‖p_i − p_j‖ ≥ distance``.
+
+    It behaves as an obstacle in the combined coordinates ``axes = axes_i + axes_j``
+    (z = (p_i, p_j)) with the signed "distance" ``(‖p_i − p_j‖ − distance)/√2``,
+    which is 1-Lipschitz in z like a true distance, so the erosion machinery
+    applies unchanged: its erosion scale is the tube's extent along
+    ``(p_i − p_j)/√2``, i.e. ``sqrt(λmax(C P⁻¹ Cᵀ))/√2`` with C selecting p_i − p_j.
+    """
+
+    name: str
+    axes: tuple[int, ...]
+    distance_min: float
+    shape = "separation"
+
+    @property
+    def half(self) -> int:
+        """Coordinates per agent."""
+        return len(self.axes) // 2
+
+    def distance(self, z: np.ndarray) -> np.ndarray:
+        """``(‖p_i − p_j‖ − distance)/√2`` for combined points z (2d, k); negative when too close."""
+        d = self.half
+        return (np.linalg.norm(z[:d] - z[d:], axis=0) - self.distance_min) / np.sqrt(2.0)
+
+    def add_constraints(self, opti: ca.Opti, Z: ca.MX, depth: ca.MX) -> None:
+        """``‖p_i − p_j‖² ≥ (distance + √2 d_k)²`` for every column of Z (2d, N+1)."""
+        d = self.half
+        diff = Z[:d, :] - Z[d:, :]
+        opti.subject_to(ca.sum1(diff * diff) >= (self.distance_min + np.sqrt(2.0) * depth) ** 2)
+
+    def selector(self, n: int) -> np.ndarray:
+        """``(C_i − C_j)/√2`` (d, n): the coordinates in which ``distance`` is 1-Lipschitz."""
+        d = self.half
+        C = np.zeros((d, n))
+        C[np.arange(d), list(self.axes[:d])] = 1.0
+        C[np.arange(d), list(self.axes[d:])] -= 1.0
+        return C / np.sqrt(2.0)
+
+    def attributes(self) -> dict:
+        """HDF5 attributes."""
+        return {"distance": self.distance_min}
+
+
+Obstacle = Sphere | Box | Polytope | PairSeparation
+
+
+def obstacle_selector(o: Obstacle, n: int) -> np.ndarray:
+    """The matrix C (d, n) of the coordinates in which ``o.distance`` is 1-Lipschitz."""
+    if isinstance(o, PairSeparation):
+        return o.selector(n)
+    C = np.zeros((len(o.axes), n))
+    C[np.arange(len(o.axes)), list(o.axes)] = 1.0
+    return C
 
 
 @dataclass(frozen=True)
@@ -215,6 +269,10 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
             out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float)))
         elif isinstance(o, PolytopeObstacle):
             out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float)))
+    if s.separation is not None:
+        agents = [tuple(state_names.index(a) for a in agent) for agent in s.separation.agents]
+        for i, j in combinations(range(len(agents)), 2):
+            out.append(PairSeparation(f"separation[{i},{j}]", agents[i] + agents[j], float(s.separation.distance)))
     return out
 
 

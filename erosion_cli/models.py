@@ -27,6 +27,7 @@ from .scenario import (
     ExpressionModel,
     LinearFeedback,
     LinearModel,
+    PdFeedback,
     Scenario,
     UnicycleModel,
     UnicycleTracking,
@@ -114,8 +115,8 @@ class CasadiOps:
 
     @staticmethod
     def matmul(A: np.ndarray, x: Any) -> Any:
-        """Constant matrix times a symbolic column."""
-        return ca.mtimes(ca.DM(A), x)
+        """Constant matrix times a symbolic column; zeros of A are structural (sparse Jacobians)."""
+        return ca.mtimes(ca.sparsify(ca.DM(A)), x)
 
 
 Drift = Callable[[Any, Any, Any, Any], Any]
@@ -443,4 +444,9 @@ def build_closed_loop(s: Scenario) -> ClosedLoop:
             params.update(axes=s.model.axes, mass=s.model.mass)
         if isinstance(s.feedback, LinearFeedback):
             params.update(K=np.asarray(s.feedback.K, dtype=float))
+        if isinstance(s.feedback, PdFeedback):
+            # The pd law is the linear law with K = [kp I, kd I]: stored and rebuilt as such.
+            k = s.model.axes
+            params.update(K=np.hstack([s.feedback.kp * np.eye(k), s.feedback.kd * np.eye(k)]))
+            return make_closed_loop(s.model.type, "linear", tuple(states), tuple(inputs), g, params)
     return make_closed_loop(s.model.type, s.feedback.type, tuple(states), tuple(inputs), g, params)

@@ -76,7 +76,26 @@ class DenseCheck:
 
 @dataclass(frozen=True)
 class SolverReport:
-    """What IPOPT said, summed over the (re-)solves."""
+    """What IPOPT said, summed over the (re-)solves.
+
+    Attributes
+    ----------
+    return_status : str
+    success : bool
+    iterations : int
+        IPOPT iterations over all solves.
+    solve_time_s : float
+        Wall time inside IPOPT, seconds.
+    objective : float
+        J_d.
+    margin : float
+        Node margin of the last solve, in tube-radius units.
+    solves : int
+    variables, constraints : int
+        Size of the NLP.
+    transcription_s : float
+        Time to build the NLP, seconds.
+    """
 
     return_status: str
     success: bool
@@ -85,6 +104,9 @@ class SolverReport:
     objective: float
     margin: float
     solves: int
+    variables: int
+    constraints: int
+    transcription_s: float
 
 
 @dataclass(frozen=True)
@@ -252,6 +274,7 @@ def solve_ocp(
     """
     n, p, N = loop.n, loop.p, s.horizon.intervals
     T = float(s.horizon.T)
+    started = time.perf_counter()
     h = T / N
     t = np.linspace(0.0, T, N + 1)
     steps = s.solver.rk4_steps
@@ -315,9 +338,11 @@ def solve_ocp(
             "print_level": s.solver.print_level,
             "sb": "yes",
             "mu_strategy": "adaptive",
+            "mumps_pivot_order": s.solver.mumps_pivot_order,
         },
     )
 
+    transcription_s = time.perf_counter() - started
     margin, solves, iterations, elapsed = 0.0, 0, 0, 0.0
     while True:
         opti.set_value(depth, (base + margin)[None, :])
@@ -357,5 +382,8 @@ def solve_ocp(
         objective=float(value(opti.f)),
         margin=margin,
         solves=solves,
+        variables=int(opti.nx),
+        constraints=int(opti.ng),
+        transcription_s=transcription_s,
     )
     return OcpSolution(plan, report, dense)

@@ -14,7 +14,7 @@ import numpy as np
 from .contraction import Contraction, TubeProblem, contraction
 from .cost import CostModel
 from .errors import InputError
-from .geometry import Obstacle, Workspace, build_obstacles, build_workspace
+from .geometry import Obstacle, Workspace, build_obstacles, build_workspace, obstacle_selector
 from .models import ClosedLoop, build_closed_loop
 from .diagnose import blocked_gaps, gaps, violations
 from .ocp import OcpSolution, node_depth, solve_ocp
@@ -34,11 +34,14 @@ class TubeDesign:
     scales : dict
         ``sqrt(λmax(C P⁻¹ Cᵀ))`` per obstacle name and ``'workspace'``: erosion
         depth per unit P-norm radius in that set's coordinates.
+    timings : dict
+        ``contraction_s`` and ``tube_s``, seconds.
     """
 
     contraction: Contraction
     settings: TubeSettings
     scales: dict[str, float]
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def max_scale(self) -> float:
@@ -85,8 +88,10 @@ def coordinate_sets(obstacles: list[Obstacle], workspace: Workspace | None) -> d
 
 def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None) -> TubeDesign:
     """Contraction rate and metric, σ_P and the per-obstacle erosion scales."""
-    sets = coordinate_sets(obstacles, workspace)
-    distinct = sorted(set(sets.values())) or [tuple(range(loop.n))]
+    selectors = {o.name: obstacle_selector(o, loop.n) for o in obstacles}
+    if workspace is not None:
+        selectors["workspace"] = selector(workspace.axes, loop.n)
+    distinct: dict[bytes, np.ndarray] = {C.tobytes() + bytes(str(C.shape), "ascii"): C for C in selectors.values()}
     problem = TubeProblem(
         noise=loop.noise,
         n=loop.n,
@@ -94,9 +99,12 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         delta=s.tube.delta,
         epsilon=s.tube.epsilon,
         window=s.tube.window,
-        selectors=[selector(a, loop.n) for a in distinct],
+        selectors=list(distinct.values()) or [np.eye(loop.n)],
     )
+    start = time.perf_counter()
     c = contraction(loop, s.tube.rate, problem)
+    contraction_s = time.perf_counter() - start
+    start = time.perf_counter()
     epsilon, window = resolve_bound(s.tube.epsilon, s.tube.window, c.rate, loop.n, float(s.horizon.T), s.tube.delta)
     settings = TubeSettings(
         c=c.rate,
@@ -107,8 +115,9 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         epsilon=epsilon,
         window=window,
     )
-    scales = {name: erosion_scale(c.metric, selector(axes, loop.n)) for name, axes in sets.items()}
-    return TubeDesign(c, settings, scales)
+    P_inv = np.linalg.inv(c.metric)
+    scales = {name: float(np.sqrt(np.linalg.eigvalsh(C @ P_inv @ C.T).max())) for name, C in selectors.items()}
+    return TubeDesign(c, settings, scales, {"contraction_s": contraction_s, "tube_s": time.perf_counter() - start})
 
 
 def check_endpoints(s: Scenario, source: str, obstacles: list[Obstacle], tube: TubeDesign) -> None:

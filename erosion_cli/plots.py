@@ -37,6 +37,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch, Polygon  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
+from scipy.optimize import linprog  # noqa: E402
+from scipy.spatial import ConvexHull, HalfspaceIntersection  # noqa: E402
 
 from .errors import InputError, OutputExists  # noqa: E402
 from .results import StoredResult, atomic_path, load_result  # noqa: E402
@@ -201,10 +203,42 @@ def rounded_box(lower: np.ndarray, upper: np.ndarray, depth: float, resolution: 
     return points.T if lower.size == 2 else points
 
 
+def polytope_vertices(G: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Vertices (v, d) of the bounded polytope ``{z : G z ≤ h}``."""
+    norms = np.linalg.norm(G, axis=1)
+    d = G.shape[1]
+    centre = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[G, norms], b_ub=h,
+                     bounds=[(None, None)] * d + [(None, None)], method="highs").x[:d]
+    return HalfspaceIntersection(np.c_[G, -h], centre).intersections
+
+
+def grown_polytope(G: np.ndarray, h: np.ndarray, depth: float, resolution: int = 24) -> np.ndarray:
+    """Points on the boundary of the polytope grown by ``depth`` (its Minkowski sum with a ball).
+
+    The grown set is the convex hull of balls of radius ``depth`` around the
+    vertices: returns the hull's points, (k, 2) in order for 2-D, (k, 3) for 3-D.
+    """
+    vertices = polytope_vertices(G, h)
+    d = vertices.shape[1]
+    if depth > 0:
+        if d == 2:
+            a = np.linspace(0, 2 * np.pi, resolution, endpoint=False)
+            offsets = depth * np.c_[np.cos(a), np.sin(a)]
+        else:
+            u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
+            offsets = depth * np.c_[(np.sin(v) * np.cos(u)).ravel(), (np.sin(v) * np.sin(u)).ravel(), np.cos(v).ravel()]
+        vertices = (vertices[:, None, :] + offsets[None]).reshape(-1, d)
+    hull = ConvexHull(vertices)
+    return vertices[hull.vertices] if d == 2 else vertices[np.unique(hull.simplices)]
+
+
 def _extent(o, depth: float) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper corners of an obstacle grown by ``depth``."""
     if o.shape == "sphere":
         return o.center - o.radius - depth, o.center + o.radius + depth
+    if o.shape == "polytope":
+        v = polytope_vertices(o.G, o.h)
+        return v.min(axis=0) - depth, v.max(axis=0) + depth
     return o.lower - depth, o.upper + depth
 
 
@@ -332,6 +366,16 @@ def _draw_obstacles(ax, scene: Scene, inflated: bool, clip: bool = False) -> Non
     """Obstacles solid and, with ``inflated``, grown by their largest erosion depth, transparent."""
     layers = [(0.0, 0.85)] + ([(1.0, 0.13)] if inflated else [])
     for o in scene.obstacles:
+        if o.shape == "polytope":
+            for grow, alpha in layers:
+                points = grown_polytope(o.G, o.h, grow * scene.depth[o.name])
+                if len(scene.axes) == 3:
+                    ax.plot_trisurf(*points.T, triangles=ConvexHull(points).simplices, color=OBSTACLE, alpha=alpha,
+                                    linewidth=0, antialiased=False, shade=grow == 0, rasterized=True)
+                else:
+                    ax.add_patch(Polygon(points, closed=True, facecolor=OBSTACLE, alpha=alpha,
+                                         edgecolor=OBSTACLE if grow else "none", linewidth=0.6))
+            continue
         lower, upper, radius = _corners(o)
         for grow, alpha in layers:
             shape = rounded_box(lower, upper, radius + grow * scene.depth[o.name])
@@ -428,10 +472,15 @@ def _at(t: float, grid: np.ndarray) -> int:
 
 
 def _nearest_point(o, z: np.ndarray) -> np.ndarray:
-    """The point of obstacle ``o`` nearest to the point z (d,)."""
+    """The point of obstacle ``o`` nearest to the point z (d,) (for a polytope, of a dense boundary sample)."""
     if o.shape == "sphere":
         away = z - o.center
         return o.center + o.radius * away / max(float(np.linalg.norm(away)), 1e-12)
+    if o.shape == "polytope":
+        v = polytope_vertices(o.G, o.h)
+        w = np.random.default_rng(0).dirichlet(np.ones(len(v)), size=4000) @ v
+        samples = np.vstack([v, w])
+        return samples[np.argmin(np.linalg.norm(samples - z, axis=1))]
     return np.clip(z, o.lower, o.upper)
 
 

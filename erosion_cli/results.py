@@ -25,7 +25,7 @@ from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
 from .expressions import ParseError
-from .geometry import Box, Obstacle, Polytope, Sphere, Workspace
+from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
 from .models import ClosedLoop, make_closed_loop
 from .ocp import DenseCheck, Plan, SolverReport
 from .pipeline import SolveOutcome
@@ -158,6 +158,8 @@ def write_outcome(group: h5py.File, outcome: SolveOutcome) -> None:
     _set_attrs(sv, {"return_status": report.return_status, "success": report.success,
                     "iterations": report.iterations, "solve_time_s": report.solve_time_s,
                     "objective": report.objective, "node_margin": report.margin, "solves": report.solves,
+                    "variables": report.variables, "constraints": report.constraints,
+                    "transcription_s": report.transcription_s,
                     "rk4_steps": outcome.scenario.solver.rk4_steps,
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
@@ -304,6 +306,8 @@ def _read(path: Path, f: h5py.File) -> StoredResult:
             obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
         elif shape == "box":
             obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+        elif shape == "separation":
+            obstacles.append(PairSeparation(name, axes, float(og.attrs["distance"])))
         elif shape == "polytope":
             obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
         else:
@@ -319,7 +323,8 @@ def _read(path: Path, f: h5py.File) -> StoredResult:
                      T=float(cg.attrs["T"]), uses_reference=bool(cg.attrs["uses_reference"]))
     report = SolverReport(_scalar(sv.attrs["return_status"]), bool(sv.attrs["success"]), int(sv.attrs["iterations"]),
                           float(sv.attrs["solve_time_s"]), float(sv.attrs["objective"]),
-                          float(sv.attrs["node_margin"]), int(sv.attrs["solves"]))
+                          float(sv.attrs["node_margin"]), int(sv.attrs["solves"]), int(sv.attrs["variables"]),
+                          int(sv.attrs["constraints"]), float(sv.attrs["transcription_s"]))
     dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
                        _scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
     return StoredResult(

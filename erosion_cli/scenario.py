@@ -104,6 +104,17 @@ class LinearFeedback(Strict):
     K: Matrix
 
 
+class PdFeedback(Strict):
+    """For the double integrator: ``w = u + kp (p − p_ref) + kd (v − v_ref)`` on every axis.
+
+    The same law as ``linear`` with ``K = [kp·I, kd·I]``; the paper's is kp = −10, kd = −5.
+    """
+
+    type: Literal["pd"]
+    kp: FiniteFloat
+    kd: FiniteFloat
+
+
 class UnicycleTracking(Strict):
     """The paper's unicycle tracking law with gains ``kx``, ``ky``, ``ktheta``."""
 
@@ -133,7 +144,7 @@ class ExpressionFeedback(Strict):
 
 
 FeedbackSpec = Annotated[
-    Union[LinearFeedback, UnicycleTracking, NoFeedback, ExpressionFeedback], Field(discriminator="type")
+    Union[LinearFeedback, PdFeedback, UnicycleTracking, NoFeedback, ExpressionFeedback], Field(discriminator="type")
 ]
 
 
@@ -208,6 +219,17 @@ class PolytopeObstacle(Strict):
 
 
 ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle, PolytopeObstacle], Field(discriminator="shape")]
+
+
+class Separation(Strict):
+    """Pairwise separation of agents: ``‖p_i − p_j‖ ≥ distance`` for every pair.
+
+    ``agents`` lists each agent's position coordinates (state names, the same
+    number for every agent).
+    """
+
+    agents: list[list[str]]
+    distance: PositiveFloat
 
 
 class Workspace(Strict):
@@ -290,6 +312,9 @@ class Solver(Strict):
     tol: PositiveFloat = 1e-8
     print_level: Annotated[int, Field(ge=0, le=12)] = 0
     margin_retries: Annotated[int, Field(ge=0, le=10)] = 3
+    #: MUMPS fill-reducing ordering: 5 = METIS (default; 3.4x faster than MUMPS's automatic choice on
+    #: swarm_10, whose pairwise constraints couple every agent at every node), 7 = automatic, 4 = PORD.
+    mumps_pivot_order: Literal[0, 2, 3, 4, 5, 6, 7] = 5
 
 
 class Scenario(Strict):
@@ -307,6 +332,7 @@ class Scenario(Strict):
     cost: Cost = Cost()
     obstacles: list[ObstacleSpec] = []
     workspace: Workspace | None = None
+    separation: "Separation | None" = None
     tube: Tube
     solver: Solver = Solver()
 
@@ -368,7 +394,7 @@ def format_loc(loc: tuple, tags: frozenset[str] = frozenset()) -> str:
 
 _TAGS = frozenset(
     {
-        "double_integrator", "unicycle", "linear", "unicycle_tracking", "none", "expression",
+        "double_integrator", "unicycle", "linear", "unicycle_tracking", "none", "expression", "pd",
         "sphere", "box", "polytope", "lmi", "sampled", "declared",
         # pydantic's names for union members of plain types
         "float", "list[float]", "list[list[float]]", "list[nullable[float]]",
@@ -644,6 +670,24 @@ def dimension_problems(s: Scenario) -> list[tuple[tuple, str]]:
             out.append((loc + ("axes",), "expected a non-empty list of distinct state names"))
             return False
         return True
+
+    if isinstance(fb, PdFeedback) and not isinstance(m, DoubleIntegratorModel):
+        out.append((("feedback", "type"), "pd feedback needs model.type: double_integrator"))
+    if s.separation is not None:
+        agents = s.separation.agents
+        if len(agents) < 2:
+            out.append((("separation", "agents"), f"expected at least 2 agents, found {len(agents)}"))
+        elif len({len(a) for a in agents}) != 1:
+            out.append((("separation", "agents"), "every agent needs the same number of coordinates"))
+        else:
+            for i, a in enumerate(agents):
+                bad = [x for x in a if x not in states]
+                if bad or not a or len(set(a)) != len(a):
+                    out.append((("separation", "agents", i), f"expected distinct state names, found {a}"
+                                + (f"; unknown: {bad}" if bad else "")))
+            used = [x for a in agents for x in a]
+            if len(set(used)) != len(used):
+                out.append((("separation", "agents"), "agents must not share coordinates"))
 
     for i, o in enumerate(s.obstacles):
         loc = ("obstacles", i)
