@@ -24,3 +24,18 @@ def test_sigint_during_solve_keeps_the_existing_file(tmp_path, delay):
     assert "interrupted: nothing was written" in err
     assert target.read_bytes() == b"the previous result"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.h5"]
+
+
+def test_sigint_during_validate_leaves_the_result_file_byte_for_byte(solved_paper, tmp_path):
+    _, source = solved_paper["double_integrator_3d"]
+    target = tmp_path / "di.h5"
+    target.write_bytes(source.read_bytes())
+    before = target.read_bytes()
+    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli", "validate", str(target), "-n", "400000"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # imported, workers started and simulating
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["di.h5"]
