@@ -110,7 +110,7 @@ def table(results: list[RuleResult], delta: float) -> str:
         v = r.validation
         lines.append(
             f"| {r.rule} | {r.max_tightening:.4g} | {r.objective:.5g} | {v.cost.mean:.5g} "
-            f"[{v.cost.low:.5g}, {v.cost.high:.5g}] | {v.collisions.count} / {v.paths} | {v.collisions.cp_upper:.2g} "
+            f"[{v.cost.low:.5g}, {v.cost.high:.5g}] | {v.collisions.count} / {v.paths} | {v.collisions.cp_upper:.3g} "
             f"| {v.collisions.verdict} | {r.solve_time_s:.2f} | {r.guarantee} |"
         )
     return "\n".join(lines)
