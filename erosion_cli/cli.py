@@ -13,6 +13,7 @@ from typing import Callable
 import numpy as np
 import typer
 
+from .contraction import describe_method
 from .errors import ErosionError
 
 app = typer.Typer(
@@ -55,18 +56,15 @@ def _summary_lines(outcome) -> list[str]:
     c = outcome.tube.contraction
     settings = outcome.tube.settings
     report, dense = outcome.ocp.report, outcome.ocp.dense
-    how = {
-        "lmi": "certified by LMI",
-        "sampled": f"ESTIMATE: sampled bound over the declared region ({c.details.get('samples')} samples), not a certificate",
-        "declared": "declared by the user, not checked",
-    }[c.method]
+    how = describe_method(c)
     lines = [
         f"scenario        {outcome.scenario.name}",
         f"contraction     c = {c.rate:+.6f} 1/s ({how})",
     ]
     if c.method == "lmi":
         lines.append(f"                fastest rate {c.details['fastest_rate']:+.4f}, Euclidean measure "
-                     f"{c.details['euclidean_measure']:+.4f}, cond(P) = {_cond(c.metric):.3g}")
+                     f"{c.details['euclidean_measure']:+.4f}, cond(P) = {_cond(c.metric):.3g}; "
+                     f"{c.details['structure']}")
     erosion = outcome.tube.erosion(outcome.ocp.plan.t)
     lines += [
         f"tube            sigma_P = {settings.sigma:.6g}, n = {settings.n}, delta = {settings.delta:g}, "
@@ -172,6 +170,9 @@ def validate(
     substeps: int = typer.Option(10, "--substeps", help="Fine simulation steps per control interval."),
     max_paths: int = typer.Option(1_000_000, "--max-paths", help="Cap on the number of paths."),
     force: bool = typer.Option(False, "--force", help="Validate a file whose optimisation failed."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Run the chunks on a Dask cluster: a scheduler "
+                                  "address (tcp://host:8786) or local:N to start N local workers (needs "
+                                  "pip install 'erosion-cli\\[cluster]'). Same counts as a local run."),
 ) -> None:
     """Monte-Carlo check of a plan: collisions and tube exits against delta, mean cost; adds /validation.
 
@@ -182,7 +183,7 @@ def validate(
         from .validation import ValidationOptions, exit_code, report_lines, validate_file
 
         options = ValidationOptions(paths=paths, seed=seed, workers=workers, substeps=substeps,
-                                    max_paths=max_paths, force=force)
+                                    max_paths=max_paths, force=force, scheduler=scheduler)
         outcome = validate_file(results, options, progress=True)
         for line in report_lines(outcome):
             typer.echo(line)
@@ -242,9 +243,7 @@ def _tube_lines(e) -> list[str]:
     """Human-readable report of a tube exploration."""
     d = e.design
     c = d.contraction
-    how = {"lmi": "certified by LMI", "sampled": "ESTIMATE: sampled bound, not a certificate",
-           "declared": "declared by the user, not checked"}[c.method]
-    lines = [f"contraction     c = {c.rate:+.6f} 1/s ({how})"]
+    lines = [f"contraction     c = {c.rate:+.6f} 1/s ({describe_method(c)})"]
     if "structure" in c.details:
         lines.append(f"structure       {c.details['structure']}")
     lines += [

@@ -57,6 +57,15 @@ class Contraction:
     details: dict = field(default_factory=dict)
 
 
+def describe_method(c: Contraction) -> str:
+    """How the rate was obtained, in words that cannot be mistaken for a certificate when it is not one."""
+    if c.method == "lmi":
+        return "certified by LMI"
+    if c.method == "sampled":
+        return f"ESTIMATE: sampled bound over the declared region ({c.details.get('samples')} samples), not a certificate"
+    return "declared by the user, not checked"
+
+
 def spectral_abscissa(A: np.ndarray) -> float:
     """``max Re λ(A)``, the infimum of feasible LMI rates for one matrix."""
     return float(np.linalg.eigvals(A).real.max())

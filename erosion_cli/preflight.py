@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contraction import describe_method
 from .diagnose import Gap, blocked_gaps, gaps
 from .geometry import build_obstacles, build_workspace
 from .models import build_closed_loop
@@ -61,8 +62,7 @@ def preflight(s: Scenario, source: str) -> Preflight:
     largest = float(tube.settings.radius(s.horizon.T))
     blocked = blocked_gaps(found, {k: v * largest for k, v in tube.scales.items()})
     c = tube.contraction
-    how = {"lmi": "certified by LMI", "sampled": "ESTIMATE: sampled bound, not a certificate",
-           "declared": "declared by the user, not checked"}[c.method]
+    how = describe_method(c)
     lines = [
         f"scenario        {s.name}: {loop.model} with {loop.feedback} feedback, n = {loop.n} states, p = {loop.p} inputs",
         f"grid            T = {s.horizon.T:g} s, {s.horizon.intervals} intervals of {s.horizon.T / s.horizon.intervals:g} s",

@@ -323,8 +323,10 @@ def _read(path: Path, f: h5py.File) -> StoredResult:
                      T=float(cg.attrs["T"]), uses_reference=bool(cg.attrs["uses_reference"]))
     report = SolverReport(_scalar(sv.attrs["return_status"]), bool(sv.attrs["success"]), int(sv.attrs["iterations"]),
                           float(sv.attrs["solve_time_s"]), float(sv.attrs["objective"]),
-                          float(sv.attrs["node_margin"]), int(sv.attrs["solves"]), int(sv.attrs["variables"]),
-                          int(sv.attrs["constraints"]), float(sv.attrs["transcription_s"]))
+                          float(sv.attrs["node_margin"]), int(sv.attrs["solves"]),
+                          # NLP size and transcription time were added within layout 1: optional.
+                          int(sv.attrs.get("variables", -1)), int(sv.attrs.get("constraints", -1)),
+                          float(sv.attrs.get("transcription_s", np.nan)))
     dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
                        _scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
     return StoredResult(

@@ -312,9 +312,10 @@ class Solver(Strict):
     tol: PositiveFloat = 1e-8
     print_level: Annotated[int, Field(ge=0, le=12)] = 0
     margin_retries: Annotated[int, Field(ge=0, le=10)] = 3
-    #: MUMPS fill-reducing ordering: 5 = METIS (default; 3.4x faster than MUMPS's automatic choice on
-    #: swarm_10, whose pairwise constraints couple every agent at every node), 7 = automatic, 4 = PORD.
-    mumps_pivot_order: Literal[0, 2, 3, 4, 5, 6, 7] = 5
+    #: MUMPS fill-reducing ordering: 7 = MUMPS's automatic choice (default), 5 = METIS (3.4x faster on
+    #: swarm_10, whose pairwise constraints couple every agent at every node; 1.4x slower on the paper's
+    #: double integrator), 4 = PORD, 3 = SCOTCH.
+    mumps_pivot_order: Literal[0, 2, 3, 4, 5, 6, 7] = 7
 
 
 class Scenario(Strict):

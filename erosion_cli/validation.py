@@ -21,6 +21,7 @@ from typing import Callable, Iterator
 import h5py
 import numpy as np
 
+from . import cluster
 from . import montecarlo as mc
 from . import stats
 from .contraction import metric_measure
@@ -63,7 +64,7 @@ class ValidationOptions:
     seed : int
         Seed of ``numpy.random.SeedSequence``, ≥ 0.
     workers : int or None
-        Worker processes; None for ``os.cpu_count()``.
+        Worker processes; None for ``os.cpu_count()``. Not with ``scheduler``.
     substeps : int
         Fine steps per control interval.
     max_paths : int
@@ -75,6 +76,11 @@ class ValidationOptions:
     samples : int
         Paths recorded for plots; fewer on grids so fine that they would need
         more than :data:`SAMPLE_BUDGET` bytes.
+    scheduler : str or None
+        Run the chunks as tasks of a Dask cluster: a scheduler address
+        (``tcp://host:port``) or ``local:N`` for a local cluster of N worker
+        processes (see :mod:`erosion_cli.cluster`). None for local worker
+        processes (``workers``).
     """
 
     paths: int | None = None
@@ -85,6 +91,7 @@ class ValidationOptions:
     force: bool = False
     chunk_size: int = CHUNK_SIZE
     samples: int = SAMPLE_PATHS
+    scheduler: str | None = None
 
 
 @dataclass(frozen=True)
@@ -125,6 +132,9 @@ class ValidationOutcome:
     path : Path
     name : str
     paths, seed, workers, substeps, chunk_size : int
+        ``workers``: processes that simulated, or the cluster's workers when the run started.
+    scheduler : str
+        The Dask scheduler's address or ``local:N``; ``"none"`` for local worker processes.
     paths_note : str
         How the number of paths was chosen.
     sampler : {'exact-ou', 'euler-maruyama'}
@@ -170,6 +180,7 @@ class ValidationOutcome:
     workers: int
     substeps: int
     chunk_size: int
+    scheduler: str
     paths_note: str
     sampler: str
     step: float
@@ -215,6 +226,9 @@ def _check_options(source: str, o: ValidationOptions) -> None:
                                ("--substeps", o.substeps, 1), ("--max-paths", o.max_paths, 1)):
         if value is not None and value < least:
             raise InputError(source, f"must be at least {least}, got {value}", field=flag)
+    if o.scheduler is not None and o.workers is not None:
+        raise InputError(source, "cannot be combined with --scheduler: the cluster's workers simulate the chunks "
+                                 "(local:N starts N of them)", field="--workers")
     if o.paths is not None and o.paths > o.max_paths:
         raise InputError(source, f"{o.paths} paths exceed --max-paths {o.max_paths}; raise --max-paths",
                          field="--paths")
@@ -298,31 +312,45 @@ def run_validation(path: str | Path, options: ValidationOptions = ValidationOpti
     Raises
     ------
     InputError
-        For a bad option, an unreadable result file, or a failed optimisation without ``force``.
+        For a bad option, an unreadable result file, a failed optimisation without ``force``, or a
+        ``scheduler`` that cannot be used (no cluster extra installed, or not reachable).
     """
     path = Path(path)
     _check_options(str(path), options)
+    scheduler = None if options.scheduler is None else cluster.Scheduler.parse(options.scheduler)
     stored = load_result(path)
     if stored.status != "solved" and not options.force:
         raise InputError(str(path), f"has status {stored.status!r}: the optimisation did not converge, so the "
                                     "stored plan is not a solution; pass --force to validate it anyway")
     delta = stored.tube.delta
     paths, note = choose_paths(delta, options.paths, options.max_paths)
-    workers = options.workers or os.cpu_count() or 1
     sim = mc.prepare_simulation(stored.loop, stored.plan, stored.cost, stored.obstacles, stored.workspace,
                                 stored.contraction.metric, stored.tube.radius, options.substeps, stored.rk4_steps)
     samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
     chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
-    start = time.perf_counter()
-    with progress_bar(paths, progress) as advance:
-        total = mc.run_chunks(sim, chunks, workers, advance)
-    wall = time.perf_counter() - start
-    return summarise(stored, sim, total, options, paths, note, min(workers, len(chunks.sizes)), wall)
+    if scheduler is None:
+        workers = min(options.workers or os.cpu_count() or 1, len(chunks.sizes))
+        start = time.perf_counter()
+        with progress_bar(paths, progress) as advance:
+            total = mc.run_chunks(sim, chunks, workers, advance)
+        wall = time.perf_counter() - start
+    else:
+        with cluster.connect(scheduler) as client:
+            workers = cluster.worker_count(client)
+            start = time.perf_counter()
+            with progress_bar(paths, progress) as advance:
+                total = cluster.run_chunks(client, sim, chunks, advance)
+            wall = time.perf_counter() - start
+    return summarise(stored, sim, total, options, paths, note, workers, wall)
 
 
 def summarise(stored: StoredResult, sim: mc.Simulation, total: mc.ChunkResult, options: ValidationOptions,
               paths: int, note: str, workers: int, wall: float) -> ValidationOutcome:
-    """Turn merged chunk results into a :class:`ValidationOutcome`."""
+    """Turn merged chunk results into a :class:`ValidationOutcome`.
+
+    ``wall`` is the simulation's wall time (seconds), without starting or
+    connecting to a cluster.
+    """
     delta = stored.tube.delta
     N = total.paths
     mean_d = total.sum_d / N
@@ -333,7 +361,8 @@ def summarise(stored: StoredResult, sim: mc.Simulation, total: mc.ChunkResult, o
     e_cov = (total.terminal_outer - N * np.outer(e_mean, e_mean)) / max(N - 1, 1)
     return ValidationOutcome(
         path=stored.path, name=stored.name, paths=paths, seed=options.seed, workers=workers,
-        substeps=options.substeps, chunk_size=options.chunk_size, paths_note=note, sampler=sim.sampler,
+        substeps=options.substeps, chunk_size=options.chunk_size, scheduler=options.scheduler or "none",
+        paths_note=note, sampler=sim.sampler,
         step=sim.h, delta=delta, rate_certified=stored.contraction.certified, rate_method=stored.contraction.method,
         collisions=BinomialSummary.of(total.collisions, N, delta),
         tube_exits=BinomialSummary.of(total.tube_exits, N, delta),
@@ -360,6 +389,7 @@ def write_group(f: h5py.File, outcome: ValidationOutcome) -> None:
     attrs = {
         "paths": outcome.paths, "seed": outcome.seed, "substeps": outcome.substeps, "sampler": outcome.sampler,
         "step": outcome.step, "chunk_size": outcome.chunk_size, "workers": outcome.workers,
+        "scheduler": outcome.scheduler,
         "paths_note": outcome.paths_note,
         "collisions": c.count, "collision_rate": c.rate, "collision_cp_low": c.cp_low,
         "collision_cp_upper": c.cp_upper, "verdict": c.verdict,
@@ -436,7 +466,8 @@ def report_lines(o: ValidationOutcome) -> list[str]:
     c, e = o.collisions, o.tube_exits
     lines = [
         f"validation      {o.path} ({o.name}): {o.paths} paths ({o.paths_note}), seed {o.seed}, "
-        f"{o.workers} worker(s), {o.wall_time_s:.1f} s",
+        f"{o.workers} worker(s){'' if o.scheduler == 'none' else f' of the Dask cluster {o.scheduler}'}, "
+        f"{o.wall_time_s:.1f} s",
         f"sampler         {sampler}, step h = {o.step:.6g} s ({o.substeps} substeps per control interval, "
         f"{o.sample_t.size} grid times); replay of the plan within {o.replay_error:.2g} of the stored states",
         f"collisions      {c.count} / {c.paths} paths (rate {c.rate:.3g}) hit an obstacle or left the workspace; "

@@ -105,3 +105,4 @@ tube:
   epsilon: auto
   window: auto
   rate: {method: lmi}
+solver: {mumps_pivot_order: 5}
