@@ -470,7 +470,8 @@ def report_lines(o: ValidationOutcome) -> list[str]:
         f"{o.wall_time_s:.1f} s",
         f"sampler         {sampler}, step h = {o.step:.6g} s ({o.substeps} substeps per control interval, "
         f"{o.sample_t.size} grid times); replay of the plan within {o.replay_error:.2g} of the stored states",
-        f"collisions      {c.count} / {c.paths} paths (rate {c.rate:.3g}) hit an obstacle or left the workspace; "
+        f"collisions      {c.count} / {c.paths} paths (rate {c.rate:.3g}) hit an obstacle, broke a separation "
+        "or left the workspace; "
         f"95 % Clopper-Pearson bounds (one-sided) [{c.cp_low:.3g}, {c.cp_upper:.3g}]",
         f"verdict         {_verdict_line('collision', c, o.delta, rate_note)}",
     ]

@@ -45,3 +45,37 @@ def test_existing_output_is_left_alone_on_bad_input(tmp_path):
     result = runner.invoke(app, ["solve", str(BAD / "nan.yaml"), "-o", str(out), "--overwrite"])
     assert result.exit_code == 2
     assert out.read_bytes() == b"keep me"
+
+
+@pytest.mark.parametrize("command", ["validate", "plot"])
+def test_result_files_that_are_not_usable(command, tmp_path, solved_paper):
+    import h5py
+
+    _, good = solved_paper["unicycle"]
+    cases = {}
+    cases["junk.h5"] = (b"\x89HDF junk", "not a readable HDF5 file")
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f.attrs["format"] = "someone-else"
+    cases["other.h5"] = (other.read_bytes(), "not an erosion result file")
+    newer = tmp_path / "newer.h5"
+    newer.write_bytes(good.read_bytes())
+    with h5py.File(newer, "r+") as f:
+        f.attrs["format_version"] = 2
+    cases["newer.h5"] = (newer.read_bytes(), "layout version 2")
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(good.read_bytes())
+    with h5py.File(truncated, "r+") as f:
+        del f["nominal"]
+    cases["truncated.h5"] = (truncated.read_bytes(), "incomplete")
+    cases["cut.h5"] = (good.read_bytes()[:4096], "not a readable HDF5 file")
+    for name, (content, fragment) in cases.items():
+        path = tmp_path / f"case_{name}"
+        path.write_bytes(content)
+        args = [command, str(path)] + (["-o", str(tmp_path / "figs")] if command == "plot" else ["-n", "100"])
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2, (name, result.output)
+        assert fragment in result.stderr, (name, result.stderr)
+        assert "Traceback" not in result.output
+        assert path.read_bytes() == content  # never modified
+    assert not (tmp_path / "figs").exists() or not any((tmp_path / "figs").iterdir())
