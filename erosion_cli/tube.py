@@ -116,7 +116,8 @@ def tube_radius(
     if c >= 0:
         # (1 - e^{-2cT}) / (2c) -> T as c -> 0; expm1 keeps it accurate for small c.
         factor = T if c == 0 else -np.expm1(-2.0 * c * T) / (2.0 * c)
-        return np.exp(c * t) * sigma * np.sqrt(factor * (e1 * n + e2 * np.log(1.0 / delta)))
+        with np.errstate(over="ignore"):  # a huge c T gives inf, which callers report as unusable
+            return np.exp(c * t) * sigma * np.sqrt(factor * (e1 * n + e2 * np.log(1.0 / delta)))
     if not 0 < window < T:
         raise ValueError(f"window must be in (0, T), got {window}")
     growth = np.sqrt(-np.expm1(2.0 * c * t)) + np.sqrt(np.expm1(-2.0 * c * window))
