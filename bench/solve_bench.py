@@ -14,11 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.cost import CostModel
-from erosion_cli.geometry import build_obstacles, build_workspace
-from erosion_cli.models import build_closed_loop
 from erosion_cli.ocp import solve_ocp
-from erosion_cli.pipeline import design_tube
+from erosion_cli.pipeline import set_up
 from erosion_cli.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,17 +23,15 @@ SCENARIOS = ("double_integrator_3d", "unicycle")
 
 
 def _time_case(name: str, runs: int) -> dict:
-    s, _ = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
-    loop = build_closed_loop(s)
-    obstacles = build_obstacles(s, loop.state_names)
-    workspace = build_workspace(s, loop.state_names)
-    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
+    path = ROOT / "scenarios" / f"{name}.yaml"
+    s, _ = load_scenario(path)
     tube_times, eroded, plain, iters = [], [], [], []
     for _ in range(runs):
         start = time.perf_counter()
-        tube = design_tube(s, loop, obstacles, workspace)
+        setup = set_up(s, str(path))
         tube_times.append(time.perf_counter() - start)
-        extent = np.sqrt(np.diag(np.linalg.inv(tube.contraction.metric)))
+        loop, obstacles, workspace, cost, tube = setup.loop, setup.obstacles, setup.workspace, setup.cost, setup.tube
+        extent = setup.extent
         start = time.perf_counter()
         sol = solve_ocp(s, loop, cost, obstacles, workspace, tube.settings.radius, tube.scales, extent)
         eroded.append(time.perf_counter() - start)

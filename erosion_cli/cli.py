@@ -220,7 +220,7 @@ def tube(
             raise OutputExists(f"{plot_file}: exists; pass --overwrite to replace it")
         s, _ = load_scenario(scenario)
         try:
-            e = explore(s, paths or None, substeps, seed)
+            e = explore(s, paths or None, substeps, seed, str(scenario))
         except ValueError as exc:
             raise InputError(str(scenario), str(exc), field="model") from None
         if plot_file is not None:

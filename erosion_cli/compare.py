@@ -14,11 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cost import CostModel
-from .geometry import build_obstacles, build_workspace
-from .models import build_closed_loop
 from .ocp import solve_ocp
-from .pipeline import SolveOutcome, check_endpoints, design_tube
+from .pipeline import SolveOutcome, set_up
 from .results import save_outcome
 from .scenario import Scenario
 from .tightening import RULES, tightening
@@ -62,13 +59,9 @@ def compare(s: Scenario, text: str, source: str, rules: tuple[str, ...] = RULES,
     Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
     are left out with their reason as the guarantee and no validation.
     """
-    loop = build_closed_loop(s)
-    obstacles = build_obstacles(s, loop.state_names)
-    workspace = build_workspace(s, loop.state_names)
-    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
-    design = design_tube(s, loop, obstacles, workspace)
-    check_endpoints(s, source, obstacles, design)
-    extent = np.sqrt(np.diag(np.linalg.inv(design.contraction.metric)))
+    setup = set_up(s, source)
+    loop, obstacles, workspace, cost, design = setup.loop, setup.obstacles, setup.workspace, setup.cost, setup.tube
+    extent = setup.extent
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     out: list[RuleResult] = []
     with tempfile.TemporaryDirectory(prefix="erosion-compare-") as folder:

@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import build_obstacles, build_workspace
-from .models import ClosedLoop, build_closed_loop
+from .models import ClosedLoop
 from .montecarlo import ou_transition, psd_factor
-from .pipeline import TubeDesign, coordinate_sets, design_tube
+from .pipeline import TubeDesign, coordinate_sets, set_up
 from .scenario import Scenario
 from .tube import TubeSettings, best_epsilon, log_term, selector, tube_radius
 
@@ -214,12 +213,14 @@ def deviation_tightness(
                      np.vstack(kept_C) if kept_C else np.zeros((0, M + 1)))
 
 
-def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int = 0) -> Exploration:
-    """Tube report of a validated scenario, with the tightness when ``paths`` is given."""
-    loop = build_closed_loop(s)
-    obstacles = build_obstacles(s, loop.state_names)
-    workspace = build_workspace(s, loop.state_names)
-    design = design_tube(s, loop, obstacles, workspace)
+def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int = 0,
+            source: str = "<scenario>") -> Exploration:
+    """Tube report of a validated scenario, with the tightness when ``paths`` is given.
+
+    ``source`` names the scenario in errors (an unusable tube, a start inside an obstacle).
+    """
+    setup = set_up(s, source)
+    loop, obstacles, workspace, design = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     sets = coordinate_sets(obstacles, workspace)
     axes = max(sets.values(), key=lambda a: design.scales_for(a)) if sets else tuple(range(loop.n))
@@ -228,5 +229,6 @@ def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int 
     if paths:
         tightness = deviation_tightness(loop, design, axes, float(s.horizon.T), s.horizon.intervals, paths,
                                         substeps, seed, keep=min(paths, KEEP_FOR_PLOTS))
-    return Exploration(design, t, settings.radius(t), design.erosion(t), axes, radius_sweep(settings),
-                       best_epsilon(settings.n, log_term(settings.c, settings.T, settings.delta, settings.window)), tightness)
+    best = best_epsilon(settings.n, log_term(settings.c, settings.T, settings.delta, settings.window))
+    return Exploration(design, t, settings.radius(t), design.erosion(t), axes, radius_sweep(settings), best,
+                       tightness)

@@ -177,7 +177,7 @@ def _keep_in_sampled_region(
     far inside the error box.
     """
     region = spec.region
-    n, N = X.shape[0], U.shape[1]
+    N = U.shape[1]
     pad = ca.DM(np.outer(extent, radius))  # (n, N+1)
     lo, hi = ca.DM(region.state.lower), ca.DM(region.state.upper)
     opti.subject_to(ca.vec(X - ca.repmat(lo, 1, N + 1) - pad) >= 0)

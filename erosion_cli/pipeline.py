@@ -155,6 +155,48 @@ def check_endpoints(s: Scenario, source: str, obstacles: list[Obstacle], tube: T
                 )
 
 
+@dataclass(frozen=True)
+class Setup:
+    """Everything before the OCP: the closed loop, the obstacles, the cost and the tube.
+
+    Attributes
+    ----------
+    loop : ClosedLoop
+    obstacles : list of Obstacle
+    workspace : Workspace or None
+    cost : CostModel
+    tube : TubeDesign
+    """
+
+    loop: ClosedLoop
+    obstacles: list[Obstacle]
+    workspace: Workspace | None
+    cost: CostModel
+    tube: TubeDesign
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Extent of the unit tube along each state component, ``sqrt(diag P⁻¹)`` (n,)."""
+        return np.sqrt(np.diag(np.linalg.inv(self.tube.contraction.metric)))
+
+
+def set_up(s: Scenario, source: str) -> Setup:
+    """Build the closed loop, obstacles and cost of a validated scenario and design its tube.
+
+    Raises
+    ------
+    InputError
+        For an unusable tube, or a start or goal inside an obstacle or its inflated version.
+    """
+    loop = build_closed_loop(s)
+    obstacles = build_obstacles(s, loop.state_names)
+    workspace = build_workspace(s, loop.state_names)
+    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
+    tube = design_tube(s, loop, obstacles, workspace)
+    check_endpoints(s, source, obstacles, tube)
+    return Setup(loop, obstacles, workspace, cost, tube)
+
+
 def run_solve(s: Scenario, text: str, source: str) -> SolveOutcome:
     """Solve a validated scenario.
 
@@ -168,16 +210,11 @@ def run_solve(s: Scenario, text: str, source: str) -> SolveOutcome:
     """
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    loop = build_closed_loop(s)
-    obstacles = build_obstacles(s, loop.state_names)
-    workspace = build_workspace(s, loop.state_names)
-    cost = CostModel.from_scenario(s, loop.n, loop.p, loop.uses_reference)
-    tube = design_tube(s, loop, obstacles, workspace)
+    setup = set_up(s, source)
+    loop, obstacles, workspace, tube = setup.loop, setup.obstacles, setup.workspace, setup.tube
     timings["contraction_s"] = time.perf_counter() - start
-    check_endpoints(s, source, obstacles, tube)
     start = time.perf_counter()
-    extent = np.sqrt(np.diag(np.linalg.inv(tube.contraction.metric)))
-    ocp = solve_ocp(s, loop, cost, obstacles, workspace, tube.settings.radius, tube.scales, extent)
+    ocp = solve_ocp(s, loop, setup.cost, obstacles, workspace, tube.settings.radius, tube.scales, setup.extent)
     timings["ocp_s"] = time.perf_counter() - start
     diagnosis: tuple[str, ...] = ()
     if not ocp.report.success:
@@ -187,4 +224,4 @@ def run_solve(s: Scenario, text: str, source: str) -> SolveOutcome:
             violations(s, loop, ocp.plan, obstacles, workspace, depth + ocp.report.margin, tube.scales)
             + blocked_gaps(gaps(obstacles, workspace), {k: v * largest for k, v in tube.scales.items()})
         )
-    return SolveOutcome(s, text, loop, cost, obstacles, workspace, tube, ocp, timings, diagnosis)
+    return SolveOutcome(s, text, loop, setup.cost, obstacles, workspace, tube, ocp, timings, diagnosis)

@@ -13,9 +13,7 @@ import numpy as np
 
 from .contraction import describe_method
 from .diagnose import Gap, blocked_gaps, gaps
-from .geometry import build_obstacles, build_workspace
-from .models import build_closed_loop
-from .pipeline import TubeDesign, check_endpoints, design_tube
+from .pipeline import TubeDesign, set_up
 from .scenario import Scenario
 
 
@@ -51,11 +49,8 @@ def preflight(s: Scenario, source: str) -> Preflight:
     InputError
         For a start or goal inside an obstacle or its inflated version.
     """
-    loop = build_closed_loop(s)
-    obstacles = build_obstacles(s, loop.state_names)
-    workspace = build_workspace(s, loop.state_names)
-    tube = design_tube(s, loop, obstacles, workspace)
-    check_endpoints(s, source, obstacles, tube)
+    setup = set_up(s, source)
+    loop, obstacles, workspace, tube = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     erosion = tube.erosion(t)
     found = gaps(obstacles, workspace)
