@@ -13,7 +13,7 @@ from itertools import combinations
 import numpy as np
 
 from .geometry import Box, Obstacle, Sphere, Workspace
-from .integrate import replay
+from .integrate import rk4_interval
 from .models import ClosedLoop
 from .ocp import Plan
 from .scenario import Scenario
@@ -113,12 +113,10 @@ def violations(
     """
     lines: list[str] = []
     h = float(plan.t[1] - plan.t[0])
-    # Dynamics: integrate each interval from its own start node.
-    N = plan.u.shape[0]
-    defect = 0.0
-    for k in range(N):
-        x_next = replay(loop.f_numpy, plan.x[k], plan.u[k:k + 1], plan.x_ref[k:k + 1], h, s.solver.rk4_steps)[-1]
-        defect = max(defect, float(np.abs(x_next - plan.x[k + 1]).max()))
+    # Dynamics: integrate every interval from its own start node at once (intervals as columns).
+    x_next, _ = rk4_interval(loop.f_numpy, lambda *_: 0.0, plan.x[:-1].T, plan.u.T, plan.x_ref.T, 0.0, h,
+                             s.solver.rk4_steps)
+    defect = float(np.abs(x_next.T - plan.x[1:]).max())
     if defect > 1e-6:
         lines.append(f"dynamics: largest defect between shooting nodes {defect:.3g}")
     for o in obstacles:

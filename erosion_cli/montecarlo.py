@@ -49,7 +49,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .cost import CostModel
-from .geometry import Obstacle, Workspace
+from .geometry import Obstacle, Workspace, obstacle_selector
 from .integrate import replay
 from .models import ClosedLoop, make_closed_loop
 from .ocp import Plan
@@ -354,11 +354,13 @@ def prepare_simulation(
     r = np.asarray(radius(t), dtype=float)
     radius2 = r * r
     threshold = radius2 * (1.0 - _SCREEN_SLACK)
-    sets = [(o.axes, o.distance) for o in obstacles]
+    # Each distance is 1-Lipschitz in its own coordinates C (obstacle_selector), so a path can only
+    # reach the set once ‖C e‖ ≤ sqrt(λmax(C P⁻¹ Cᵀ)) ‖e‖_P exceeds the clearance.
+    sets = [(o.axes, obstacle_selector(o, n), o.distance) for o in obstacles]
     if workspace is not None:
-        sets.append((workspace.axes, workspace.clearance))
-    for axes, distance in sets:
-        scale = erosion_scale(metric, selector(axes, n))
+        sets.append((workspace.axes, selector(workspace.axes, n), workspace.clearance))
+    for axes, C, distance in sets:
+        scale = erosion_scale(metric, C)
         clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
         threshold = np.minimum(threshold, (clearance / scale) ** 2 * (1.0 - _SCREEN_SLACK))
 

@@ -91,7 +91,10 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
     selectors = {o.name: obstacle_selector(o, loop.n) for o in obstacles}
     if workspace is not None:
         selectors["workspace"] = selector(workspace.axes, loop.n)
-    distinct: dict[bytes, np.ndarray] = {C.tobytes() + bytes(str(C.shape), "ascii"): C for C in selectors.values()}
+    distinct: list[np.ndarray] = []
+    for C in selectors.values():
+        if not any(C.shape == D.shape and np.array_equal(C, D) for D in distinct):
+            distinct.append(C)
     problem = TubeProblem(
         noise=loop.noise,
         n=loop.n,
@@ -99,7 +102,7 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         delta=s.tube.delta,
         epsilon=s.tube.epsilon,
         window=s.tube.window,
-        selectors=list(distinct.values()) or [np.eye(loop.n)],
+        selectors=distinct or [np.eye(loop.n)],
     )
     start = time.perf_counter()
     c = contraction(loop, s.tube.rate, problem)
@@ -115,8 +118,7 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         epsilon=epsilon,
         window=window,
     )
-    P_inv = np.linalg.inv(c.metric)
-    scales = {name: float(np.sqrt(np.linalg.eigvalsh(C @ P_inv @ C.T).max())) for name, C in selectors.items()}
+    scales = {name: erosion_scale(c.metric, C) for name, C in selectors.items()}
     return TubeDesign(c, settings, scales, {"contraction_s": contraction_s, "tube_s": time.perf_counter() - start})
 
 
