@@ -65,16 +65,14 @@ def solve(
     """
 
     def body() -> int:
+        from . import api
         from .errors import OutputExists
         from .report import solve_summary
-        from .solving import run_solve, warm_start_guess
-        from .scenario import load_scenario
 
         if output.exists() and not overwrite:
             raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
-        s, text = load_scenario(scenario)
-        warm = warm_start_guess(s, warm_start) if warm_start is not None else None
-        result = run_solve(s, text, str(scenario), warm, notify=lambda line: typer.echo(line, err=True))
+        result = api.solve(api.load_scenario(scenario), warm_start=warm_start,
+                           progress=lambda line: typer.echo(line, err=True))
         result.save(output, overwrite)
         for line in solve_summary(result):
             typer.echo(line)
@@ -98,8 +96,8 @@ def check(scenario: Path = typer.Argument(..., help="Scenario YAML file.")) -> N
         from .check import run_check
         from .scenario import load_scenario
 
-        s, _ = load_scenario(scenario)
-        for line in run_check(s, str(scenario)).lines:
+        s = load_scenario(scenario)
+        for line in run_check(s).lines:
             typer.echo(line)
         return 0
 
@@ -195,9 +193,9 @@ def tube(
             raise InputError(str(plot_file), "--plot needs --paths N (the figure shows simulated paths)")
         if plot_file is not None and plot_file.exists() and not overwrite:
             raise OutputExists(f"{plot_file}: exists; pass --overwrite to replace it")
-        s, _ = load_scenario(scenario)
+        s = load_scenario(scenario)
         try:
-            e = explore(s, paths or None, substeps, seed, str(scenario))
+            e = explore(s, paths or None, substeps, seed)
         except ValueError as exc:
             raise InputError(str(scenario), str(exc), field="model") from None
         if plot_file is not None:
@@ -241,8 +239,8 @@ def compare(
         unknown = [r for r in chosen if r not in RULES]
         if unknown or not chosen:
             raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
-        s, text = load_scenario(scenario)
-        results = run_compare(s, text, str(scenario), chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
+        s = load_scenario(scenario)
+        results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
         typer.echo(compare_table(results, s.tube.delta))
         return 0
 
