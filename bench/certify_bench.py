@@ -23,13 +23,13 @@ CASES = (("unicycle", "identity"), ("unicycle", "search"), ("kinematic_car", "id
 
 def _time_case(name: str, metric: str, runs: int) -> dict:
     path = ROOT / "scenarios" / f"{name}.yaml"
-    s, _ = load_scenario(path)
+    s = load_scenario(path)
     s = s.model_copy(update={"tube": s.tube.model_copy(update={"rate": s.tube.rate.model_copy(
         update={"metric": metric})})})
     stage, details = [], None
     for _ in range(runs):
         start = time.perf_counter()
-        details = set_up(s, str(path)).tube.contraction.details
+        details = set_up(s).tube.contraction.details
         stage.append(time.perf_counter() - start)
     return {"scenario": name, "metric": metric, "stage_s": statistics.median(stage), **details}
 

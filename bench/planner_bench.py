@@ -31,8 +31,8 @@ def _sphere(name: str, centre, radius: float, clearance: float) -> Keepout:
 
 def _paper(name: str) -> tuple:
     path = ROOT / "scenarios" / f"{name}.yaml"
-    s, _ = load_scenario(path)
-    setup = set_up(s, str(path))
+    s = load_scenario(path)
+    setup = set_up(s)
     radius = float(setup.tube.radius(s.horizon.T))
     keepouts = [Keepout(o.name, o.distance, setup.tube.scales[o.name] * radius + 0.01) for o in setup.obstacles]
     axes = list(setup.workspace.axes)

@@ -126,7 +126,7 @@ def main() -> None:
         text = yaml.safe_dump(data, sort_keys=False)
         start = time.perf_counter()
         try:
-            result = run_solve(parse_scenario(text, data["name"]), text, data["name"])
+            result = run_solve(parse_scenario(text, data["name"]))
         except ErosionError as exc:  # e.g. a start inside an inflated obstacle: an input error, said so
             print(f"| {data['name']} | input error | – | {time.perf_counter() - start:.1f} | – | "
                   f"{str(exc).splitlines()[0][:90]} |")

@@ -24,11 +24,11 @@ SCENARIOS = ("double_integrator_3d", "unicycle")
 
 def _time_case(name: str, runs: int) -> dict:
     path = ROOT / "scenarios" / f"{name}.yaml"
-    s, _ = load_scenario(path)
+    s = load_scenario(path)
     tube_times, eroded, plain, iters = [], [], [], []
     for _ in range(runs):
         start = time.perf_counter()
-        setup = set_up(s, str(path))
+        setup = set_up(s)
         tube_times.append(time.perf_counter() - start)
         loop, obstacles, workspace, cost, tube = setup.loop, setup.obstacles, setup.workspace, setup.cost, setup.tube
         extent = setup.extent

@@ -29,13 +29,13 @@ PATHS = 10_000
 def _case(k: int, folder: Path, separation: bool) -> dict:
     path = ROOT / "scenarios" / f"swarm_{k}.yaml"
     if separation:
-        s, text = load_scenario(path)
+        s = load_scenario(path)
     else:
         data = yaml.safe_load(path.read_text())
         data.pop("separation")
         text = yaml.safe_dump(data)
         s = parse_scenario(text, str(path))
-    result = run_solve(s, text, str(path))
+    result = run_solve(s)
     r = result.report
     row = {
         "k": k, "states": result.loop.n, "variables": r.variables, "constraints": r.constraints,

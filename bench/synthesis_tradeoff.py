@@ -36,7 +36,7 @@ def main() -> None:
     parser.add_argument("-o", "--output", default=ROOT / "docs" / "figures" / "double_integrator_3d_synth_tradeoff.png")
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args()
-    s, _ = load_scenario(args.scenario)
+    s = load_scenario(args.scenario)
     if not isinstance(s.feedback, SynthesizeFeedback):
         raise SystemExit(f"{args.scenario}: expected feedback: synthesize")
     states = tuple(model_dimensions(s.model)[0])

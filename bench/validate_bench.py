@@ -87,8 +87,8 @@ def ensure_result(case: Case) -> Path:
         from erosion_cli.solving import run_solve
 
         RESULTS.mkdir(exist_ok=True)
-        s, text = load_scenario(case.scenario)
-        run_solve(s, text, str(case.scenario)).save(case.result)
+        s = load_scenario(case.scenario)
+        run_solve(s).save(case.result)
     return case.result
 
 

@@ -41,7 +41,7 @@ class CheckReport:
     lines: list[str]
 
 
-def run_check(s: Scenario, source: str) -> CheckReport:
+def run_check(s: Scenario) -> CheckReport:
     """Run every check that needs no optimisation.
 
     Raises
@@ -49,7 +49,7 @@ def run_check(s: Scenario, source: str) -> CheckReport:
     InputError
         For a start or goal inside an obstacle or its inflated version.
     """
-    setup = set_up(s, source)
+    setup = set_up(s)
     loop, obstacles, workspace, tube = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     erosion = tube.erosion(t)

@@ -18,7 +18,8 @@ from .ocp import solve as ocp_solve
 from .solving import build_solver, initial_guesses, make_result, set_up
 from .scenario import Scenario
 from .tightening import RULES, tightening
-from .validation import ValidationOptions, ValidationOutcome, run_validation
+from .validation import ValidationOptions, run_validation
+from .validation_data import Validation
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,7 @@ class RuleResult:
     objective : float
         J_d of the rule's plan.
     solve_time_s : float
-    validation : ValidationOutcome or None
+    validation : Validation or None
         None when the solve failed.
     """
 
@@ -48,17 +49,17 @@ class RuleResult:
     return_status: str
     objective: float
     solve_time_s: float
-    validation: ValidationOutcome | None
+    validation: Validation | None
 
 
-def compare(s: Scenario, text: str, source: str, rules: tuple[str, ...] = RULES,
+def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             options: ValidationOptions = ValidationOptions()) -> list[RuleResult]:
     """Solve and validate ``s`` under each rule.
 
     Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
     are left out with their reason as the guarantee and no validation.
     """
-    setup = set_up(s, source)
+    setup = set_up(s)
     loop, obstacles, workspace, design = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = setup.problem.t
     solver = build_solver(setup)  # built once: the rules that keep the gain only change the erosion
@@ -86,7 +87,7 @@ def compare(s: Scenario, text: str, source: str, rules: tuple[str, ...] = RULES,
                 # The plan is validated against the original obstacles; the stored tube is the sound one,
                 # so tube exits are counted against the tool's own tube for every rule.
                 path = Path(folder) / f"{rule}.h5"
-                make_result(s.name, text, row, sol).save(path)
+                make_result(s, row, sol).save(path)
                 validation = run_validation(path, options)
             guarantee = tg.guarantee if sol.status == "solved" else f"none: no verified plan ({sol.status})"
             out.append(RuleResult(rule, guarantee, depth, sol.status == "solved", sol.report.return_status,

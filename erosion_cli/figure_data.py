@@ -8,20 +8,17 @@
   distance above the depth at every node with the motion between nodes as a
   margin, so on a ``solved`` plan the distance stays above the depth for all t;
   the smallest gap is the stored witness ``dense_min_clearance``.
-* :func:`read_inputs` and :func:`applied_inputs`: the ``/inputs`` limits and the
-  applied input ``w = law(x, u, x_ref)`` (``u + K(x − x_ref)`` for a linear law)
-  along a path, with u and x_ref held on every control interval.
+* :func:`applied_inputs`: the applied input ``w = law(x, u, x_ref)``
+  (``u + K(x − x_ref)`` for a linear law) along a path, with u and x_ref held
+  on every control interval.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-import h5py
 import numpy as np
 
-from .errors import InputError
 from .integrate import replay_closed_loop
 from .results import Result
 
@@ -85,58 +82,6 @@ def clearance_series(r: Result) -> ClearanceSeries:
     depth = np.array([r.scales[s.name] * radius for s in sets]).reshape(len(sets), t.size)
     return ClearanceSeries(t, x, tuple(s.name for s in sets), tuple(s.shape for s in sets),
                            tuple(tuple(s.axes) for s in sets), distance, depth, substeps)
-
-
-@dataclass(frozen=True)
-class InputLimits:
-    """The ``/inputs`` group: bounds on the feed-forward and on the applied input.
-
-    Attributes
-    ----------
-    names : tuple of str
-        Input names (p,).
-    lower, upper : ndarray, shape (p,)
-        Bounds on the feed-forward u, ±inf where unbounded.
-    applied_lower, applied_upper : ndarray, shape (p,)
-        Bounds on the applied input ``u + feedback(X, x_ref)``, to hold for all t with the
-        tube's probability; ±inf where unbounded.
-    input_erosion : ndarray, shape (N+1, p), or None
-        ``/tube/input_erosion``: the applied input's largest deviation on the tube's edge at the
-        nodes (linear laws only; None otherwise).
-    """
-
-    names: tuple[str, ...]
-    lower: np.ndarray
-    upper: np.ndarray
-    applied_lower: np.ndarray
-    applied_upper: np.ndarray
-    input_erosion: np.ndarray | None
-
-    @property
-    def applied_bounded(self) -> np.ndarray:
-        """Indices of the inputs with a finite applied lower or upper limit."""
-        return np.flatnonzero(np.isfinite(self.applied_lower) | np.isfinite(self.applied_upper))
-
-
-def read_inputs(path: str | Path) -> InputLimits | None:
-    """Read ``/inputs`` (and ``/tube/input_erosion``) of a result file, or None when it has no ``/inputs``.
-
-    Raises
-    ------
-    InputError
-        If ``/inputs`` lacks one of its attributes.
-    """
-    with h5py.File(path, "r") as f:
-        if "inputs" not in f:
-            return None
-        g = f["inputs"]
-        keys = ("lower", "upper", "applied_lower", "applied_upper", "input_names")
-        missing = [k for k in keys if k not in g.attrs]
-        if missing:
-            raise InputError(str(path), f"/inputs is incomplete: missing attribute {', '.join(missing)}")
-        names = tuple(n.decode() if isinstance(n, bytes) else str(n) for n in g.attrs["input_names"])
-        erosion = f["tube/input_erosion"][()] if "input_erosion" in f["tube"] else None
-        return InputLimits(names, *(np.asarray(g.attrs[k], float) for k in keys[:4]), erosion)
 
 
 def held_interval(t: np.ndarray, nodes: np.ndarray) -> np.ndarray:

@@ -419,8 +419,44 @@ def prepare_simulation(
     ValueError
         For an unknown sampler, exact-ou on a nonlinear loop, or K < 1.
     """
-    from .tube import erosion_scale  # not in the workers, which only simulate (scipy.optimize)
+    sampler = _chosen_sampler(loop, sampler, substeps)
+    N, K = plan.u.shape[0], substeps
+    h = float(plan.t[1] - plan.t[0]) / K
+    x_fine = fine_nominal(loop, plan, K, rk4_steps)
+    t = plan.t[0] + h * np.arange(N * K + 1)
+    t[-1] = plan.t[-1]
+    c = _cost_terms(cost, plan, x_fine, t, K, metric)
+    T, T_inv = c["T"], c["T_inv"]
+    r = np.asarray(radius(t), dtype=float)
+    tube_noise = (T @ loop.noise) @ (T @ loop.noise).T
+    bridge = bridge_sets(list(obstacles), workspace, loop.noise)
+    applied = _applied_checks(loop, x_fine, plan, K, T_inv, applied_limits)
+    sets = list(obstacles) + ([workspace] if workspace is not None else [])
+    threshold = _screen_threshold(x_fine, r, h, tube_noise, metric, sets, bridge, applied)
+    F = noise_step = None
+    if sampler == EXACT_OU:
+        Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
+        F = np.hstack([T @ Phi @ T_inv, psd_factor(T @ Q @ T.T)])
+    else:
+        noise_step = math.sqrt(h) * loop.noise
+    loop_spec = (loop.model, loop.feedback, loop.state_names, loop.input_names, loop.noise, loop.parameters)
+    return Simulation(
+        sampler=sampler, h=h, substeps=K, t=t, x_fine=x_fine, **c,
+        radius2=r * r, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
+        F=F, noise_step=noise_step, loop_spec=loop_spec,
+        u=np.asarray(plan.u, float), x_ref=np.asarray(plan.x_ref, float),
+        bridge=bridge, tube_noise=tube_noise, **applied,
+    )
 
+
+def _chosen_sampler(loop: ClosedLoop, sampler: str | None, substeps: int) -> str:
+    """The sampler to use: exact-ou for a linear loop, euler-maruyama otherwise, unless one is named.
+
+    Raises
+    ------
+    ValueError
+        For an unknown sampler, exact-ou on a nonlinear loop, or fewer than one substep.
+    """
     if substeps < 1:
         raise ValueError(f"substeps must be >= 1, got {substeps}")
     sampler = sampler or (EXACT_OU if loop.is_linear else EULER_MARUYAMA)
@@ -428,15 +464,24 @@ def prepare_simulation(
         raise ValueError(f"unknown sampler {sampler!r}, expected one of {SAMPLERS}")
     if sampler == EXACT_OU and not loop.is_linear:
         raise ValueError("the exact Ornstein-Uhlenbeck sampler needs a linear closed loop")
-    N, K = plan.u.shape[0], substeps
-    h = float(plan.t[1] - plan.t[0]) / K
-    M = N * K + 1
-    x_fine = fine_nominal(loop, plan, K, rk4_steps)
-    t = plan.t[0] + h * np.arange(M)
-    t[-1] = plan.t[-1]
+    return sampler
 
-    # Running cost: interval k(i) = min(i // K, N − 1) at node i ("right" input), and the
-    # interval ending at node i ("left") where the input switches.
+
+def _cost_terms(cost: CostModel, plan: Plan, x_fine: np.ndarray, t: np.ndarray, K: int,
+                metric: np.ndarray) -> dict:
+    """The running cost's expansion about the nominal path on the fine grid, in the metric's coordinates.
+
+    Interval ``k(i) = min(i // K, N − 1)`` acts at grid point i (the "right" input); where the
+    input switches (the nodes), the interval ending there ("left") gets half a step of its own.
+
+    Returns
+    -------
+    dict
+        The :class:`Simulation` fields ``T``, ``T_inv``, ``lam``, ``b``, ``weights``, ``boundary``,
+        ``boundary_coef``, ``running_nominal``, ``running_fine`` and ``terminal_nominal``.
+    """
+    N, M = plan.u.shape[0], t.size
+    h = float(t[1] - t[0])
     k_right = np.minimum(np.arange(M) // K, N - 1)
     l_right, a_right, W = cost_expansion(cost, x_fine, plan.u[k_right], plan.x_ref[k_right], t)
     T, T_inv, lam = metric_coordinates(metric, W)
@@ -447,53 +492,36 @@ def prepare_simulation(
                                        plan.x_ref[np.arange(N - 1)], t[boundary])
     coef = 0.5 * h * (a_left - a_right[boundary]) @ T_inv
     switch = np.any(coef != 0.0, axis=1)
-    running_fine = float(weights @ l_right + 0.5 * h * np.sum(l_left - l_right[boundary]))
-    terminal_nominal = float(cost.terminal_cost(x_fine[-1][:, None])[0])
+    return {"T": T, "T_inv": T_inv, "lam": lam, "b": a_right @ T_inv, "weights": weights,
+            "boundary": boundary[switch], "boundary_coef": coef[switch], "running_nominal": l_right,
+            "running_fine": float(weights @ l_right + 0.5 * h * np.sum(l_left - l_right[boundary])),
+            "terminal_nominal": float(cost.terminal_cost(x_fine[-1][:, None])[0])}
 
-    r = np.asarray(radius(t), dtype=float)
-    radius2 = r * r
-    # Screen: below the threshold on ‖e‖_P², a path is inside the tube and cannot reach a set, with a
-    # margin of BRIDGE_SIGMAS one-step standard deviations (plus half a nominal step) for the crossing
-    # estimate between grid times.
-    tube_noise = (T @ loop.noise) @ (T @ loop.noise).T
+
+def _screen_threshold(x_fine: np.ndarray, r: np.ndarray, h: float, tube_noise: np.ndarray, metric: np.ndarray,
+                      sets: list, bridge: list[BridgeSet], applied: dict) -> np.ndarray:
+    """The screening threshold (M,) on ``‖e‖_P²``: below it a path is inside the tube and reaches no set.
+
+    Each margin keeps BRIDGE_SIGMAS one-step standard deviations (plus half a nominal step) for the
+    crossing estimate between grid times. Each set's distance is 1-Lipschitz in its own coordinates C,
+    so a path can only reach the set once ``‖C e‖ ≤ sqrt(λmax(C P⁻¹ Cᵀ)) ‖e‖_P`` exceeds the clearance;
+    with affine applied-input limits, ``|Δw_i| ≤ ‖(K_e T⁻¹)_i‖ ‖y‖`` bounds each input's move.
+    """
+    from .tube import erosion_scale  # not in the workers, which only simulate (scipy.optimize)
+
     tube_margin = BRIDGE_SIGMAS * math.sqrt(h * max(float(np.linalg.eigvalsh(tube_noise).max()), 0.0))
     threshold = _squared_margin(r, tube_margin + 0.5 * float(np.abs(np.diff(r)).max(initial=0.0)), 1.0)
-    bridge = bridge_sets(list(obstacles), workspace, loop.noise)
-    # Each distance is 1-Lipschitz in its own coordinates C (obstacle_selector), so a path can only
-    # reach the set once ‖C e‖ ≤ sqrt(λmax(C P⁻¹ Cᵀ)) ‖e‖_P exceeds the clearance.
-    sets = [(o.axes, o.distance) for o in obstacles]
-    if workspace is not None:
-        sets.append((workspace.axes, workspace.distance))
-    for (axes, distance), b_set in zip(sets, bridge):
-        clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
+    for o, b_set in zip(sets, bridge):
+        clearance = np.maximum(o.distance(x_fine[:, list(o.axes)].T), 0.0)
         step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
         margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
         threshold = np.minimum(threshold, _squared_margin(clearance, margin, erosion_scale(metric, b_set.C)))
-
-    applied = _applied_checks(loop, x_fine, plan, K, T_inv, applied_limits)
     if applied["applied_mode"] == APPLIED_AFFINE:
-        # |Δw_i| ≤ ‖(K_e T⁻¹)_i‖ ‖y‖: below this threshold no input can leave its range.
         room = np.minimum(-applied["applied_low"], applied["applied_high"])  # (M, p)
         scale = np.linalg.norm(applied["applied_gain"], axis=1)
         for i in range(room.shape[1]):
             threshold = np.minimum(threshold, _squared_margin(room[:, i], 0.0, scale[i]))
-
-    F = noise_step = None
-    if sampler == EXACT_OU:
-        Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
-        F = np.hstack([T @ Phi @ T_inv, psd_factor(T @ Q @ T.T)])
-    else:
-        noise_step = math.sqrt(h) * loop.noise
-    loop_spec = (loop.model, loop.feedback, loop.state_names, loop.input_names, loop.noise, loop.parameters)
-    return Simulation(
-        sampler=sampler, h=h, substeps=K, t=t, x_fine=x_fine, T=T, T_inv=T_inv, lam=lam,
-        b=a_right @ T_inv, weights=weights, boundary=boundary[switch], boundary_coef=coef[switch],
-        running_nominal=l_right, running_fine=running_fine, terminal_nominal=terminal_nominal,
-        radius2=radius2, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
-        F=F, noise_step=noise_step, loop_spec=loop_spec,
-        u=np.asarray(plan.u, float), x_ref=np.asarray(plan.x_ref, float),
-        bridge=bridge, tube_noise=tube_noise, **applied,
-    )
+    return threshold
 
 
 def _squared_margin(room: np.ndarray, margin: float, scale: float) -> np.ndarray:

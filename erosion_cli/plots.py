@@ -42,7 +42,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import h5py
 import matplotlib
 
 matplotlib.use("Agg")
@@ -61,9 +60,10 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from .errors import InputError, OutputExists  # noqa: E402
-from .figure_data import ClearanceSeries, InputLimits, applied_inputs, clearance_series, read_inputs  # noqa: E402
+from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
 from .outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
 from .results import Result, atomic_path, load_result  # noqa: E402
+from .validation_data import Validation  # noqa: E402
 from .tube import selector  # noqa: E402
 
 if TYPE_CHECKING:
@@ -170,84 +170,6 @@ def _figure(style: Style, default_size: tuple[float, float], paper_height: float
 
 
 # --------------------------------------------------------------------- reading
-@dataclass(frozen=True)
-class Validation:
-    """The ``/validation`` group written by ``erosion validate``.
-
-    Attributes
-    ----------
-    attrs : dict
-        The group's attributes (``paths``, ``collisions``, ``cost_mean``, ...).
-    sample_t : ndarray, shape (M,)
-        Fine time grid, seconds.
-    nominal_fine_x : ndarray, shape (M, n)
-        Deterministic states on that grid.
-    sample_paths : ndarray, shape (k, M, n)
-        A random sample of the simulated stochastic paths.
-    running_cost_mean, running_cost_std : ndarray, shape (M,)
-        Mean and standard deviation of the running cost across all paths.
-    running_cost_nominal : ndarray, shape (M,)
-        Running cost of the deterministic path.
-    first_collision_times : ndarray, shape (c,)
-        Time of the first collision of every colliding path, seconds.
-    path_costs_sample : ndarray, shape (k,)
-        Total cost of the sampled paths.
-    """
-
-    attrs: dict
-    sample_t: np.ndarray
-    nominal_fine_x: np.ndarray
-    sample_paths: np.ndarray
-    running_cost_mean: np.ndarray
-    running_cost_std: np.ndarray
-    running_cost_nominal: np.ndarray
-    first_collision_times: np.ndarray
-    path_costs_sample: np.ndarray
-
-    @property
-    def paths(self) -> int:
-        """Number of simulated paths (all of them, not only the stored sample)."""
-        return int(self.attrs["paths"])
-
-
-_DATASETS = ("sample_t", "nominal_fine_x", "sample_paths", "running_cost_mean", "running_cost_std",
-             "running_cost_nominal", "first_collision_times", "path_costs_sample")
-_ATTRIBUTES = ("paths", "collisions", "collision_cp_upper", "verdict", "tube_exits", "cost_mean", "cost_ci_low",
-               "cost_ci_high", "cost_deterministic")
-
-
-def _attr(value):
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def read_validation(path: str | Path) -> Validation | None:
-    """Read the ``/validation`` group of a result file, or None when it has none.
-
-    Parameters
-    ----------
-    path : str or Path
-        A result file already accepted by :func:`erosion_cli.results.load_result`.
-
-    Raises
-    ------
-    InputError
-        If the group lacks an attribute or dataset the figures need.
-    """
-    with h5py.File(path, "r") as f:
-        if "validation" not in f:
-            return None
-        g = f["validation"]
-        missing = [k for k in _DATASETS if k not in g] + [k for k in _ATTRIBUTES if k not in g.attrs]
-        if missing:
-            raise InputError(str(path), f"/validation is incomplete: missing {', '.join(missing)}")
-        return Validation(attrs={k: _attr(v) for k, v in g.attrs.items()},
-                          **{k: np.asarray(g[k][()], dtype=float) for k in _DATASETS})
-
-
 # --------------------------------------------------------------------- options
 def parse_times(text: str) -> tuple[float, ...]:
     """Snapshot times from a comma-separated list such as ``"1,3,5"``.
@@ -803,12 +725,11 @@ def _scene_handles(scene: Scene, style: Style) -> list:
 
 
 def _collision_text(v: Validation, style: Style) -> str:
-    a = v.attrs
+    c = v.collisions
     if style.paper:
-        return (f"{int(a['collisions'])} collisions in {v.paths} paths "
-                f"(95 % upper bound {a['collision_cp_upper']:.2g}, Monte Carlo)")
-    return (f"{int(a['collisions'])} collisions in {v.paths} simulated paths (95 % Clopper-Pearson upper bound "
-            f"{a['collision_cp_upper']:.3g}), Monte-Carlo verdict: {a['verdict']}")
+        return f"{c.count} collisions in {v.paths} paths (95 % upper bound {c.cp_upper:.2g}, Monte Carlo)"
+    return (f"{c.count} collisions in {v.paths} simulated paths (95 % Clopper-Pearson upper bound "
+            f"{c.cp_upper:.3g}), Monte-Carlo verdict: {c.verdict}")
 
 
 def _at(t: float, grid: np.ndarray) -> int:
@@ -962,7 +883,7 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
             ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2,
                       fontsize=style.legend, framealpha=0.9)
     panels[-1].set_xlabel("time t (s)")
-    exits = f"{int(v.attrs['tube_exits'])} of {v.paths} paths leave the tube (δ allows {r.tube.delta * v.paths:.3g})"
+    exits = f"{v.tube_exits.count} of {v.paths} paths leave the tube (δ allows {r.tube.delta * v.paths:.3g})"
     panels[0].set_title(exits, fontsize=style.panel)
     panels[1].set_title("in the obstacle coordinates" if style.paper else
                         "deviation in the obstacle coordinates against the erosion depth", fontsize=style.panel)
@@ -975,7 +896,6 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
 def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     """Deterministic running cost against the Monte-Carlo mean, its 95 % band and the spread."""
     v = scene.validation
-    a = v.attrs
     t, mean, std = v.sample_t, v.running_cost_mean, v.running_cost_std
     half = 1.96 * std / math.sqrt(v.paths)
     fig = _figure(style, (13, 5.2), 4.4)
@@ -995,12 +915,12 @@ def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     ax.set_title("running cost", fontsize=style.panel)
     hist.hist(v.path_costs_sample, bins=40, color=SAMPLE, alpha=0.7,
               label=f"{len(v.path_costs_sample)} sampled paths")
-    hist.axvline(a["cost_deterministic"], color=OBSTACLE, linewidth=style.line * 0.9,
-                 label=f"deterministic $J_d$ = {a['cost_deterministic']:.4g}")
-    hist.axvline(a["cost_mean"], color=MEAN, linestyle="--", linewidth=style.line * 0.7,
-                 label=f"Monte-Carlo mean {a['cost_mean']:.4g}")
-    hist.axvspan(a["cost_ci_low"], a["cost_ci_high"], color=MEAN, alpha=0.3,
-                 label=f"95 % CI [{a['cost_ci_low']:.4g}, {a['cost_ci_high']:.4g}]")
+    hist.axvline(v.cost_deterministic, color=OBSTACLE, linewidth=style.line * 0.9,
+                 label=f"deterministic $J_d$ = {v.cost_deterministic:.4g}")
+    hist.axvline(v.cost.mean, color=MEAN, linestyle="--", linewidth=style.line * 0.7,
+                 label=f"Monte-Carlo mean {v.cost.mean:.4g}")
+    hist.axvspan(v.cost.low, v.cost.high, color=MEAN, alpha=0.3,
+                 label=f"95 % CI [{v.cost.low:.4g}, {v.cost.high:.4g}]")
     hist.set_xlabel("total cost J of a path")
     hist.set_ylabel("sampled paths")
     hist.yaxis.set_major_locator(MaxNLocator(integer=True))
@@ -1013,7 +933,7 @@ def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     return fig
 
 
-def inputs_figure(scene: Scene, limits: InputLimits, style: Style = STYLES["default"]) -> Figure:
+def inputs_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     """The nominal applied input against its limits tightened by the input erosion, and the sampled ones.
 
     One panel per input with a finite applied limit. The nominal applied input
@@ -1023,6 +943,7 @@ def inputs_figure(scene: Scene, limits: InputLimits, style: Style = STYLES["defa
     so the applied input of a path inside the tube stays within the limits.
     """
     r, v = scene.result, scene.validation
+    limits, input_erosion = r.inputs, r.input_erosion
     series = clearance_series(r)
     nominal = applied_inputs(r, series.t, series.x)
     sampled = applied_inputs(r, v.sample_t, v.sample_paths) if v is not None else None
@@ -1031,7 +952,7 @@ def inputs_figure(scene: Scene, limits: InputLimits, style: Style = STYLES["defa
     panels = np.atleast_1d(fig.subplots(len(bounded), 1, sharex=True))
     for ax, i in zip(panels, bounded):
         lo, hi = limits.applied_lower[i], limits.applied_upper[i]
-        e = limits.input_erosion[:, i]
+        e = input_erosion[:, i]
         t = r.plan.t
         if sampled is not None:
             ax.add_collection(LineCollection([np.column_stack([v.sample_t, w]) for w in sampled[:MAX_CURVES, :, i]],
@@ -1047,7 +968,7 @@ def inputs_figure(scene: Scene, limits: InputLimits, style: Style = STYLES["defa
         low, high = min([float(np.min(a)) for a in values] + finite), max([float(np.max(a)) for a in values] + finite)
         pad = 0.06 * (high - low or 1.0)
         ax.set_ylim(low - pad, high + pad)
-        ax.set_ylabel(f"applied {limits.names[i]}")
+        ax.set_ylabel(f"applied {r.loop.input_names[i]}")
         ax.grid(True, alpha=0.3)
     panels[-1].set_xlim(r.plan.t[0], r.plan.t[-1])
     panels[-1].set_xlabel("time t (s)")
@@ -1061,15 +982,15 @@ def inputs_figure(scene: Scene, limits: InputLimits, style: Style = STYLES["defa
         outside = np.any((sampled[:, :, bounded] < lower) | (sampled[:, :, bounded] > upper), axis=(1, 2))
         handles.append(Line2D([], [], color=SAMPLE, linewidth=0.8,
                               label=f"{min(MAX_CURVES, len(sampled))} sampled paths"))
-        a = v.attrs
-        if "applied_violations" not in a:  # a validation written before validate counted them
+        a = v.applied
+        if a is None:  # a validation written before validate counted them
             title = f"{int(outside.sum())} of the {len(sampled)} stored sample paths leave a limit"
         elif style.paper:
-            title = (f"{int(a['applied_violations'])} of {v.paths} paths leave a limit "
-                     f"(95 % upper bound {a['applied_cp_upper']:.2g}, Monte Carlo)")
+            title = (f"{a.count} of {v.paths} paths leave a limit "
+                     f"(95 % upper bound {a.cp_upper:.2g}, Monte Carlo)")
         else:  # validate's count over every simulated path, at the grid times
-            title = (f"{int(a['applied_violations'])} of {v.paths} simulated paths leave a limit at a grid time "
-                     f"(95 % upper bound {a['applied_cp_upper']:.3g}, Monte Carlo: {a['applied_verdict']}); "
+            title = (f"{a.count} of {v.paths} simulated paths leave a limit at a grid time "
+                     f"(95 % upper bound {a.cp_upper:.3g}, Monte Carlo: {a.verdict}); "
                      f"{int(outside.sum())} of the {len(sampled)} stored sample paths")
     if style.paper:
         fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=style.legend, framealpha=0.9,
@@ -1097,6 +1018,54 @@ class PlotReport:
 
     written: list[Path]
     skipped: list[str]
+
+
+def figure_choice(result: Result) -> tuple[Scene, list[str], list[str]]:
+    """The scene of a result, the figures it can have (in :data:`FIGURES` order) and why the others are skipped.
+
+    Returns
+    -------
+    (Scene, list of str, list of str)
+        The scene, the names of the figures to draw, one message per skipped figure (and one
+        when the plan carries no guarantee).
+    """
+    where = str(result.path or result.name)
+    validation = result.validation
+    scene = build_scene(result, validation)
+    bounds_applied = result.inputs.applied_bounded.size > 0
+    available = {"scene": bool(scene.axes), "snapshots": bool(scene.axes) and validation is not None,
+                 "tube": validation is not None, "cost": validation is not None,
+                 "inputs": bounds_applied and result.input_erosion is not None}
+    skipped = []
+    if result.status != "solved":
+        skipped.append(f"{where} has status {result.status!r} ({result.status_reason or 'no reason stored'}): "
+                       "the figures show a plan that carries no guarantee")
+    if not scene.axes:
+        skipped.append("scene, snapshots: skipped, the space figures need at least two state coordinates")
+    if validation is None:
+        skipped.append(f"snapshots, tube, cost: skipped, {where} has no /validation group "
+                       f"(run `erosion validate {where}` first)")
+    if bounds_applied and result.input_erosion is None:
+        skipped.append(f"inputs: skipped, {where} bounds the applied input of a nonlinear law (the figure "
+                       "draws the linear law's input erosion)")
+    return scene, [n for n in FIGURES if available[n]], skipped
+
+
+def draw_figure(scene: Scene, name: str, times: tuple[float, ...] = DEFAULT_TIMES,
+                style: Style = STYLES["default"]) -> Figure:
+    """One of :data:`FIGURES` of a scene, drawn in ``style`` (the caller closes it)."""
+    with plt.rc_context(style.rc):
+        if name == "scene":
+            return scene_figure(scene, style)
+        if name == "snapshots":
+            return snapshots_figure(scene, snapshot_times(times, scene.result.tube.T), style)
+        if name == "tube":
+            return tube_figure(scene, style)
+        if name == "cost":
+            return cost_figure(scene, style)
+        if name == "inputs":
+            return inputs_figure(scene, style)
+    raise ValueError(f"unknown figure {name!r}, expected one of {', '.join(FIGURES)}")
 
 
 def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ...] = DEFAULT_TIMES,
@@ -1135,54 +1104,25 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
     chosen = parse_style(style)
     dpi = check_dpi(dpi)
     result = load_result(results)
-    validation = read_validation(results)
-    limits = read_inputs(results)
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
         raise InputError(str(outdir), "exists and is not a folder")
-    scene = build_scene(result, validation)
-    bounds_applied = limits is not None and limits.applied_bounded.size > 0
-    available = {"scene": bool(scene.axes), "snapshots": bool(scene.axes) and validation is not None,
-                 "tube": validation is not None, "cost": validation is not None,
-                 "inputs": bounds_applied and limits.input_erosion is not None}
-    names = [n for n in FIGURES if available[n]]
-    skipped = []
-    if result.status != "solved":
-        skipped.append(f"{results} has status {result.status!r} ({result.status_reason or 'no reason stored'}): "
-                       "the figures show a plan that carries no guarantee")
-    if not scene.axes:
-        skipped.append("scene, snapshots: skipped, the space figures need at least two state coordinates")
-    if validation is None:
-        skipped.append(f"snapshots, tube, cost: skipped, {results} has no /validation group "
-                       f"(run `erosion validate {results}` first)")
-    if bounds_applied and limits.input_erosion is None:
-        skipped.append(f"inputs: skipped, {results} bounds the applied input but has no /tube/input_erosion")
+    scene, names, skipped = figure_choice(result)
     suffixes = (".png", ".pdf") if pdf else (".png",)
     targets = [outdir / f"{name}{s}" for name in names for s in suffixes]
     existing = [str(p) for p in targets if p.exists()]
     if existing and not overwrite:
         raise OutputExists(f"{', '.join(existing)}: {'exists' if len(existing) == 1 else 'exist'}; "
                            f"pass --overwrite to replace")
-    builders = {
-        "scene": lambda: scene_figure(scene, chosen),
-        "snapshots": lambda: snapshots_figure(scene, snapshot_times(times, result.tube.T), chosen),
-        "tube": lambda: tube_figure(scene, chosen),
-        "cost": lambda: cost_figure(scene, chosen),
-        "inputs": lambda: inputs_figure(scene, limits, chosen),
-    }
     written: list[Path] = []
-    for name in names:
-        with plt.rc_context(chosen.rc):
-            fig = builders[name]()
-            try:
-                for s in suffixes:
-                    target = outdir / f"{name}{s}"
-                    with atomic_path(target, overwrite=True) as tmp:
-                        # The paper style keeps its exact width; the default one is trimmed to its content.
-                        fig.savefig(tmp, format=s[1:], dpi=dpi, bbox_inches=None if chosen.paper else "tight")
-                    written.append(target)
-            finally:
-                plt.close(fig)
+    for name in names:  # one at a time: a swarm's figures are large
+        fig = draw_figure(scene, name, times, chosen)
+        try:
+            for s in suffixes:
+                save_figure(fig, outdir / f"{name}{s}", True, dpi, chosen, close=False)
+                written.append(outdir / f"{name}{s}")
+        finally:
+            plt.close(fig)
     return PlotReport(written, skipped)
 
 
@@ -1266,12 +1206,23 @@ def tradeoff_figure(shares: np.ndarray, designs: list[Synthesis], given: GainAss
     return fig
 
 
-def save_figure(fig: Figure, target: str | Path, overwrite: bool) -> Path:
-    """Write a figure atomically (format from the suffix) and close it."""
+def save_figure(fig: Figure, target: str | Path, overwrite: bool, dpi: int = DPI,
+                style: Style = STYLES["default"], close: bool = True) -> Path:
+    """Write a figure atomically in the format of the suffix (PNG without one) and close it unless told not to.
+
+    The paper style keeps its exact width; the default one is trimmed to its content.
+
+    Raises
+    ------
+    OutputExists
+        If ``target`` exists and ``overwrite`` is False.
+    """
     target = Path(target)
     try:
         with atomic_path(target, overwrite=overwrite) as tmp:
-            fig.savefig(tmp, format=target.suffix.lstrip(".") or "png", dpi=DPI, bbox_inches="tight")
+            fig.savefig(tmp, format=target.suffix.lstrip(".") or "png", dpi=dpi,
+                        bbox_inches=None if style.paper else "tight")
     finally:
-        plt.close(fig)
+        if close:
+            plt.close(fig)
     return target

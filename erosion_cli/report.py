@@ -16,7 +16,8 @@ from . import montecarlo as mc
 from . import stats
 from .contraction import Contraction
 from .results import Result
-from .validation import EULER_NOTE, REPLAY_TOLERANCE, BinomialSummary, ValidationOutcome, percent
+from .validation import REPLAY_TOLERANCE
+from .validation_data import EULER_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from .compare import RuleResult
@@ -148,14 +149,14 @@ def tube_lines(e: "TubeReport") -> list[str]:
 
 
 # --------------------------------------------------------------------- validate
-def bounds_text(s: BinomialSummary) -> str:
+def bounds_text(s: stats.BinomialSummary) -> str:
     """The Clopper–Pearson bounds of a count, saying what each bound and the pair are."""
-    level, pair = percent(stats.CONFIDENCE), percent(2.0 * stats.CONFIDENCE - 1.0)
+    level, pair = stats.percent(stats.CONFIDENCE), stats.percent(2.0 * stats.CONFIDENCE - 1.0)
     return (f"one-sided {level} Clopper-Pearson upper bound U = {s.cp_upper:.3g} (lower bound L = {s.cp_low:.3g}; "
             f"[L, U] is a {pair} two-sided interval)")
 
 
-def verdict_line(label: str, s: BinomialSummary, delta: float, rate_note: str) -> str:
+def verdict_line(label: str, s: stats.BinomialSummary, delta: float, rate_note: str) -> str:
     if s.verdict == stats.CERTIFIED:
         text = (f"CERTIFIED: P({label}) < delta = {delta:g} with 95 % confidence "
                 f"(upper bound {s.cp_upper:.3g})")
@@ -174,7 +175,7 @@ def _limits(values: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:g}" for v in values) + ")"
 
 
-def between_grid_lines(o: ValidationOutcome) -> list[str]:
+def between_grid_lines(o: Validation) -> list[str]:
     """What the grid checks miss: the statement and the Brownian-bridge estimates, with a warning when they matter."""
     what = "collisions, tube exits and applied inputs" if o.applied is not None else "collisions and tube exits"
     lines = [
@@ -192,7 +193,7 @@ def between_grid_lines(o: ValidationOutcome) -> list[str]:
     return lines
 
 
-def validation_lines(o: ValidationOutcome) -> list[str]:
+def validation_lines(o: Validation) -> list[str]:
     """Human-readable summary of a validation (stdout)."""
     if o.rate_certified:
         rate_note = "; the tube's contraction rate is certified over its region" if o.rate_method == "interval" else ""

@@ -14,14 +14,14 @@ import os
 import shutil
 import stat
 import tempfile
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
 import h5py
 import numpy as np
 
-from . import __version__
+from . import __version__, stats
 from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
@@ -31,6 +31,8 @@ from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
 from .tube import TubeRadius, applied_input_scales
+from .montecarlo import EULER_MARUYAMA
+from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -132,6 +134,11 @@ class InputBounds:
         """No bounds at all (files written before the bounds were stored)."""
         return cls(*(np.full(p, sign * np.inf) for sign in (-1, 1, -1, 1)))
 
+    @property
+    def applied_bounded(self) -> np.ndarray:
+        """Indices of the inputs with a finite applied lower or upper limit."""
+        return np.flatnonzero(np.isfinite(self.applied_lower) | np.isfinite(self.applied_upper))
+
     def applied_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(applied_lower, applied_upper)``, or None when every applied limit is infinite."""
         if not (np.isfinite(self.applied_lower).any() or np.isfinite(self.applied_upper).any()):
@@ -139,7 +146,7 @@ class InputBounds:
         return self.applied_lower, self.applied_upper
 
 
-@dataclass(frozen=True)
+@dataclass
 class Result:
     """A solve's result: what ``erosion solve`` writes and ``load_result`` reads back.
 
@@ -179,6 +186,8 @@ class Result:
         Seconds per stage of the solve.
     diagnosis : tuple of str
         Why no verified plan was found (empty for a solved plan).
+    validation : Validation or None
+        The Monte-Carlo validation of the plan, once run (saved with the result as ``/validation``).
     path : Path or None
         The file it was read from or saved to.
     """
@@ -202,6 +211,7 @@ class Result:
     rk4_steps: int
     timings: dict = field(default_factory=dict)
     diagnosis: tuple[str, ...] = ()
+    validation: Validation | None = None
     path: Path | None = None
 
     @property
@@ -215,6 +225,20 @@ class Result:
         return self.radius * self.erosion_scale
 
     @property
+    def input_erosion(self) -> np.ndarray | None:
+        """The applied input's largest deviation on the tube's edge at the nodes (N+1, p); None for nonlinear laws.
+
+        The feedback's share of the applied input within the tube: a linear law
+        ``u + K(X − x_ref)`` with ``‖X − x‖_P ≤ r_P`` moves input i by at most
+        ``r_P · sqrt((K P⁻¹ Kᵀ)_ii)`` (docs/theory.md §6.1), which the plan keeps away from the applied limits.
+        """
+        if not self.loop.is_linear:
+            return None
+        K = self.loop.parameters.get("K")
+        gain = np.asarray(K, float) if K is not None else np.zeros((self.loop.p, self.loop.n))
+        return np.outer(self.radius, applied_input_scales(gain, self.contraction.metric))
+
+    @property
     def objective(self) -> float:
         """J_d, the plan's deterministic cost."""
         return self.report.objective
@@ -225,7 +249,7 @@ class Result:
         return list(self.obstacles) + ([self.workspace] if self.workspace is not None else [])
 
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
-        """Write the result to an HDF5 file atomically; returns it with ``path`` set.
+        """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.
 
         Raises
         ------
@@ -236,7 +260,10 @@ class Result:
         with atomic_path(path, overwrite) as tmp:
             with h5py.File(tmp, "w") as f:
                 write_result(f, self)
-        return replace(self, path=path)
+                if self.validation is not None:
+                    write_validation_group(f, self.validation)
+        self.path = path
+        return self
 
 
 # ------------------------------------------------------------------------- write
@@ -303,7 +330,7 @@ def _write_plan(group: h5py.File, r: Result) -> None:
 
 def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     """``/contraction`` and ``/tube``."""
-    c, radius, loop = r.contraction, r.tube, r.loop
+    c, radius = r.contraction, r.tube
     con = group.create_group("contraction")
     _set_attrs(con, {"rate": c.rate, "method": c.method, "certified": c.certified,
                      "kind": c.kind,
@@ -312,10 +339,8 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     tb = group.create_group("tube")
     tb.create_dataset("radius", data=r.radius)
     tb.create_dataset("erosion", data=r.erosion)
-    if loop.is_linear:
-        K = loop.parameters.get("K")
-        gain = np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
-        tb.create_dataset("input_erosion", data=np.outer(r.radius, applied_input_scales(gain, c.metric)))
+    if r.input_erosion is not None:
+        tb.create_dataset("input_erosion", data=r.input_erosion)
     _set_attrs(tb, {"sigma": radius.sigma, "delta": radius.delta, "epsilon": radius.epsilon,
                     "window": radius.window, "n": radius.n, "T": radius.T, "rate": radius.c,
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
@@ -336,6 +361,121 @@ def _write_sets(group: h5py.File, r: Result) -> None:
         wg = group.create_group("workspace")
         _set_attrs(wg, {"axes": np.asarray(w.axes, dtype=np.int64), "lower": w.lower, "upper": w.upper,
                         "axis_names": [names[i] for i in w.axes], "erosion_scale": r.scales["workspace"]})
+
+
+# -------------------------------------------------------------------- validation
+def write_validation_group(f: h5py.File, outcome: Validation) -> None:
+    """Write (or replace) the ``/validation`` group of an open result file."""
+    if "validation" in f:
+        del f["validation"]
+    g = f.create_group("validation")
+    c, e = outcome.collisions, outcome.tube_exits
+    attrs = {
+        "paths": outcome.paths, "seed": outcome.seed, "substeps": outcome.substeps, "sampler": outcome.sampler,
+        "step": outcome.step, "chunk_size": outcome.chunk_size, "workers": outcome.workers,
+        "scheduler": outcome.scheduler,
+        "paths_note": outcome.paths_note,
+        "collisions": c.count, "collision_rate": c.rate, "collision_cp_low": c.cp_low,
+        "collision_cp_upper": c.cp_upper, "verdict": c.verdict,
+        "tube_exits": e.count, "tube_exit_rate": e.rate, "tube_exit_cp_low": e.cp_low,
+        "tube_exit_cp_upper": e.cp_upper, "tube_verdict": e.verdict,
+        "cp_bounds": CP_BOUNDS_NOTE,
+        "cost_mean": outcome.cost.mean, "cost_ci_low": outcome.cost.low, "cost_ci_high": outcome.cost.high,
+        "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
+        "cost_deterministic_fine": outcome.cost_deterministic_fine, "cost_gap_bound": outcome.cost_gap_bound,
+        "cost_gap_rate": outcome.gap_rate, "delta": outcome.delta, "rate_certified": bool(outcome.rate_certified),
+        "rate_method": outcome.rate_method, "estimate_note": outcome.estimate_note,
+        "sampler_note": EULER_NOTE if outcome.sampler == EULER_MARUYAMA else "exact in distribution on the grid",
+        "replay_error": outcome.replay_error, "wall_time_s": outcome.wall_time_s,
+        "screened_path_blocks": outcome.screened, "worker_peak_rss_mib": outcome.worker_peak_rss_mib,
+        "between_grid_note": outcome.between_grid_note,
+        "collision_bridge_estimate": outcome.collision_bridge,
+        "collision_bridge_rate": outcome.collision_bridge / outcome.paths,
+        "tube_exit_bridge_estimate": outcome.tube_exit_bridge,
+        "tube_exit_bridge_rate": outcome.tube_exit_bridge / outcome.paths,
+    }
+    if outcome.applied is not None:
+        a = outcome.applied
+        attrs.update({
+            "applied_lower": outcome.applied_lower, "applied_upper": outcome.applied_upper,
+            "applied_violations": a.count, "applied_rate": a.rate, "applied_cp_low": a.cp_low,
+            "applied_cp_upper": a.cp_upper, "applied_verdict": a.verdict,
+        })
+    for key, value in attrs.items():
+        g.attrs[key] = value
+    g.create_dataset("sample_t", data=outcome.sample_t)
+    g.create_dataset("nominal_fine_x", data=outcome.nominal_fine_x)
+    g.create_dataset("sample_paths", data=outcome.sample_paths.astype(np.float32),
+                     compression="gzip", compression_opts=1, shuffle=True)
+    g.create_dataset("path_costs_sample", data=outcome.path_costs_sample)
+    g.create_dataset("running_cost_mean", data=outcome.running_cost_mean)
+    g.create_dataset("running_cost_std", data=outcome.running_cost_std)
+    g.create_dataset("running_cost_nominal", data=outcome.running_cost_nominal)
+    g.create_dataset("first_collision_times", data=outcome.first_collision_times)
+    g.create_dataset("terminal_deviation_mean", data=outcome.terminal_deviation_mean)
+    g.create_dataset("terminal_deviation_cov", data=outcome.terminal_deviation_cov)
+
+
+_VALIDATION_DATASETS = ("sample_t", "nominal_fine_x", "sample_paths", "path_costs_sample", "running_cost_mean",
+             "running_cost_std", "running_cost_nominal", "first_collision_times", "terminal_deviation_mean",
+             "terminal_deviation_cov")
+
+
+def _summary(a: dict, count: str, prefix: str, verdict: str, paths: int) -> stats.BinomialSummary:
+    return stats.BinomialSummary(int(a[count]), paths, float(a[f"{prefix}_rate"]), float(a[f"{prefix}_cp_low"]),
+                                 float(a[f"{prefix}_cp_upper"]), str(a[verdict]))
+
+
+def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Validation:
+    """Read a ``/validation`` group written by :func:`write_validation_group`.
+
+    ``name`` is the result's name and ``p`` its number of inputs (the shape of
+    the applied-input limits when the group has none).
+
+    Attributes added within layout 1 after its first files (the Brownian-bridge
+    estimates, the screening and memory figures, the applied-input counts) are
+    optional: NaN, 0 or absent when missing.
+
+    Raises
+    ------
+    KeyError
+        For a missing attribute or dataset that every validation has (the caller reports the file as incomplete).
+    """
+    a = {k: _scalar(v) for k, v in g.attrs.items()}
+    paths = int(a["paths"])
+    data = {k: np.asarray(g[k][()], dtype=float) for k in _VALIDATION_DATASETS if k in g}
+    missing = [k for k in _VALIDATION_DATASETS if k not in data and not k.startswith("terminal_")]
+    if missing:
+        raise KeyError(f"/validation/{missing[0]}")
+    n = data["nominal_fine_x"].shape[-1]
+    applied = _summary(a, "applied_violations", "applied", "applied_verdict", paths) \
+        if "applied_violations" in a else None
+    unbounded = np.full(p, np.inf)
+    return Validation(
+        path=path, name=name, paths=paths, seed=int(a["seed"]), workers=int(a["workers"]),
+        substeps=int(a["substeps"]), chunk_size=int(a["chunk_size"]), scheduler=str(a.get("scheduler", "none")),
+        paths_note=str(a.get("paths_note", "")), sampler=str(a["sampler"]), step=float(a["step"]),
+        delta=float(a["delta"]), rate_certified=bool(a["rate_certified"]), rate_method=str(a["rate_method"]),
+        collisions=_summary(a, "collisions", "collision", "verdict", paths),
+        tube_exits=_summary(a, "tube_exits", "tube_exit", "tube_verdict", paths),
+        first_collision_times=data["first_collision_times"],
+        cost=stats.MeanEstimate(float(a["cost_mean"]), float(a["cost_ci_low"]), float(a["cost_ci_high"]),
+                                float(a["cost_std"]), paths),
+        cost_deterministic=float(a["cost_deterministic"]), cost_deterministic_fine=float(a["cost_deterministic_fine"]),
+        cost_gap_bound=float(a["cost_gap_bound"]), gap_rate=float(a["cost_gap_rate"]),
+        sample_t=data["sample_t"], nominal_fine_x=data["nominal_fine_x"], sample_paths=data["sample_paths"],
+        path_costs_sample=data["path_costs_sample"], running_cost_mean=data["running_cost_mean"],
+        running_cost_std=data["running_cost_std"], running_cost_nominal=data["running_cost_nominal"],
+        terminal_deviation_mean=data.get("terminal_deviation_mean", np.full(n, np.nan)),
+        terminal_deviation_cov=data.get("terminal_deviation_cov", np.full((n, n), np.nan)),
+        replay_error=float(a.get("replay_error", np.nan)), screened=int(a.get("screened_path_blocks", 0)),
+        applied=applied,
+        applied_lower=np.asarray(a.get("applied_lower", -unbounded), float),
+        applied_upper=np.asarray(a.get("applied_upper", unbounded), float),
+        collision_bridge=float(a.get("collision_bridge_estimate", np.nan)),
+        tube_exit_bridge=float(a.get("tube_exit_bridge_estimate", np.nan)),
+        worker_peak_rss_mib=float(a.get("worker_peak_rss_mib", np.nan)), wall_time_s=float(a.get("wall_time_s", np.nan)),
+    )
 
 
 def update_file(path: Path, writer: Callable[[h5py.File], None]) -> None:
@@ -456,7 +596,10 @@ def _read(path: Path, f: h5py.File) -> Result:
         erosion_scale=float(tb.attrs["erosion_scale"]), obstacles=obstacles, workspace=workspace, cost=cost,
         inputs=_read_inputs(path, f, loop.p), report=report, dense=dense, rk4_steps=int(sv.attrs["rk4_steps"]),
         diagnosis=_strings(sv.attrs["diagnosis"]) if "diagnosis" in sv.attrs else (),
-        timings={k[5:]: float(v) for k, v in sv.attrs.items() if k.startswith("time_")}, path=path,
+        timings={k[5:]: float(v) for k, v in sv.attrs.items() if k.startswith("time_")},
+        validation=(read_validation_group(path, f["validation"], _scalar(f.attrs.get("name", "")), loop.p)
+                    if "validation" in f else None),
+        path=path,
     )
 
 

@@ -395,6 +395,7 @@ class Scenario(Strict):
     """
 
     _source: str = PrivateAttr(default="<scenario>")
+    _text: str = PrivateAttr(default="")
     _root: yaml.Node | None = PrivateAttr(default=None)
 
     name: str
@@ -413,6 +414,16 @@ class Scenario(Strict):
     waypoints: WaypointsSpec | None = None
     tube: TubeSpec
     solver: SolverSpec = SolverSpec()
+
+    @property
+    def source(self) -> str:
+        """Where the scenario was read from: the file name, or ``<scenario>``, in error messages."""
+        return self._source
+
+    @property
+    def text(self) -> str:
+        """The YAML text it was parsed from (stored in the result file)."""
+        return self._text
 
     @field_validator("obstacles")
     @classmethod
@@ -501,7 +512,7 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise combine(schema_problems(exc.errors(), data, root, source, _field_names())) from None
-    scenario._source, scenario._root = source, root
+    scenario._source, scenario._text, scenario._root = source, text, root
     problems = dimension_problems(scenario)
     if problems:
         raise combine([error_at(scenario, loc, message) for loc, message in problems])
@@ -524,16 +535,15 @@ def error_at(s: Scenario, loc: tuple, message: str) -> InputError:
     return InputError(s._source, message, field=format_loc(loc), line=line, column=column)
 
 
-def load_scenario(path: str | Path) -> tuple[Scenario, str]:
-    """Load and validate a scenario file.
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file; its text is kept as ``Scenario.text`` (stored in the result file).
 
-    Returns
-    -------
-    (Scenario, str)
-        The validated scenario and the file's text (stored in the result file).
+    Raises
+    ------
+    InputError
+        For a missing or unreadable file, invalid YAML or any schema error.
     """
-    text = load_text(Path(path))
-    return parse_scenario(text, str(path)), text
+    return parse_scenario(load_text(Path(path)), str(path))
 
 
 # ----------------------------------------------------------------- dimension checks

@@ -262,7 +262,7 @@ def _gain_matrix(loop: ClosedLoop) -> np.ndarray:
     return np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
 
 
-def set_up(s: Scenario, source: str) -> Setup:
+def set_up(s: Scenario) -> Setup:
     """Build the closed loop, obstacles and cost of a validated scenario, design its tube, type its OCP.
 
     With ``feedback: synthesize`` the gain is designed first, together with the
@@ -341,17 +341,13 @@ def build_solver(setup: Setup) -> OcpSolver:
     return OcpSolver(problem, loop, groups, applied_groups, setup.settings, length_scale(problem))
 
 
-def run_solve(s: Scenario, text: str, source: str, warm: InitialGuess | None = None,
+def run_solve(s: Scenario, warm: InitialGuess | None = None,
               notify: Callable[[str], None] | None = None) -> Result:
     """Solve a validated scenario.
 
     Parameters
     ----------
     s : Scenario
-    text : str
-        The scenario's YAML text, kept for the result file.
-    source : str
-        The scenario's file name, for messages.
     warm : InitialGuess, optional
         A stored plan to start from (``--warm-start``), tried first.
     notify : callable, optional
@@ -361,7 +357,7 @@ def run_solve(s: Scenario, text: str, source: str, warm: InitialGuess | None = N
     timings: dict[str, float] = {}
     start = time.perf_counter()
     say("designing the tube: contraction rate, metric, radius ...")
-    setup = set_up(s, source)
+    setup = set_up(s)
     for note in setup.notes:
         say(f"warning: {note}")
     timings.update(setup.tube.timings)  # contraction_s (the rate and metric alone), tube_s
@@ -381,14 +377,14 @@ def run_solve(s: Scenario, text: str, source: str, warm: InitialGuess | None = N
         ocp = ocp_solve(solver, setup.erosion(), guesses, setup.depth())
     timings["ocp_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
-    return make_result(s.name, text, setup, ocp, timings, diagnosis)
+    return make_result(s, setup, ocp, timings, diagnosis)
 
 
-def make_result(name: str, text: str, setup: Setup, ocp: OcpSolution, timings: dict | None = None,
+def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | None = None,
                 diagnosis: tuple[str, ...] = ()) -> Result:
     """The :class:`~erosion_cli.results.Result` of a solve of a set-up problem (not yet saved)."""
     p = setup.problem
-    return Result(name=name, scenario_text=text, status=ocp.status, status_reason=ocp.reason, loop=setup.loop,
+    return Result(name=s.name, scenario_text=s.text, status=ocp.status, status_reason=ocp.reason, loop=setup.loop,
                   plan=ocp.plan, contraction=setup.tube.contraction, tube=setup.tube.radius,
                   scales=dict(setup.tube.scales), erosion_scale=setup.tube.max_scale, obstacles=list(setup.obstacles),
                   workspace=setup.workspace, cost=setup.cost,
@@ -420,15 +416,16 @@ def _converges(setup: Setup, relaxed: OcpProblem) -> bool:
     return solver.run(candidate.erosion(), solver.initial_vector(line), "relaxation").success
 
 
-def warm_start_guess(s: Scenario, path: Path | str) -> InitialGuess:
-    """The plan of a result file as an initial guess for scenario s (``erosion solve --warm-start``).
+def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:
+    """The plan of a result (or result file) as an initial guess for scenario s (``erosion solve --warm-start``).
 
     Raises
     ------
     InputError
         When the file is not a usable result file, or its states or inputs differ from the scenario's.
     """
-    stored = load_result(path)
+    stored = source if isinstance(source, Result) else load_result(source)
+    path = stored.path or stored.name
     states, inputs = model_dimensions(s.model)
     if list(stored.loop.state_names) != list(states) or list(stored.loop.input_names) != list(inputs):
         raise InputError(str(path), f"--warm-start: its states {list(stored.loop.state_names)} and inputs "

@@ -81,6 +81,77 @@ def _derivatives(fn: ca.Function) -> tuple[ca.Function, ca.Function, ca.Function
             ca.Function("stage_hessian", [w, d, lf, lam], [_nonzeros(H)]), J.sparsity(), grad.sparsity(), H.sparsity())
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """Where each stage's entries sit in the NLP: N stage blocks of ns variables and a last block of nl.
+
+    Constraint rows: the first stage's m rows, the first node's mf rows, the other stages' rows,
+    the last block's ml rows. A stage function sees its own block followed by the first ``nlink``
+    entries of the next block.
+    """
+
+    N: int
+    ns: int
+    nl: int
+    m: int
+    mf: int
+    ml: int
+
+    @property
+    def nv(self) -> int:
+        return self.ns * self.N + self.nl
+
+    @property
+    def ng(self) -> int:
+        return self.m * self.N + self.mf + self.ml
+
+    def variable(self, k: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Global index of entry j of stage k's input (its block, then the next block's leading entries)."""
+        return np.where(j < self.ns, k * self.ns + j, (k + 1) * self.ns + (j - self.ns))
+
+    def stage_entries(self, local: np.ndarray) -> np.ndarray:
+        """Global indices of the local indices ``local`` for every stage, stage by stage (N·len,)."""
+        ks = np.arange(self.N)
+        return self.variable(ks[None, :], local[:, None]).T.ravel()
+
+    def jacobian_pattern(self, stage: ca.Sparsity, first: ca.Sparsity, last: ca.Sparsity):
+        """The constraint Jacobian's CCS pattern and the order that sorts the stacked nonzeros into it.
+
+        Every nonzero has its own place (stages share variables but not rows).
+        """
+        ks = np.arange(self.N)
+        rJ, cJ = _pattern(stage)
+        rF, cF = _pattern(first)
+        rL, cL = _pattern(last)
+        stage_rows = (ks[None, :] * self.m + rJ[:, None] + np.where(ks[None, :] >= 1, self.mf, 0)).T.ravel()
+        rows = np.concatenate([stage_rows, self.m + rF, self.m * self.N + self.mf + rL])
+        cols = np.concatenate([self.stage_entries(cJ), cF, self.ns * self.N + cL])
+        order = np.lexsort((rows, cols))
+        return _ccs(self.ng, self.nv, rows[order], cols[order]), order
+
+    def gradient_sum(self, stage: ca.Sparsity, last: ca.Sparsity) -> ca.DM:
+        """The matrix that adds the stacked stage gradients into the objective's gradient (nv, ·).
+
+        Stages share their linked entries, so their contributions add up.
+        """
+        cGs, _ = _pattern(stage)
+        cGl, _ = _pattern(last)
+        targets = np.concatenate([self.stage_entries(cGs), self.ns * self.N + cGl])
+        return ca.DM(_ccs(self.nv, targets.size, targets, np.arange(targets.size)), np.ones(targets.size))
+
+    def hessian_sum(self, stage: ca.Sparsity, last: ca.Sparsity) -> tuple[ca.Sparsity, ca.DM]:
+        """The upper triangle's CCS pattern of the Lagrangian's Hessian and the matrix summing the stacked
+        stage Hessians into its nonzeros (where stages overlap)."""
+        rH, cH = _pattern(stage)
+        rHl, cHl = _pattern(last)
+        rows = np.concatenate([self.stage_entries(rH), self.ns * self.N + rHl])
+        cols = np.concatenate([self.stage_entries(cH), self.ns * self.N + cHl])
+        keys = cols.astype(np.int64) * self.nv + rows
+        unique, position = np.unique(keys, return_inverse=True)  # sorted by (col, row): CCS order
+        pattern = _ccs(self.nv, self.nv, unique % self.nv, unique // self.nv)
+        return pattern, ca.DM(_ccs(unique.size, keys.size, position, np.arange(keys.size)), np.ones(keys.size))
+
+
 def assemble(stage: ca.Function, first: ca.Function, last: ca.Function, N: int, nlink: int,
              stage_data: ca.MX, last_data: ca.MX, p: ca.MX, ns: int, nl: int) -> StagewiseNlp:
     """Assemble the NLP of N identical stages, a first-node function and a last stage.
@@ -114,63 +185,28 @@ def assemble(stage: ca.Function, first: ca.Function, last: ca.Function, N: int, 
     G, Q = stage.map(N)(W, stage_data)
     g_first = first(V[:nlink], ca.MX.zeros(first.size1_in(1), 1))
     g_last, q_last = last(tail, last_data)
-    m, mf, ml = stage.size1_out(0), first.size1_out(0), last.size1_out(0)
     g = ca.vertcat(ca.vec(G[:, 0]), g_first, ca.vec(G[:, 1:]), g_last)
     f = ca.sum2(Q) + q_last
-
+    layout = _Layout(N, ns, nl, stage.size1_out(0), first.size1_out(0), last.size1_out(0))
     jac_s, grad_s, hess_s, spJ, spG, spH = _derivatives(stage)
     jac_l, grad_l, hess_l, spJl, spGl, spHl = _derivatives(last)
     w0 = ca.SX.sym("w0", nlink)
     Jf = ca.jacobian(first(w0, ca.SX.zeros(first.size1_in(1), 1)), w0)
     jac_f = ca.Function("jac_first", [w0], [_nonzeros(Jf)])
 
-    def local_to_global(k: np.ndarray, j: np.ndarray) -> np.ndarray:
-        return np.where(j < ns, k * ns + j, (k + 1) * ns + (j - ns))
-
-    def stage_row(k: np.ndarray, i: np.ndarray) -> np.ndarray:
-        return k * m + i + np.where(k >= 1, mf, 0)
-
-    ks = np.arange(N)
-    nv, ng = ns * N + nl, m * N + mf + ml
-    # --- Jacobian of the constraints: every nonzero has its own place.
-    rJ, cJ = _pattern(spJ)
-    rows = [stage_row(ks[None, :], rJ[:, None]).T.ravel()]
-    cols = [local_to_global(ks[None, :], cJ[:, None]).T.ravel()]
-    rF, cF = _pattern(Jf.sparsity())
-    rows.append(m + rF)
-    cols.append(cF)
-    rL, cL = _pattern(spJl)
-    rows.append(m * N + mf + rL)
-    cols.append(ns * N + cL)
-    rows_all, cols_all = np.concatenate(rows), np.concatenate(cols)
-    order = np.lexsort((rows_all, cols_all))
-    jac_sp = _ccs(ng, nv, rows_all[order], cols_all[order])
+    jac_sp, order = layout.jacobian_pattern(spJ, Jf.sparsity(), spJl)
     Jvals = ca.vertcat(ca.vec(jac_s.map(N)(W, stage_data)), jac_f(V[:nlink]), jac_l(tail, last_data))
     J = ca.sparsity_cast(Jvals[order.tolist()], jac_sp)
-
-    # --- Gradient of the objective: stages share their linked entries, so contributions add up.
-    cGs, _ = _pattern(spG)
-    cGl, _ = _pattern(spGl)
-    targets = np.concatenate([local_to_global(ks[None, :], cGs[:, None]).T.ravel(), ns * N + cGl])
-    S_grad = ca.DM(_ccs(nv, targets.size, targets, np.arange(targets.size)), np.ones(targets.size))
-    grad = ca.mtimes(S_grad, ca.vertcat(ca.vec(grad_s.map(N)(W, stage_data)), grad_l(tail, last_data)))
-
-    # --- Upper triangle of the Hessian of the Lagrangian, summed where stages overlap.
+    grad = ca.mtimes(layout.gradient_sum(spG, spGl),
+                     ca.vertcat(ca.vec(grad_s.map(N)(W, stage_data)), grad_l(tail, last_data)))
     lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", ng)
+    lam_g = ca.MX.sym("lam_g", layout.ng)
+    m, mf = layout.m, layout.mf
     lam_stages = ca.horzcat(lam_g[:m], ca.reshape(lam_g[m + mf:m + mf + m * (N - 1)], m, N - 1)) if N > 1 \
         else lam_g[:m]
-    lam_last = lam_g[m * N + mf:]
-    rH, cH = _pattern(spH)
-    rHl, cHl = _pattern(spHl)
-    h_rows = np.concatenate([local_to_global(ks[None, :], rH[:, None]).T.ravel(), ns * N + rHl])
-    h_cols = np.concatenate([local_to_global(ks[None, :], cH[:, None]).T.ravel(), ns * N + cHl])
-    keys = h_cols.astype(np.int64) * nv + h_rows
-    unique, position = np.unique(keys, return_inverse=True)  # sorted by (col, row): CCS order
-    hess_sp = _ccs(nv, nv, unique % nv, unique // nv)
-    S_hess = ca.DM(_ccs(unique.size, keys.size, position, np.arange(keys.size)), np.ones(keys.size))
+    hess_sp, S_hess = layout.hessian_sum(spH, spHl)
     Hvals = ca.vertcat(ca.vec(hess_s.map(N)(W, stage_data, ca.repmat(lam_f, 1, N), lam_stages)),
-                       hess_l(tail, last_data, lam_f, lam_last))
+                       hess_l(tail, last_data, lam_f, lam_g[m * N + mf:]))
     H = ca.sparsity_cast(ca.mtimes(S_hess, Hvals), hess_sp)
     return StagewiseNlp(
         V, p, f, g,

@@ -161,3 +161,40 @@ def mean_interval(total: float, total_sq: float, count: int, confidence: float =
     std = math.sqrt(var)
     half = float(_st.t.ppf(0.5 * (1.0 + confidence), count - 1)) * std / math.sqrt(count)
     return MeanEstimate(m + offset, m + offset - half, m + offset + half, std, count)
+
+
+def percent(level: float) -> str:
+    """A confidence level as a whole percentage, ``0.95`` -> ``'95 %'``."""
+    return f"{100.0 * level:.0f} %"
+
+
+@dataclass(frozen=True)
+class BinomialSummary:
+    """Failures among the paths, with one-sided 95 % Clopper–Pearson bounds and the verdict.
+
+    Each bound holds with 95 % confidence on its own; ``[cp_low, cp_upper]``
+    together is a 90 % two-sided interval.
+
+    Attributes
+    ----------
+    count, paths : int
+    rate : float
+        ``count / paths``.
+    cp_low, cp_upper : float
+        One-sided 95 % lower and upper confidence bounds.
+    verdict : {'certified', 'inconclusive', 'violated'}
+        Against ``δ``.
+    """
+
+    count: int
+    paths: int
+    rate: float
+    cp_low: float
+    cp_upper: float
+    verdict: str
+
+    @classmethod
+    def of(cls, count: int, paths: int, delta: float) -> "BinomialSummary":
+        """Summarise ``count`` failures in ``paths`` paths against ``delta``."""
+        return cls(count, paths, count / paths, cp_lower(count, paths), cp_upper(count, paths),
+                   verdict(count, paths, delta))

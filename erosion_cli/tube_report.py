@@ -213,13 +213,9 @@ def deviation_tightness(
                      np.vstack(kept_C) if kept_C else np.zeros((0, M + 1)))
 
 
-def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int = 0,
-            source: str = "<scenario>") -> TubeReport:
-    """Tube report of a validated scenario, with the tightness when ``paths`` is given.
-
-    ``source`` names the scenario in errors (an unusable tube, a start inside an obstacle).
-    """
-    setup = set_up(s, source)
+def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int = 0) -> TubeReport:
+    """Tube report of a validated scenario, with the tightness when ``paths`` is given."""
+    setup = set_up(s)
     loop, obstacles, workspace, design = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     sets = coordinate_sets(obstacles, workspace)

@@ -28,7 +28,8 @@ from .contraction import metric_measure
 from .cost import CostModel
 from .errors import InputError, OutputExists
 from .models import ClosedLoop
-from .results import Result, load_result, update_file
+from .results import Result, load_result, update_file, write_validation_group
+from .validation_data import Validation
 
 #: Paths per chunk: the unit of seeding and of work handed to a worker.
 CHUNK_SIZE = 2000
@@ -44,38 +45,6 @@ REPLAY_TOLERANCE = 1e-3
 
 #: Exit code when a probability is shown to exceed δ.
 EXIT_VIOLATED = 4
-
-ESTIMATE_NOTE = (
-    "All probabilities and costs in this group are Monte-Carlo estimates from {paths} simulated paths "
-    "on a grid of step {step:g} s; verdicts are 95 % confidence statements (one-sided Clopper-Pearson "
-    "bounds), not proofs."
-)
-
-
-#: How the Euler–Maruyama drift is evaluated (montecarlo.SimulationOps).
-EULER_NOTE = "the drift's sin and cos in float32: each within 2^-24 (|angle| + 2) of the float64 value"
-
-BETWEEN_GRID_NOTE = (
-    "{what} are checked at the {grid} fine-grid times only (step {step:g} s); events between grid times are not "
-    "counted. collision_bridge_estimate and tube_exit_bridge_estimate ESTIMATE the paths that have one between "
-    "grid times and none at them (Brownian-bridge crossing probability p = exp(-2ab/(sigma_nu^2 h)) per step and "
-    "set, summed over the sets, combined over the steps of a path as 1 - prod(1 - p); for obstacles an upper "
-    "estimate, for the tube an estimate); applied inputs are not estimated between grid times."
-)
-
-
-def percent(level: float) -> str:
-    """A confidence level as a whole percentage, ``0.95`` -> ``'95 %'``."""
-    return f"{100.0 * level:.0f} %"
-
-
-#: What the stored pair of bounds is (attribute ``cp_bounds``).
-CP_BOUNDS_NOTE = (
-    f"*_cp_upper: one-sided {percent(stats.CONFIDENCE)} Clopper-Pearson upper confidence bound; *_cp_low: one-sided "
-    f"{percent(stats.CONFIDENCE)} lower bound; the pair [cp_low, cp_upper] is a "
-    f"{percent(2.0 * stats.CONFIDENCE - 1.0)} two-sided interval"
-)
-
 
 @dataclass(frozen=True)
 class ValidationOptions:
@@ -121,160 +90,6 @@ class ValidationOptions:
     samples: int = SAMPLE_PATHS
     scheduler: str | None = None
     overwrite: bool = False
-
-
-@dataclass(frozen=True)
-class BinomialSummary:
-    """Failures among the paths, with one-sided 95 % Clopper–Pearson bounds and the verdict.
-
-    Each bound holds with 95 % confidence on its own; ``[cp_low, cp_upper]``
-    together is a 90 % two-sided interval.
-
-    Attributes
-    ----------
-    count, paths : int
-    rate : float
-        ``count / paths``.
-    cp_low, cp_upper : float
-        One-sided 95 % lower and upper confidence bounds.
-    verdict : {'certified', 'inconclusive', 'violated'}
-        Against ``δ``.
-    """
-
-    count: int
-    paths: int
-    rate: float
-    cp_low: float
-    cp_upper: float
-    verdict: str
-
-    @classmethod
-    def of(cls, count: int, paths: int, delta: float) -> "BinomialSummary":
-        """Summarise ``count`` failures in ``paths`` paths against ``delta``."""
-        return cls(count, paths, count / paths, stats.cp_lower(count, paths), stats.cp_upper(count, paths),
-                   stats.verdict(count, paths, delta))
-
-
-@dataclass(frozen=True)
-class ValidationOutcome:
-    """Everything a validation found, for the report and the result file.
-
-    Attributes
-    ----------
-    path : Path or None
-        The result file validated (None for a result that was never saved).
-    name : str
-    paths, seed, workers, substeps, chunk_size : int
-        ``workers``: processes that simulated, or the cluster's workers when the run started.
-    scheduler : str
-        The Dask scheduler's address or ``local:N``; ``"none"`` for local worker processes.
-    paths_note : str
-        How the number of paths was chosen.
-    sampler : {'exact-ou', 'euler-maruyama'}
-    step : float
-        Fine step h, seconds.
-    delta : float
-    rate_certified : bool
-    rate_method : {'lmi', 'sampled', 'interval', 'declared'}
-    collisions, tube_exits : BinomialSummary
-    first_collision_times : ndarray, shape (c,)
-        Seconds.
-    cost : MeanEstimate
-        Monte-Carlo mean cost with its 95 % interval.
-    cost_deterministic : float
-        J_d stored by the solver.
-    cost_deterministic_fine : float
-        J_d recomputed on the fine grid (trapezoid).
-    cost_gap_bound : float
-        Paper Corollary 1 bound on ``E[J_s] − J_d``; NaN when it does not apply.
-    gap_rate : float
-        Rate c used in the bound (``μ_P(A_cl)``); NaN when it does not apply.
-    sample_t : ndarray, shape (M,)
-    nominal_fine_x : ndarray, shape (M, n)
-    sample_paths : ndarray, shape (k, M, n)
-    path_costs_sample : ndarray, shape (k,)
-    running_cost_mean, running_cost_std, running_cost_nominal : ndarray, shape (M,)
-    terminal_deviation_mean : ndarray, shape (n,)
-    terminal_deviation_cov : ndarray, shape (n, n)
-    replay_error : float
-        Largest difference between the fine deterministic path at the nodes and the stored states.
-    screened : int
-        Path-blocks checked exactly after screening.
-    applied : BinomialSummary or None
-        Paths whose applied input left its limits at a grid time; None when the
-        file sets no applied-input limits.
-    applied_lower, applied_upper : ndarray, shape (p,)
-        Those limits (±inf where unbounded; all infinite when there are none).
-    collision_bridge, tube_exit_bridge : float
-        Brownian-bridge estimates of the paths that collide (leave the tube)
-        between grid times without doing so at a grid time (expected counts).
-    worker_peak_rss_mib : float
-        Peak resident memory of the largest simulating process, MiB.
-    wall_time_s : float
-        Simulation wall time, seconds.
-    """
-
-    path: Path | None
-    name: str
-    paths: int
-    seed: int
-    workers: int
-    substeps: int
-    chunk_size: int
-    scheduler: str
-    paths_note: str
-    sampler: str
-    step: float
-    delta: float
-    rate_certified: bool
-    rate_method: str
-    collisions: BinomialSummary
-    tube_exits: BinomialSummary
-    first_collision_times: np.ndarray
-    cost: stats.MeanEstimate
-    cost_deterministic: float
-    cost_deterministic_fine: float
-    cost_gap_bound: float
-    gap_rate: float
-    sample_t: np.ndarray
-    nominal_fine_x: np.ndarray
-    sample_paths: np.ndarray
-    path_costs_sample: np.ndarray
-    running_cost_mean: np.ndarray
-    running_cost_std: np.ndarray
-    running_cost_nominal: np.ndarray
-    terminal_deviation_mean: np.ndarray
-    terminal_deviation_cov: np.ndarray
-    replay_error: float
-    screened: int
-    applied: BinomialSummary | None
-    applied_lower: np.ndarray
-    applied_upper: np.ndarray
-    collision_bridge: float
-    tube_exit_bridge: float
-    worker_peak_rss_mib: float
-    wall_time_s: float
-
-    @property
-    def summaries(self) -> list[BinomialSummary]:
-        """The counted events: collisions, tube exits and, with limits, applied inputs out of range."""
-        return [self.collisions, self.tube_exits] + ([self.applied] if self.applied is not None else [])
-
-    @property
-    def violated(self) -> bool:
-        """True when the probability of a collision, a tube exit or an applied input out of range is shown to exceed δ."""
-        return any(s.verdict == stats.VIOLATED for s in self.summaries)
-
-    @property
-    def between_grid_note(self) -> str:
-        """What the grid checks do not see, and how it is estimated."""
-        what = "collisions, tube exits and applied inputs" if self.applied is not None else "collisions and tube exits"
-        return BETWEEN_GRID_NOTE.format(what=what, grid=self.sample_t.size, step=self.step)
-
-    @property
-    def estimate_note(self) -> str:
-        """A sentence saying that the figures are Monte-Carlo estimates."""
-        return ESTIMATE_NOTE.format(paths=self.paths, step=self.step)
 
 
 # -------------------------------------------------------------------------- inputs
@@ -355,7 +170,7 @@ def progress_bar(total: int, enabled: bool) -> Iterator[Callable[[int], None]]:
 
 # -------------------------------------------------------------------------- run
 def run_validation(source: str | Path | Result, options: ValidationOptions = ValidationOptions(),
-                   progress: bool = False) -> ValidationOutcome:
+                   progress: bool = False) -> Validation:
     """Simulate a stored plan and summarise; nothing is written.
 
     Parameters
@@ -404,8 +219,8 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
 
 
 def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options: ValidationOptions,
-              paths: int, note: str, workers: int, wall: float) -> ValidationOutcome:
-    """Turn merged chunk results into a :class:`ValidationOutcome`.
+              paths: int, note: str, workers: int, wall: float) -> Validation:
+    """Turn merged chunk results into a :class:`Validation`.
 
     ``wall`` is the simulation's wall time (seconds), without starting or
     connecting to a cluster.
@@ -418,13 +233,13 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
                               float(stored.plan.t[-1] - stored.plan.t[0]))
     e_mean = total.terminal_sum / N
     e_cov = (total.terminal_outer - N * np.outer(e_mean, e_mean)) / max(N - 1, 1)
-    return ValidationOutcome(
+    return Validation(
         path=stored.path, name=stored.name, paths=paths, seed=options.seed, workers=workers,
         substeps=options.substeps, chunk_size=options.chunk_size, scheduler=options.scheduler or "none",
         paths_note=note, sampler=sim.sampler,
         step=sim.h, delta=delta, rate_certified=stored.contraction.certified, rate_method=stored.contraction.method,
-        collisions=BinomialSummary.of(total.collisions, N, delta),
-        tube_exits=BinomialSummary.of(total.tube_exits, N, delta),
+        collisions=stats.BinomialSummary.of(total.collisions, N, delta),
+        tube_exits=stats.BinomialSummary.of(total.tube_exits, N, delta),
         first_collision_times=np.sort(total.first_collision_times),
         cost=stats.mean_interval(total.cost_sum, total.cost_sum2, N, offset=sim.cost_fine),
         cost_deterministic=stored.report.objective, cost_deterministic_fine=sim.cost_fine,
@@ -436,7 +251,7 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
         replay_error=float(np.abs(sim.x_fine[::sim.substeps] - stored.plan.x).max()),
         screened=total.screened,
         applied=(None if sim.applied_mode == mc.APPLIED_NONE
-                 else BinomialSummary.of(total.applied_violations, N, delta)),
+                 else stats.BinomialSummary.of(total.applied_violations, N, delta)),
         applied_lower=sim.applied_lower, applied_upper=sim.applied_upper,
         collision_bridge=total.collision_bridge, tube_exit_bridge=total.tube_exit_bridge,
         worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall,
@@ -444,61 +259,9 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
 
 
 # ------------------------------------------------------------------------ write
-def write_group(f: h5py.File, outcome: ValidationOutcome) -> None:
-    """Write (or replace) the ``/validation`` group of an open result file."""
-    if "validation" in f:
-        del f["validation"]
-    g = f.create_group("validation")
-    c, e = outcome.collisions, outcome.tube_exits
-    attrs = {
-        "paths": outcome.paths, "seed": outcome.seed, "substeps": outcome.substeps, "sampler": outcome.sampler,
-        "step": outcome.step, "chunk_size": outcome.chunk_size, "workers": outcome.workers,
-        "scheduler": outcome.scheduler,
-        "paths_note": outcome.paths_note,
-        "collisions": c.count, "collision_rate": c.rate, "collision_cp_low": c.cp_low,
-        "collision_cp_upper": c.cp_upper, "verdict": c.verdict,
-        "tube_exits": e.count, "tube_exit_rate": e.rate, "tube_exit_cp_low": e.cp_low,
-        "tube_exit_cp_upper": e.cp_upper, "tube_verdict": e.verdict,
-        "cp_bounds": CP_BOUNDS_NOTE,
-        "cost_mean": outcome.cost.mean, "cost_ci_low": outcome.cost.low, "cost_ci_high": outcome.cost.high,
-        "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
-        "cost_deterministic_fine": outcome.cost_deterministic_fine, "cost_gap_bound": outcome.cost_gap_bound,
-        "cost_gap_rate": outcome.gap_rate, "delta": outcome.delta, "rate_certified": bool(outcome.rate_certified),
-        "rate_method": outcome.rate_method, "estimate_note": outcome.estimate_note,
-        "sampler_note": EULER_NOTE if outcome.sampler == mc.EULER_MARUYAMA else "exact in distribution on the grid",
-        "replay_error": outcome.replay_error, "wall_time_s": outcome.wall_time_s,
-        "screened_path_blocks": outcome.screened, "worker_peak_rss_mib": outcome.worker_peak_rss_mib,
-        "between_grid_note": outcome.between_grid_note,
-        "collision_bridge_estimate": outcome.collision_bridge,
-        "collision_bridge_rate": outcome.collision_bridge / outcome.paths,
-        "tube_exit_bridge_estimate": outcome.tube_exit_bridge,
-        "tube_exit_bridge_rate": outcome.tube_exit_bridge / outcome.paths,
-    }
-    if outcome.applied is not None:
-        a = outcome.applied
-        attrs.update({
-            "applied_lower": outcome.applied_lower, "applied_upper": outcome.applied_upper,
-            "applied_violations": a.count, "applied_rate": a.rate, "applied_cp_low": a.cp_low,
-            "applied_cp_upper": a.cp_upper, "applied_verdict": a.verdict,
-        })
-    for key, value in attrs.items():
-        g.attrs[key] = value
-    g.create_dataset("sample_t", data=outcome.sample_t)
-    g.create_dataset("nominal_fine_x", data=outcome.nominal_fine_x)
-    g.create_dataset("sample_paths", data=outcome.sample_paths.astype(np.float32),
-                     compression="gzip", compression_opts=1, shuffle=True)
-    g.create_dataset("path_costs_sample", data=outcome.path_costs_sample)
-    g.create_dataset("running_cost_mean", data=outcome.running_cost_mean)
-    g.create_dataset("running_cost_std", data=outcome.running_cost_std)
-    g.create_dataset("running_cost_nominal", data=outcome.running_cost_nominal)
-    g.create_dataset("first_collision_times", data=outcome.first_collision_times)
-    g.create_dataset("terminal_deviation_mean", data=outcome.terminal_deviation_mean)
-    g.create_dataset("terminal_deviation_cov", data=outcome.terminal_deviation_cov)
-
-
-def write_validation(path: str | Path, outcome: ValidationOutcome) -> None:
+def write_validation(path: str | Path, outcome: Validation) -> None:
     """Append ``/validation`` to a result file atomically (an interrupted write leaves it as it was)."""
-    update_file(Path(path), lambda f: write_group(f, outcome))
+    update_file(Path(path), lambda f: write_validation_group(f, outcome))
 
 
 def existing_validation(path: str | Path) -> str | None:
@@ -518,7 +281,7 @@ def existing_validation(path: str | Path) -> str | None:
 
 
 def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
-                  progress: bool = False) -> ValidationOutcome:
+                  progress: bool = False) -> Validation:
     """Run the validation and write ``/validation`` into the result file.
 
     Raises
@@ -536,6 +299,6 @@ def validate_file(path: str | Path, options: ValidationOptions = ValidationOptio
     return outcome
 
 
-def exit_code(outcome: ValidationOutcome) -> int:
+def exit_code(outcome: Validation) -> int:
     """0, or :data:`EXIT_VIOLATED` when the collision or tube-exit probability is shown to exceed δ."""
     return EXIT_VIOLATED if outcome.violated else 0

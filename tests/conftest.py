@@ -56,8 +56,8 @@ def solved_paper(tmp_path_factory):
     folder = tmp_path_factory.mktemp("paper")
     for name in ("double_integrator_3d", "unicycle"):
         path = SCENARIOS / f"{name}.yaml"
-        s, text = load_scenario(path)
-        result = run_solve(s, text, str(path))
+        s = load_scenario(path)
+        result = run_solve(s)
         target = folder / f"{name}.h5"
         result.save(target, overwrite=False)
         out[name] = (result, target)

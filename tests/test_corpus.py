@@ -80,8 +80,8 @@ def solved(tmp_path_factory):
     folder = tmp_path_factory.mktemp("corpus")
     out = {}
     for path in FEASIBLE:
-        s, text = load_scenario(path)
-        result = run_solve(s, text, str(path))
+        s = load_scenario(path)
+        result = run_solve(s)
         target = folder / f"{path.stem}.h5"
         result.save(target, overwrite=False)
         out[path.stem] = (result, target)

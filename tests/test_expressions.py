@@ -319,7 +319,7 @@ def test_linear_expression_model_solves_like_the_linear_model(tmp_path):
     results = {}
     for name, model in (("expr", EXPR_DI), ("lin", LINEAR_DI)):
         s = parse_scenario(_dump(_double_integrator(model, K_DI)))
-        results[name] = run_solve(s, "", name)
+        results[name] = run_solve(s)
         assert results[name].report.success
     e, l = results["expr"], results["lin"]
     assert e.contraction.certified and e.contraction.rate == pytest.approx(l.contraction.rate, rel=1e-9)
@@ -341,7 +341,7 @@ def unicycle_pair(solved_paper, tmp_path_factory):
     builtin, builtin_path = solved_paper["unicycle"]
     path = SCENARIOS / "unicycle_expr.yaml"
     s = parse_scenario(path.read_text(), str(path))
-    result = run_solve(s, path.read_text(), str(path))
+    result = run_solve(s)
     target = tmp_path_factory.mktemp("expr") / "unicycle_expr.h5"
     result.save(target, overwrite=False)
     return builtin, builtin_path, result, target
@@ -435,7 +435,7 @@ def test_kinematic_car_is_solved_and_validated(tmp_path):
     cone = next(o for o in s.obstacles if o.name == "cone")
     line = np.linspace(s.start[:2], s.goal.state[:2], 101)
     assert np.min(np.linalg.norm(line - cone.center, axis=1)) < cone.radius
-    result = run_solve(s, path.read_text(), str(path))
+    result = run_solve(s)
     assert result.report.success and result.dense.min_clearance >= 0
     c = result.contraction
     assert c.method == "interval" and c.certified

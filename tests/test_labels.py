@@ -20,7 +20,7 @@ runner = CliRunner()
 def test_a_plan_the_witness_rejects_is_unverified_and_carries_no_guarantee(tmp_path):
     text = (SCENARIOS / "double_integrator_3d.yaml").read_text().replace("intervals: 500", "intervals: 60")
     s = parse_scenario(text)
-    setup = set_up(s, "<test>")
+    setup = set_up(s)
     solver = build_solver(setup)
     guesses, _ = initial_guesses(setup)
     depth = setup.depth()
@@ -30,7 +30,7 @@ def test_a_plan_the_witness_rejects_is_unverified_and_carries_no_guarantee(tmp_p
     assert ocp.report.success and ocp.status == "unverified"
     assert ocp.dense.min_clearance < 0 and "enters the inflated set" in ocp.reason
     path = tmp_path / "unverified.h5"
-    make_result(s.name, text, setup, ocp).save(path)
+    make_result(s, setup, ocp).save(path)
     stored = load_result(path)
     assert stored.status == "unverified" and "enters the inflated set" in stored.status_reason
     with h5py.File(path, "r") as f:

@@ -34,7 +34,7 @@ def test_minimum_energy_double_integrator_against_closed_form():
     errors = []
     for intervals in (20, 40, 80):
         s = parse_scenario(minimum_energy_scenario(intervals))
-        result = run_solve(s, "", "<test>")
+        result = run_solve(s)
         assert result.report.success
         errors.append(abs(result.report.objective - exact) / exact)
     # Zero-order-hold inputs converge to the continuous optimum at second order in h.
@@ -157,6 +157,6 @@ def test_unsolvable_problem_is_reported_as_failed():
     data["horizon"]["intervals"] = 50
     data["solver"] = {"max_iter": 100}
     s = parse_scenario(yaml.safe_dump(data))
-    result = run_solve(s, "", "<test>")
+    result = run_solve(s)
     assert not result.report.success
     assert result.report.return_status != "Solve_Succeeded"

@@ -385,7 +385,7 @@ def test_the_cell_budget_is_reported():
 
 
 def test_the_paper_double_integrator_scene():
-    s, _ = load_scenario(ROOT / "scenarios" / "double_integrator_3d.yaml")
+    s = load_scenario(ROOT / "scenarios" / "double_integrator_3d.yaml")
     obstacles = build_obstacles(s, ("px", "py", "pz", "vx", "vy", "vz"))
     ks = [Keepout(o.name, o.distance, 0.475) for o in obstacles]  # the erosion at T, plus 0.01
     start, goal = np.zeros(3), np.full(3, 2.0)

@@ -17,11 +17,11 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli import app
 from erosion_cli.errors import InputError
-from erosion_cli.figure_data import applied_inputs, clearance_series, held_interval, read_inputs
+from erosion_cli.figure_data import applied_inputs, clearance_series, held_interval
 from erosion_cli.geometry import Box, Polytope, Sphere
 from erosion_cli.outlines import projected_outline, rounded_box
 from erosion_cli.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
-                               read_validation, scene_figure, snapshot_times)
+                               scene_figure, snapshot_times)
 from erosion_cli.results import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -199,7 +199,8 @@ def test_incomplete_validation_group(validated, tmp_path):
 
 @pytest.mark.parametrize("style", ["default", "paper"])
 def test_titles_say_how_the_rate_was_obtained(validated, planar, solved_paper, style):
-    certified = build_scene(load_result(validated), read_validation(validated)).title("x", STYLES[style])
+    stored = load_result(validated)
+    certified = build_scene(stored, stored.validation).title("x", STYLES[style])
     assert "certified" in certified and "ESTIMATE" not in certified
     sampled = build_scene(load_result(planar), None).title("x", STYLES[style])
     assert "ESTIMATE" in sampled and "not certified" in sampled
@@ -252,7 +253,7 @@ def test_start_marker_in_every_projection(validated):
     """A 3-D scene: the 3-D view and the three projections all put the start at the scenario's start."""
     result = load_result(validated)
     start = np.asarray(yaml.safe_load(result.scenario_text)["start"], float)[:3]
-    fig = scene_figure(build_scene(result, read_validation(validated)))
+    fig = scene_figure(build_scene(result, load_result(validated).validation))
     try:
         markers = {ax: c for ax in fig.axes for c in ax.collections if c.get_gid() == "start"}
         assert len(markers) == 4
@@ -317,12 +318,13 @@ def test_inputs_figure_states_validates_count(applied):
     """The inputs figure reports validate's count of applied-input exits over every simulated path."""
     from erosion_cli.plots import inputs_figure
 
-    v = read_validation(applied)
-    fig = inputs_figure(build_scene(load_result(applied), v), read_inputs(applied))
+    r = load_result(applied)
+    v = r.validation
+    fig = inputs_figure(build_scene(r, v))
     try:
         title = fig.legends[0].get_title().get_text()
-        assert title.startswith(f"{int(v.attrs['applied_violations'])} of {v.paths} simulated paths leave a limit")
-        assert f"{v.attrs['applied_cp_upper']:.3g}" in title and "Monte Carlo" in title
+        assert title.startswith(f"{v.applied.count} of {v.paths} simulated paths leave a limit")
+        assert f"{v.applied.cp_upper:.3g}" in title and "Monte Carlo" in title
     finally:
         plt.close(fig)
 
@@ -330,7 +332,7 @@ def test_inputs_figure_states_validates_count(applied):
 def test_applied_input_is_u_plus_K_deviation(applied):
     """The drawn applied input, nominal and sampled, is u + K(x − x_ref) with the stored K, u and x_ref held."""
     r = load_result(applied)
-    v = read_validation(applied)
+    v = r.validation
     with h5py.File(applied, "r") as f:
         K, u, ref, t = f["closed_loop/K"][()], f["nominal/u"][()], f["nominal/x_ref"][()], f["nominal/t"][()]
     h = t[1] - t[0]
@@ -343,10 +345,10 @@ def test_applied_input_is_u_plus_K_deviation(applied):
 def test_nominal_applied_input_keeps_the_tightened_limits(applied):
     """By construction the nominal applied input stays within the limits tightened by /tube/input_erosion."""
     r = load_result(applied)
-    limits = read_inputs(applied)
+    limits = r.inputs
     series = clearance_series(r)
     w = applied_inputs(r, series.t, series.x)
-    e = np.column_stack([np.interp(series.t, r.plan.t, limits.input_erosion[:, i]) for i in range(r.loop.p)])
+    e = np.column_stack([np.interp(series.t, r.plan.t, r.input_erosion[:, i]) for i in range(r.loop.p)])
     assert list(limits.applied_bounded) == [0, 1]
     assert np.all(w >= limits.applied_lower + e - 1e-7) and np.all(w <= limits.applied_upper - e + 1e-7)
     # The limits matter here: the tightened lower limit is within 5 % of the range of the nominal input.

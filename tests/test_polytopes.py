@@ -100,20 +100,20 @@ def ball_cover(box, k=2):
 def test_box_and_its_polytope_give_the_same_plan():
     # Without the dense re-solve (which uses each shape's own distance function) the two
     # transcriptions are identical.
-    as_box = run_solve(small_di([SLAB]), "", "<test>")
-    as_polytope = run_solve(small_di([box_as_polytope(SLAB)]), "", "<test>")
+    as_box = run_solve(small_di([SLAB]))
+    as_polytope = run_solve(small_di([box_as_polytope(SLAB)]))
     assert as_box.report.success and as_polytope.report.success
     assert as_polytope.report.objective == pytest.approx(as_box.report.objective, rel=1e-8)
     np.testing.assert_allclose(as_polytope.plan.x, as_box.plan.x, atol=1e-6)
     # With it, the polytope's conservative distance still gives a path outside the inflated box.
-    full = run_solve(small_di([box_as_polytope(SLAB)]), "", "<test>")
+    full = run_solve(small_di([box_as_polytope(SLAB)]))
     assert full.dense.min_clearance >= 0
 
 
 def test_exact_polytope_is_never_more_conservative_than_a_ball_cover():
-    exact = run_solve(small_di([box_as_polytope(SLAB)]), "", "<test>")
+    exact = run_solve(small_di([box_as_polytope(SLAB)]))
     for k in (1, 2):
-        cover = run_solve(small_di(ball_cover(SLAB, k)), "", "<test>")
+        cover = run_solve(small_di(ball_cover(SLAB, k)))
         assert cover.report.success
         assert exact.report.objective <= cover.report.objective + 1e-9
     # Geometrically: every point the ball cover allows, the exact constraint allows.

@@ -21,7 +21,7 @@ def swarm2(tmp_path_factory):
     data = yaml.safe_load((SCENARIOS / "swarm_2.yaml").read_text())
     data["horizon"]["intervals"] = 80
     s = parse_scenario(yaml.safe_dump(data))
-    result = run_solve(s, "", "<test>")
+    result = run_solve(s)
     path = tmp_path_factory.mktemp("swarm") / "swarm2.h5"
     result.save(path, overwrite=False)
     return result, path

@@ -132,11 +132,11 @@ def test_expression_model_is_synthesized_like_the_built_in_one():
 
     data = yaml.safe_load((SCENARIOS / "double_integrator_3d_synth.yaml").read_text())
     data["horizon"]["intervals"] = 50
-    built_in = set_up(parse_scenario(yaml.safe_dump(data)), "<built-in>")
+    built_in = set_up(parse_scenario(yaml.safe_dump(data)))
     data["model"] = {"type": "expression", "states": ["px", "py", "pz", "vx", "vy", "vz"],
                      "inputs": ["ux", "uy", "uz"],
                      "dynamics": {"px": "vx", "py": "vy", "pz": "vz", "vx": "ux", "vy": "uy", "vz": "uz"}}
-    expression = set_up(parse_scenario(yaml.safe_dump(data)), "<expression>")
+    expression = set_up(parse_scenario(yaml.safe_dump(data)))
     assert expression.loop.feedback == built_in.loop.feedback == "synthesized"
     np.testing.assert_allclose(expression.loop.parameters["K"], built_in.loop.parameters["K"], rtol=1e-9)
     assert expression.tube.contraction.details["max_erosion"] == pytest.approx(
@@ -156,7 +156,7 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     data = yaml.safe_load((SCENARIOS / "double_integrator_3d_synth.yaml").read_text())
     data["horizon"]["intervals"] = 100
     text = yaml.safe_dump(data)
-    result = run_solve(parse_scenario(text), text, "<synth>")
+    result = run_solve(parse_scenario(text))
     path = tmp_path / "synth.h5"
     result.save(path, overwrite=False)
     stored = load_result(path)

@@ -12,7 +12,7 @@ from .conftest import SCENARIOS, radius_by_hand
 
 @pytest.mark.parametrize("name", ["paper_fig1_unstable", "paper_fig1_stable"])
 def test_fig1_paths_stay_under_the_radius(name):
-    s, _ = load_scenario(SCENARIOS / f"{name}.yaml")
+    s = load_scenario(SCENARIOS / f"{name}.yaml")
     e = explore(s, paths=5000, seed=3)
     k = e.tightness
     assert e.design.contraction.rate == pytest.approx(s.model.A[0][0], abs=1e-9)
@@ -26,7 +26,7 @@ def test_fig1_paths_stay_under_the_radius(name):
 
 
 def test_double_integrator_tightness_matches_theory():
-    s, _ = load_scenario(SCENARIOS / "double_integrator_3d.yaml")
+    s = load_scenario(SCENARIOS / "double_integrator_3d.yaml")
     e = explore(s, paths=100_000, substeps=1, seed=0)
     k = e.tightness
     # docs/theory.md §3.6: the empirical 0.9999-quantile of sup_t ‖position deviation‖ is about 0.27,
@@ -48,7 +48,7 @@ def test_best_epsilon_minimises_the_radius():
 
 
 def test_sweep_contains_the_scenario_radius():
-    s, _ = load_scenario(SCENARIOS / "double_integrator_3d.yaml")
+    s = load_scenario(SCENARIOS / "double_integrator_3d.yaml")
     e = explore(s)
     d = e.design.radius
     radius_T = {(eps, w): r for eps, w, r in e.sweep}

@@ -283,13 +283,13 @@ def test_interrupted_write_leaves_the_file_intact(copy_of, monkeypatch):
 def test_ctrl_c_during_the_write_leaves_the_file_intact(copy_of, monkeypatch):
     path = copy_of("safe")
     before = path.read_bytes()
-    write_group = validation.write_group
+    write_group = validation.write_validation_group
 
     def interrupted(f, outcome):
         write_group(f, outcome)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(validation, "write_group", interrupted)
+    monkeypatch.setattr(validation, "write_validation_group", interrupted)
     result = invoke("validate", path, "-n", 40, "--workers", 1, "--substeps", 2)
     assert result.exit_code == 130
     assert path.read_bytes() == before
