@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gaps import Gap, blocked_gaps, gaps
+from .models import ClosedLoop
 from .report import describe_method, rate_detail_lines, synthesis_lines
 from .scenario import Scenario
 from .solving import Tube, set_up
@@ -24,20 +25,25 @@ class CheckReport:
     Attributes
     ----------
     tube : Tube
+    loop : ClosedLoop
     erosion : ndarray, shape (N+1,)
         Largest erosion depth at the nodes.
     gaps : list of Gap
         Narrowest first.
     blocked : list of str
         Gaps narrower than the erosion of both sides, in words.
+    notes : list of str
+        Warnings about the set-up (e.g. an unstable closed loop).
     lines : list of str
         The report.
     """
 
     tube: Tube
+    loop: ClosedLoop
     erosion: np.ndarray
     gaps: list[Gap]
     blocked: list[str]
+    notes: list[str]
     lines: list[str]
 
 
@@ -75,4 +81,4 @@ def run_check(s: Scenario) -> CheckReport:
     lines += [f"blocked         {b}" for b in blocked]
     lines += [f"warning         {note}" for note in setup.notes]
     lines.append("start and goal  outside every obstacle and its inflated version")
-    return CheckReport(tube, erosion, found, blocked, lines)
+    return CheckReport(tube, loop, erosion, found, blocked, list(setup.notes), lines)

@@ -1,51 +1,124 @@
 """Command-line interface: parse, call, print, exit code. No numerics here.
 
 Exit codes: 0 success; 1 internal error; 2 bad input; 3 the optimisation
-failed (the result file is still written, marked ``status = "failed"``).
+failed (the result file is still written, marked ``status = "failed"``);
+4 ``validate`` shows a probability above delta.
+
+Every command takes ``-h``/``--help`` and ``--debug`` (also before the
+command); ``check``, ``solve``, ``validate``, ``compare`` and ``tube`` take
+``--json`` (one JSON object on stdout, the human report on stderr; on an error
+``{"error": ..., "exit_code": ...}``) and ``-q``/``--quiet`` (no progress and no
+report, only errors and the JSON).
 """
 
 from __future__ import annotations
 
+import enum
+import shlex
 import sys
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Annotated, Callable
 
 import typer
 
+from . import __version__
 from .errors import ErosionError
 
 app = typer.Typer(
-    add_completion=False,
+    add_completion=True,
     no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     help="Trajectory optimisation of stochastic systems under trajectory-level chance constraints by set erosion.",
 )
 
 _debug = {"on": False}
 
+#: ``--debug`` on every command, so that it works after the command's name as well as before it.
+Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of errors.")]
+#: ``--json`` on the commands that report figures.
+Json = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout; the human report goes to "
+                                                   "stderr. On an error: {\"error\": ..., \"exit_code\": ...}.")]
+#: ``--quiet`` on the long commands.
+Quiet = Annotated[bool, typer.Option("-q", "--quiet", help="No progress and no report: only errors (and the JSON "
+                                                          "with --json).")]
+
+
+def _version(show: bool) -> None:
+    if show:
+        typer.echo(f"erosion {__version__}")
+        raise typer.Exit(0)
+
 
 @app.callback()
-def main(debug: bool = typer.Option(False, "--debug", help="Show tracebacks of errors.")) -> None:
+def main(
+    debug: Debug = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
     """Global options."""
     _debug["on"] = debug
 
 
-def _run(action: Callable[[], int]) -> None:
+@dataclass(frozen=True)
+class Output:
+    """Where a command's words go: the report on stdout, or on stderr with ``--json``, or nowhere with ``--quiet``.
+
+    Errors always go to stderr (see :func:`_run`).
+    """
+
+    json: bool = False
+    quiet: bool = False
+
+    def report(self, line: str) -> None:
+        """One line of the human report."""
+        if not self.quiet:
+            typer.echo(line, err=self.json)
+
+    def progress(self, line: str) -> None:
+        """One line of progress (stderr)."""
+        if not self.quiet:
+            typer.echo(line, err=True)
+
+    def emit(self, obj: dict) -> None:
+        """The command's JSON object on stdout (with ``--json`` only)."""
+        if self.json:
+            from .json_report import dumps
+
+            typer.echo(dumps(obj))
+
+    def error(self, messages: list[str], exit_code: int, prefix: str = "error: ") -> None:
+        """An error: the messages on stderr (after ``prefix``) and, with ``--json``, the error object on stdout."""
+        for message in messages:
+            typer.echo(f"{prefix}{message}", err=True)
+        if self.json:
+            from .json_report import dumps, error_object
+
+            typer.echo(dumps(error_object(messages, exit_code)))
+
+
+def command_line() -> str:
+    """The process's command line as the shell would show it (stored in the result file)."""
+    return shlex.join(sys.argv)
+
+
+def _run(action: Callable[[], int], out: Output = Output(), debug: bool = False) -> None:
     """Run a command body, turning known errors into a message on stderr and an exit code."""
+    debug = debug or _debug["on"]
     try:
         code = action()
     except ErosionError as exc:
-        if _debug["on"]:
+        if debug:
             raise
-        for message in exc.messages():  # several problems of one input: one each
-            typer.echo(f"error: {message}", err=True)
+        out.error(exc.messages(), exc.exit_code)  # several problems of one input: one each
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
-        typer.echo("interrupted: nothing was written", err=True)
+        out.error(["interrupted: nothing was written"], 130, prefix="")
         raise typer.Exit(130) from None
     except Exception as exc:  # noqa: BLE001 - last resort: one line, exit 1
-        if _debug["on"]:
+        if debug:
             raise
-        typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        out.error([f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)"], 1, prefix="")
         raise typer.Exit(1) from None
     raise typer.Exit(code)
 
@@ -57,51 +130,66 @@ def solve(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing result file."),
     warm_start: Path = typer.Option(None, "--warm-start", help="Start the solver from the plan stored in this "
                                     "result file (same states and inputs; another grid is interpolated)."),
+    as_json: Json = False,
+    quiet: Quiet = False,
+    debug: Debug = False,
 ) -> None:
     """Contraction rate, tube, eroded OCP; write everything to an HDF5 result file.
 
     Exit code 3 when no verified plan was found: the file is written with status 'failed' (no
     convergence) or 'unverified' (the dense replay enters an inflated set) and no guarantee.
     """
+    out = Output(as_json, quiet)
 
     def body() -> int:
         from . import api
         from .errors import OutputExists
+        from .json_report import solve_object
         from .report import solve_summary
 
         if output.exists() and not overwrite:
             raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
-        result = api.solve(api.load_scenario(scenario), warm_start=warm_start,
-                           progress=lambda line: typer.echo(line, err=True))
+        result = api.solve(api.load_scenario(scenario), warm_start=warm_start, progress=out.progress)
+        result.command_line = command_line()
         result.save(output, overwrite)
         for line in solve_summary(result):
-            typer.echo(line)
-        typer.echo(f"written         {output}")
-        if result.status != "solved":
+            out.report(line)
+        out.report(f"written         {output}")
+        code = 0 if result.status == "solved" else 3
+        if code:
             typer.echo(f"error: no verified plan; {output} holds it with status = {result.status!r} and no "
                        "guarantee. Why:", err=True)
             for line in result.diagnosis:
                 typer.echo(f"  {line}", err=True)
-            return 3
-        return 0
+        out.emit(solve_object(result, str(scenario), output, code))
+        return code
 
-    _run(body)
+    _run(body, out, debug)
 
 
 @app.command()
-def check(scenario: Path = typer.Argument(..., help="Scenario YAML file.")) -> None:
+def check(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file."),
+    as_json: Json = False,
+    quiet: Quiet = False,
+    debug: Debug = False,
+) -> None:
     """Validate a scenario and report what `solve` would face: rate, tube, erosion next to the gaps."""
+    out = Output(as_json, quiet)
 
     def body() -> int:
         from .check import run_check
+        from .json_report import check_object
         from .scenario import load_scenario
 
         s = load_scenario(scenario)
-        for line in run_check(s).lines:
-            typer.echo(line)
+        report = run_check(s)
+        for line in report.lines:
+            out.report(line)
+        out.emit(check_object(report, s))
         return 0
 
-    _run(body)
+    _run(body, out, debug)
 
 
 @app.command()
@@ -115,6 +203,7 @@ def plot(
     style: str = typer.Option("default", "--style", help="'default', or 'paper': single-column figures 3.5 in "
                               "wide with small fonts and one-line titles."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing figure files."),
+    debug: Debug = False,
 ) -> None:
     """Figures of a result file: scene, snapshots, tube, cost and, with applied-input limits, inputs
     (snapshots, tube and cost need `erosion validate`)."""
@@ -130,7 +219,7 @@ def plot(
             typer.echo(f"written         {path}")
         return 0
 
-    _run(body)
+    _run(body, debug=debug)
 
 
 @app.command()
@@ -147,31 +236,39 @@ def validate(
                                   "address (tcp://host:8786) or local:N to start N local workers (needs "
                                   "pip install 'erosion-cli\\[cluster]'). Same counts as a local run."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a validation the file already holds."),
+    as_json: Json = False,
+    quiet: Quiet = False,
+    debug: Debug = False,
 ) -> None:
     """Monte-Carlo check of a plan: collisions and tube exits against delta, mean cost; adds /validation.
 
     Exit code 4 when the collision (or tube-exit) probability is shown to exceed delta.
     """
 
+    out = Output(as_json, quiet)
+
     def body() -> int:
+        from .json_report import validate_object
         from .report import validation_lines
         from .validation import ValidationOptions, exit_code, validate_file
 
         options = ValidationOptions(paths=paths, seed=seed, workers=workers, substeps=substeps,
                                     max_paths=max_paths, force=force, scheduler=scheduler, overwrite=overwrite)
-        outcome = validate_file(results, options, progress=True)
+        outcome = validate_file(results, options, progress=not quiet, command_line=command_line())
         for line in validation_lines(outcome):
-            typer.echo(line)
-        typer.echo(f"written         {results} (/validation)")
-        return exit_code(outcome)
+            out.report(line)
+        out.report(f"written         {results} (/validation)")
+        code = exit_code(outcome)
+        out.emit(validate_object(outcome, results, code))
+        return code
 
-    _run(body)
+    _run(body, out, debug)
 
 
 @app.command()
 def tube(
     scenario: Path = typer.Argument(..., help="Scenario YAML file."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of the report."),
+    as_json: Json = False,
     paths: int = typer.Option(0, "--paths", min=0, help="Simulate this many paths of the deviation process "
                               "(linear closed loops) and report the tube's tightness."),
     substeps: int = typer.Option(2, "--substeps", min=1, help="Simulation steps per control interval."),
@@ -179,12 +276,13 @@ def tube(
     plot_file: Path = typer.Option(None, "--plot", help="With --paths: write the paths under r(t) to this "
                                    "figure (PNG or PDF)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing figure."),
+    quiet: Quiet = False,
+    debug: Debug = False,
 ) -> None:
     """Contraction rate, metric, radius and erosion over time; with --paths, how tight the tube is."""
+    out = Output(as_json, quiet)
 
     def body() -> int:
-        import json
-
         from .errors import InputError, OutputExists
         from .tube_report import explore
         from .scenario import load_scenario
@@ -202,18 +300,17 @@ def tube(
             from .plots import deviation_figure, save_figure
 
             save_figure(deviation_figure(e, s.name), plot_file, overwrite=True)
-        if as_json:
-            typer.echo(json.dumps(e.as_json(), indent=2))
-            return 0
         from .report import tube_lines
 
         for line in tube_lines(e):
-            typer.echo(line)
+            out.report(line)
         if plot_file is not None:
-            typer.echo(f"written         {plot_file}")
+            out.report(f"written         {plot_file}")
+        out.emit({"command": "tube", "scenario": str(scenario), **e.as_json(),
+                  "plot": None if plot_file is None else str(plot_file), "exit_code": 0})
         return 0
 
-    _run(body)
+    _run(body, out, debug)
 
 
 @app.command()
@@ -224,11 +321,16 @@ def compare(
     workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
     rules: str = typer.Option("none,erosion,gaussian-pointwise,euclidean-shortcut,synthesized,compare-with",
                               "--rules", help="Comma-separated tightening rules (the last two change the gain)."),
+    as_json: Json = False,
+    quiet: Quiet = False,
+    debug: Debug = False,
 ) -> None:
     """Solve and validate one scenario under several constraint-tightening rules; print one table."""
+    out = Output(as_json, quiet)
 
     def body() -> int:
         from .compare import compare as run_compare
+        from .json_report import compare_object
         from .report import compare_table
         from .errors import InputError
         from .scenario import load_scenario
@@ -241,10 +343,66 @@ def compare(
             raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
         s = load_scenario(scenario)
         results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
-        typer.echo(compare_table(results, s.tube.delta))
+        out.report(compare_table(results, s.tube.delta))
+        out.emit(compare_object(results, str(scenario), s.tube.delta))
         return 0
 
-    _run(body)
+    _run(body, out, debug)
+
+
+class TemplateModel(str, enum.Enum):
+    """The models ``erosion init`` has a template for (erosion_cli.templates.MODELS)."""
+
+    double_integrator = "double_integrator"
+    unicycle = "unicycle"
+    linear = "linear"
+    expression = "expression"
+
+
+@app.command()
+def init(
+    output: Path = typer.Option(..., "-o", "--output", help="Scenario file to write (YAML)."),
+    model: TemplateModel = typer.Option(TemplateModel.double_integrator, "--model", help="The model of the template."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
+    debug: Debug = False,
+) -> None:
+    """Write a small commented scenario (it passes `erosion check` and solves in seconds) to edit."""
+
+    def body() -> int:
+        from .templates import write_template
+
+        write_template(model.value, output, overwrite)
+        typer.echo(f"written         {output} ({model.value}; next: erosion check {shlex.quote(str(output))})")
+        return 0
+
+    _run(body, debug=debug)
+
+
+@app.command()
+def schema(
+    output: Path = typer.Option(None, "-o", "--output", help="Write the schema to this file instead of stdout."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
+    debug: Debug = False,
+) -> None:
+    """The JSON Schema of the scenario format, for editors (see the README's editor set-up)."""
+
+    def body() -> int:
+        import json
+
+        from .errors import OutputExists
+        from .scenario import json_schema
+
+        text = json.dumps(json_schema(), indent=2)
+        if output is None:
+            typer.echo(text)
+            return 0
+        if output.exists() and not overwrite:
+            raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
+        output.write_text(text + "\n", encoding="utf-8")
+        typer.echo(f"written         {output}")
+        return 0
+
+    _run(body, debug=debug)
 
 
 def entry() -> None:

@@ -190,6 +190,8 @@ class Result:
         The Monte-Carlo validation of the plan, once run (saved with the result as ``/validation``).
     path : Path or None
         The file it was read from or saved to.
+    command_line : str
+        The command that solved it (``"python api"`` from Python; ``"unknown"`` for a file that does not say).
     """
 
     name: str
@@ -213,6 +215,7 @@ class Result:
     diagnosis: tuple[str, ...] = ()
     validation: Validation | None = None
     path: Path | None = None
+    command_line: str = "python api"
 
     @property
     def radius(self) -> np.ndarray:

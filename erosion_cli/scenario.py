@@ -44,7 +44,7 @@ def _number_as_text(value: object) -> object:
 
 
 #: The text of an arithmetic expression (see :mod:`erosion_cli.expressions`); a number is accepted.
-ExpressionText = Annotated[str, BeforeValidator(_number_as_text)]
+ExpressionText = Annotated[str, BeforeValidator(_number_as_text, json_schema_input_type=Union[str, float])]
 
 
 class Strict(BaseModel):
@@ -433,6 +433,38 @@ class Scenario(Strict):
         if duplicates:
             raise ValueError(f"obstacle names must be unique, repeated: {duplicates}")
         return obstacles
+
+
+# ---------------------------------------------------------------------- JSON Schema
+#: The dialect of :func:`json_schema` (pydantic writes JSON Schema 2020-12).
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
+def json_schema() -> dict:
+    """The JSON Schema of the scenario format, from the pydantic models, for editors and other tools.
+
+    It checks the structure: sections, keys (unknown ones are errors), types,
+    choices and ranges. The checks that need the model (lengths of ``start``,
+    shapes of ``K`` and ``A``, expressions that parse, a start outside the
+    obstacles) are made by ``erosion check`` only.
+
+    Returns
+    -------
+    dict
+        A JSON Schema (draft 2020-12) with ``title`` and ``description``.
+    """
+    schema = Scenario.model_json_schema()
+    schema.pop("title", None)
+    schema.pop("description", None)
+    return {
+        "$schema": SCHEMA_DIALECT,
+        "title": "erosion scenario",
+        "description": "A scenario file of erosion (trajectory optimisation under trajectory-level chance "
+                       "constraints by set erosion): model, feedback, noise, start, goal, horizon, inputs, cost, "
+                       "obstacles, workspace, tube and solver. Units: seconds for times, the states' own units "
+                       "elsewhere. This schema checks the structure; `erosion check FILE` checks the rest.",
+        **schema,
+    }
 
 
 # ------------------------------------------------------------------------- loading

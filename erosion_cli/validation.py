@@ -14,7 +14,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -281,8 +281,10 @@ def existing_validation(path: str | Path) -> str | None:
 
 
 def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
-                  progress: bool = False) -> Validation:
+                  progress: bool = False, command_line: str = "python api") -> Validation:
     """Run the validation and write ``/validation`` into the result file.
+
+    ``command_line`` is stored with it (``/validation.command_line``).
 
     Raises
     ------
@@ -294,7 +296,7 @@ def validate_file(path: str | Path, options: ValidationOptions = ValidationOptio
     if held is not None and not options.overwrite:
         raise OutputExists(f"{path}: already holds a validation (/validation, {held}); "
                            "pass --overwrite to replace it")
-    outcome = run_validation(path, options, progress)
+    outcome = replace(run_validation(path, options, progress), command_line=command_line)
     write_validation(path, outcome)
     return outcome
 

@@ -98,6 +98,8 @@ class Validation:
         Peak resident memory of the largest simulating process, MiB.
     wall_time_s : float
         Simulation wall time, seconds.
+    command_line : str
+        The command that ran it (``"python api"`` from Python; ``"unknown"`` for a file that does not say).
     """
 
     path: Path | None
@@ -140,6 +142,7 @@ class Validation:
     tube_exit_bridge: float
     worker_peak_rss_mib: float
     wall_time_s: float
+    command_line: str = "python api"
 
     @property
     def verdict(self) -> str:

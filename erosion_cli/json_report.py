@@ -1,0 +1,186 @@
+"""What ``--json`` prints: one JSON-ready dict per command (``check``, ``solve``, ``validate``, ``compare``).
+
+The numbers are those the human reports print (:mod:`erosion_cli.report`) and
+the result file stores; the labels are the same words, so an estimate is
+called one here too: every rate carries its ``kind`` and ``certified`` flag,
+every Monte-Carlo figure sits under a key that says it is an estimate.
+
+Floats that are not finite (an unbounded input, a bound that does not apply)
+become ``null``: the output is strict JSON (RFC 8259), readable by any parser.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import stats
+from .report import describe_method
+from .results import Result, guarantee
+from .validation_data import CP_BOUNDS_NOTE, Validation
+
+if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
+    from .check import CheckReport
+    from .compare import RuleResult
+    from .contraction import Contraction
+    from .scenario import Scenario
+
+#: What a validation verdict is, next to it in every JSON object.
+VERDICT_KIND = "Monte-Carlo statement at 95 % confidence (one-sided Clopper-Pearson bound against delta), not a proof"
+
+
+def plain(value):
+    """``value`` with numpy types turned into Python ones and non-finite floats into None (recursively)."""
+    if isinstance(value, dict):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def dumps(obj: dict) -> str:
+    """One JSON object as text (strict: no NaN or Infinity)."""
+    return json.dumps(plain(obj), indent=2, allow_nan=False)
+
+
+def error_object(messages: list[str], exit_code: int) -> dict:
+    """The object printed on stdout with ``--json`` when a command fails (the message is also on stderr)."""
+    return {"error": "\n".join(messages), "exit_code": exit_code}
+
+
+def contraction_object(c: "Contraction") -> dict:
+    """The rate and how it was obtained: ``certified`` is true only for an LMI or interval certificate."""
+    return {"rate": c.rate, "units": "1/s", "method": c.method, "certified": c.certified, "kind": c.kind,
+            "label": describe_method(c), "metric_condition": float(np.linalg.cond(c.metric))}
+
+
+def _erosion_per_set(scales: dict[str, float], radius: np.ndarray) -> dict:
+    """Depth of every set at t = 0 and its largest, in the set's own coordinates."""
+    return {name: {"scale": s, "start": float(radius[0] * s), "max": float(radius.max() * s)}
+            for name, s in scales.items()}
+
+
+# ------------------------------------------------------------------------ check
+def check_object(report: "CheckReport", s: "Scenario") -> dict:
+    """``erosion check --json``: the figures ``check`` prints and the problems it found.
+
+    ``problems`` lists the gaps narrower than the erosion of both sides and the
+    warnings; a start or goal inside an (inflated) obstacle is an error
+    (exit 2), reported as :func:`error_object`.
+    """
+    tube = report.tube
+    t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
+    radius = np.asarray(tube.radius(t), float)
+    loop = report.loop
+    return {
+        "command": "check", "scenario": s.source, "name": s.name, "model": loop.model, "feedback": loop.feedback,
+        "states": list(loop.state_names), "inputs": list(loop.input_names),
+        "T": s.horizon.T, "intervals": s.horizon.intervals,
+        "contraction": contraction_object(tube.contraction),
+        "tube": {"sigma": tube.radius.sigma, "n": tube.radius.n, "delta": tube.radius.delta,
+                 "epsilon": tube.radius.epsilon, "window": tube.radius.window,
+                 "radius_start": float(radius[0]), "radius_final": float(radius[-1]),
+                 "guarantee_if_solved": guarantee(tube.contraction.certified, "solved")},
+        "erosion": {"start": float(report.erosion[0]), "max": float(report.erosion.max())},
+        "erosion_per_set": _erosion_per_set(tube.scales, radius),
+        "gaps": [{"first": g.first, "second": g.second, "face": g.face or None, "width": g.width,
+                  "erosion_of_both_sides": float(radius[-1] * (tube.scales.get(g.first, 0.0)
+                                                              + tube.scales.get(g.second, 0.0)))}
+                 for g in report.gaps],
+        "problems": [{"kind": "blocked gap", "message": b} for b in report.blocked]
+        + [{"kind": "warning", "message": w} for w in report.notes],
+        "exit_code": 0,
+    }
+
+
+# ------------------------------------------------------------------------ solve
+def solve_object(result: Result, source: str, output: Path, exit_code: int) -> dict:
+    """``erosion solve --json``: status, guarantee, rate and its kind, tube, erosion per set, J_d, solver, timings."""
+    report, dense, tube = result.report, result.dense, result.tube
+    radius = result.radius
+    return {
+        "command": "solve", "scenario": source, "output": output, "name": result.name,
+        "status": result.status, "status_reason": result.status_reason or None,
+        "guarantee": guarantee(result.contraction.certified, result.status),
+        "contraction": contraction_object(result.contraction),
+        "tube": {"sigma": tube.sigma, "n": tube.n, "delta": tube.delta, "epsilon": tube.epsilon,
+                 "window": tube.window, "radius_start": float(radius[0]), "radius_max": float(radius.max()),
+                 "norm": "P-norm of the contraction metric"},
+        "erosion": {"start": float(result.erosion[0]), "max": float(result.erosion.max()),
+                    "units": "obstacle coordinates"},
+        "erosion_per_set": _erosion_per_set(result.scales, radius),
+        "objective": report.objective,
+        "solver": {"name": report.solver, "return_status": report.return_status, "success": report.success,
+                   "iterations": report.iterations, "solve_time_s": report.solve_time_s, "solves": report.solves,
+                   "variables": report.variables, "constraints": report.constraints,
+                   "attempts": list(report.attempts)},
+        "timings_s": dict(result.timings),
+        "dense_check": {"min_clearance": dense.min_clearance, "worst": dense.worst,
+                        "worst_time_s": dense.worst_time, "substeps": dense.substeps},
+        "diagnosis": list(result.diagnosis),
+        "exit_code": exit_code,
+    }
+
+
+# --------------------------------------------------------------------- validate
+def _binomial(s: stats.BinomialSummary) -> dict:
+    return {"count": s.count, "paths": s.paths, "rate": s.rate, "cp_low": s.cp_low, "cp_upper": s.cp_upper,
+            "verdict": s.verdict}
+
+
+def validation_object(v: Validation) -> dict:
+    """The figures of a validation, every one a Monte-Carlo estimate (``kind`` says so)."""
+    return {
+        "kind": "Monte-Carlo estimate", "estimate_note": v.estimate_note, "verdict_kind": VERDICT_KIND,
+        "cp_bounds": CP_BOUNDS_NOTE,
+        "paths": v.paths, "paths_note": v.paths_note, "seed": v.seed, "workers": v.workers,
+        "scheduler": v.scheduler, "sampler": v.sampler, "step_s": v.step, "substeps": v.substeps,
+        "grid_times": int(v.sample_t.size), "delta": v.delta,
+        "rate_certified": v.rate_certified, "rate_method": v.rate_method,
+        "collisions": _binomial(v.collisions), "tube_exits": _binomial(v.tube_exits),
+        "applied_input_exits": None if v.applied is None else {
+            **_binomial(v.applied), "lower": v.applied_lower, "upper": v.applied_upper},
+        "verdict": v.verdict, "violated": v.violated,
+        "between_grid_estimate": {"note": v.between_grid_note, "collisions": v.collision_bridge,
+                                  "collision_rate": v.collision_bridge / v.paths,
+                                  "tube_exits": v.tube_exit_bridge,
+                                  "tube_exit_rate": v.tube_exit_bridge / v.paths},
+        "cost": {"mean": v.cost.mean, "ci95_low": v.cost.low, "ci95_high": v.cost.high, "std": v.cost.std,
+                 "deterministic": v.cost_deterministic, "deterministic_fine": v.cost_deterministic_fine,
+                 "gap_bound": v.cost_gap_bound},
+        "first_collision_times_s": v.first_collision_times,
+        "wall_time_s": v.wall_time_s,
+    }
+
+
+def validate_object(v: Validation, results: Path, exit_code: int) -> dict:
+    """``erosion validate --json``: the validation and the file it was written to."""
+    return {"command": "validate", "results": results, **validation_object(v), "exit_code": exit_code}
+
+
+# ---------------------------------------------------------------------- compare
+def compare_object(rows: list["RuleResult"], source: str, delta: float) -> dict:
+    """``erosion compare --json``: one entry per rule, in the order of the table."""
+    return {
+        "command": "compare", "scenario": source, "delta": delta,
+        "rules": [{"rule": r.rule, "guarantee": r.guarantee, "max_tightening": r.max_tightening,
+                   "solved": r.solved, "return_status": r.return_status, "objective": r.objective,
+                   "solve_time_s": r.solve_time_s,
+                   "validation": None if r.validation is None else validation_object(r.validation)}
+                  for r in rows],
+        "exit_code": 0,
+    }
