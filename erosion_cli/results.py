@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
+import importlib.metadata
 import os
+import platform
 import shutil
 import stat
 import tempfile
@@ -21,7 +24,7 @@ from typing import Callable, Iterator
 import h5py
 import numpy as np
 
-from . import __version__, stats
+from . import __version__, file_format, stats
 from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
@@ -36,6 +39,9 @@ from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
+
+#: Distributions whose versions are stored with every write (those installed; cvxpy is a test extra).
+RECORDED_PACKAGES = ("numpy", "scipy", "casadi", "h5py", "clarabel", "pydantic", "cvxpy")
 
 
 # ------------------------------------------------------------------ atomic writes
@@ -269,12 +275,71 @@ class Result:
         return self
 
 
+# -------------------------------------------------------------- self-description
+def provenance(command_line: str) -> dict[str, str]:
+    """Attributes saying what wrote a group: the command line and the versions of erosion, Python and its libraries.
+
+    A library that is not installed is left out (cvxpy is only a test extra).
+    """
+    out = {"command_line": command_line, "erosion_version": __version__, "python_version": platform.python_version()}
+    for name in RECORDED_PACKAGES:
+        try:
+            out[f"{name}_version"] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def _file_context(f: h5py.File) -> file_format.Context:
+    """The model, names and set coordinates the units of the file's datasets depend on, read from the file."""
+    cl = f["closed_loop"].attrs
+    model, states = _scalar(cl["model"]), _strings(cl["state_names"])
+    axes = [int(a) for g in list(f["obstacles"].values()) + ([f["workspace"]] if "workspace" in f else [])
+            for a in g.attrs["axes"]]
+    return file_format.Context(model, states, _strings(cl["input_names"]),
+                               file_format.set_axes_units(model, states, axes))
+
+
+def annotate(f: h5py.File) -> None:
+    """Give every dataset of an open result file its ``description`` and ``units``, columns, dimension scales and labels.
+
+    Idempotent: run after each write (solve, validate) over the whole file.
+
+    Raises
+    ------
+    KeyError
+        For a dataset that :data:`erosion_cli.file_format.DATASETS` does not describe.
+    """
+    context = _file_context(f)
+    datasets: list[str] = []
+    f.visititems(lambda name, obj: datasets.append(name) if isinstance(obj, h5py.Dataset) else None)
+    for name in datasets:
+        description, units = file_format.describe(name, context)
+        f[name].attrs["description"], f[name].attrs["units"] = description, units
+    for name, scale in file_format.SCALES.items():
+        if name in f and not f[name].is_scale:
+            f[name].make_scale(scale)
+    names = {"state": list(context.state_names), "input": list(context.input_names)}
+    for name, axes in file_format.AXES.items():
+        if name not in f:
+            continue
+        ds = f[name]
+        for i, (label, scale) in enumerate(axes):
+            ds.dims[i].label = label
+            if scale is not None and scale in f and not ds.dims[i]:  # files of older versions lack t_interval
+                ds.dims[i].attach_scale(f[scale])
+        if axes[-1][0] in names:
+            ds.attrs["columns"] = np.array(names[axes[-1][0]], dtype=h5py.string_dtype())
+
+
 # ------------------------------------------------------------------------- write
 def write_result(group: h5py.File, r: Result) -> None:
     """Write a result into an open, empty HDF5 file (layout version 1, see the README)."""
     group.attrs["format"] = FORMAT
     group.attrs["format_version"] = FORMAT_VERSION
-    group.attrs["erosion_version"] = __version__
+    for key, value in provenance(r.command_line).items():
+        group.attrs[key] = value
+    group.attrs["scenario_sha256"] = hashlib.sha256(r.scenario_text.encode("utf-8")).hexdigest()
     group.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     group.attrs["status"] = r.status
     if r.status_reason:
@@ -301,6 +366,7 @@ def write_result(group: h5py.File, r: Result) -> None:
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
                     "diagnosis": list(r.diagnosis) or None,
                     **{f"time_{k}": v for k, v in r.timings.items()}})
+    annotate(group)
 
 
 def _write_plan(group: h5py.File, r: Result) -> None:
@@ -309,6 +375,7 @@ def _write_plan(group: h5py.File, r: Result) -> None:
     nominal = group.create_group("nominal")
     for key in ("t", "x", "u", "x_ref"):
         nominal.create_dataset(key, data=getattr(plan, key))
+    nominal.create_dataset("t_interval", data=plan.t[:-1])
     _set_attrs(nominal, {"state_names": list(loop.state_names), "input_names": list(loop.input_names),
                          "uses_reference": loop.uses_reference, "hold": "zero-order hold of u and x_ref on [t_k, t_k+1)"})
     cl = group.create_group("closed_loop")
@@ -417,6 +484,9 @@ def write_validation_group(f: h5py.File, outcome: Validation) -> None:
     g.create_dataset("first_collision_times", data=outcome.first_collision_times)
     g.create_dataset("terminal_deviation_mean", data=outcome.terminal_deviation_mean)
     g.create_dataset("terminal_deviation_cov", data=outcome.terminal_deviation_cov)
+    for key, value in provenance(outcome.command_line).items():
+        g.attrs[key] = value
+    annotate(f)
 
 
 _VALIDATION_DATASETS = ("sample_t", "nominal_fine_x", "sample_paths", "path_costs_sample", "running_cost_mean",
@@ -436,8 +506,8 @@ def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Valid
     the applied-input limits when the group has none).
 
     Attributes added within layout 1 after its first files (the Brownian-bridge
-    estimates, the screening and memory figures, the applied-input counts) are
-    optional: NaN, 0 or absent when missing.
+    estimates, the screening and memory figures, the applied-input counts, the
+    command line) are optional: NaN, 0, absent or ``"unknown"`` when missing.
 
     Raises
     ------
@@ -478,6 +548,7 @@ def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Valid
         collision_bridge=float(a.get("collision_bridge_estimate", np.nan)),
         tube_exit_bridge=float(a.get("tube_exit_bridge_estimate", np.nan)),
         worker_peak_rss_mib=float(a.get("worker_peak_rss_mib", np.nan)), wall_time_s=float(a.get("wall_time_s", np.nan)),
+        command_line=str(a.get("command_line", "unknown")),
     )
 
 
@@ -602,7 +673,7 @@ def _read(path: Path, f: h5py.File) -> Result:
         timings={k[5:]: float(v) for k, v in sv.attrs.items() if k.startswith("time_")},
         validation=(read_validation_group(path, f["validation"], _scalar(f.attrs.get("name", "")), loop.p)
                     if "validation" in f else None),
-        path=path,
+        path=path, command_line=str(_scalar(f.attrs.get("command_line", "unknown"))),
     )
 
 
