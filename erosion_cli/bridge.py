@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, obstacle_selector
+from .geometry import Box, ConstraintSet, PairSeparation, Polytope, Sphere, Workspace
 
 OUTSIDE_BALL = "outside-ball"
 OUTSIDE_POLYTOPE = "outside-polytope"
@@ -143,15 +143,20 @@ def _unit_faces(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return G / norms[:, None], h / norms
 
 
-def bridge_sets(obstacles: list[Obstacle], workspace: Workspace | None, noise: np.ndarray) -> list[BridgeSet]:
+def bridge_sets(sets: list[ConstraintSet], noise: np.ndarray) -> list[BridgeSet]:
     """The obstacles and the workspace as :class:`BridgeSet`, with the diffusion matrix ``noise`` (n, m)."""
     n = noise.shape[0]
     gg = noise @ noise.T
     out = []
-    for o in obstacles:
-        C = obstacle_selector(o, n)
+    for o in sets:
+        C = o.selector(n)
         S = C @ gg @ C.T
-        if isinstance(o, Sphere):
+        if isinstance(o, Workspace):
+            d = len(o.axes)
+            G = np.vstack([np.eye(d), -np.eye(d)])
+            h = np.concatenate([np.asarray(o.upper, float), -np.asarray(o.lower, float)])
+            out.append(BridgeSet(INSIDE_BOX, C, S, G=G, h=h))
+        elif isinstance(o, Sphere):
             out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.asarray(o.center, float), radius=float(o.radius)))
         elif isinstance(o, PairSeparation):
             # C gives (p_i − p_j)/√2, in which the forbidden set is the ball of radius D/√2 about 0.
@@ -162,12 +167,6 @@ def bridge_sets(obstacles: list[Obstacle], workspace: Workspace | None, noise: n
             out.append(BridgeSet(OUTSIDE_POLYTOPE, C, S, G=G, h=h))
         else:
             raise TypeError(f"no crossing estimate for {type(o).__name__}")
-    if workspace is not None:
-        C = workspace.selector(n)
-        d = len(workspace.axes)
-        G = np.vstack([np.eye(d), -np.eye(d)])
-        h = np.concatenate([np.asarray(workspace.upper, float), -np.asarray(workspace.lower, float)])
-        out.append(BridgeSet(INSIDE_BOX, C, C @ gg @ C.T, G=G, h=h))
     return out
 
 

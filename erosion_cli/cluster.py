@@ -127,7 +127,7 @@ def worker_count(client: "Client") -> int:
     return len(client.scheduler_info()["workers"])
 
 
-def run_chunks(
+def run_on_cluster(
     client: "Client",
     sim: mc.Simulation,
     chunks: mc.ChunkPlan,

@@ -68,7 +68,7 @@ def clearance_series(r: Result) -> ClearanceSeries:
     does, exact at the grid points for a linear closed loop and ``rk4_steps`` RK4 steps
     per grid step otherwise, so ``min(slack)`` reproduces ``/solver`` ``dense_min_clearance``.
     """
-    sets = list(r.obstacles) + ([r.workspace] if r.workspace is not None else [])
+    sets = r.sets
     h = float(r.plan.t[1] - r.plan.t[0])
     substeps = r.dense.substeps
     plan = (r.plan.x[0], r.plan.u, r.plan.x_ref, h)

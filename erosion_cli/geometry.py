@@ -367,6 +367,6 @@ class Workspace:
 Obstacle = Sphere | Box | Polytope | PairSeparation
 
 
-def obstacle_selector(o: ConstraintSet, n: int) -> np.ndarray:
-    """The matrix C (d, n) of the coordinates in which ``o.distance`` is 1-Lipschitz."""
-    return o.selector(n)
+def every_set(obstacles: list[Obstacle], workspace: Workspace | None) -> list[ConstraintSet]:
+    """Every set a plan keeps clear of: the obstacles and separations, then the workspace if there is one."""
+    return [*obstacles, *([workspace] if workspace is not None else [])]

@@ -56,7 +56,7 @@ import numpy as np
 
 from .bridge import BridgeSet, bridge_sets, tube_crossing
 from .cost import CostModel
-from .geometry import Obstacle, Workspace
+from .geometry import Obstacle, Workspace, every_set
 from .integrate import replay_closed_loop
 from .models import CasadiOps, ClosedLoop, NumpyOps, make_closed_loop
 
@@ -429,9 +429,9 @@ def prepare_simulation(
     T, T_inv = c["T"], c["T_inv"]
     r = np.asarray(radius(t), dtype=float)
     tube_noise = (T @ loop.noise) @ (T @ loop.noise).T
-    bridge = bridge_sets(list(obstacles), workspace, loop.noise)
+    sets = every_set(obstacles, workspace)
+    bridge = bridge_sets(sets, loop.noise)
     applied = _applied_checks(loop, x_fine, plan, K, T_inv, applied_limits)
-    sets = list(obstacles) + ([workspace] if workspace is not None else [])
     threshold = _screen_threshold(x_fine, r, h, tube_noise, metric, sets, bridge, applied)
     F = noise_step = None
     if sampler == EXACT_OU:
@@ -716,12 +716,9 @@ class _Accumulator:
         """In an obstacle or outside the workspace, (B, k) for states X (B, n, k)."""
         B, _, k = X.shape
         hit = np.zeros((B, k), dtype=bool)
-        sets = [(o.axes, o.distance) for o in self.sim.obstacles]
-        if self.sim.workspace is not None:
-            sets.append((self.sim.workspace.axes, self.sim.workspace.distance))
-        for axes, distance in sets:
-            z = X[:, list(axes), :].transpose(1, 0, 2).reshape(len(axes), B * k)
-            hit |= (distance(z) < 0.0).reshape(B, k)
+        for o in every_set(self.sim.obstacles, self.sim.workspace):
+            z = X[:, list(o.axes), :].transpose(1, 0, 2).reshape(len(o.axes), B * k)
+            hit |= (o.distance(z) < 0.0).reshape(B, k)
         return hit
 
     def _check_law(self, first: int, X: np.ndarray, cols: np.ndarray | slice = slice(None)) -> None:

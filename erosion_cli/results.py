@@ -26,7 +26,7 @@ from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
 from .expressions import ParseError
-from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
+from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, every_set
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
@@ -246,7 +246,7 @@ class Result:
     @property
     def sets(self) -> list:
         """Obstacles, separations and the workspace: every set the plan keeps clear of."""
-        return list(self.obstacles) + ([self.workspace] if self.workspace is not None else [])
+        return every_set(self.obstacles, self.workspace)
 
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
         """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.

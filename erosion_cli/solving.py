@@ -19,7 +19,7 @@ from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
 from .diagnose import region_problems, relaxed_causes, violations
 from .errors import InputError, combine
-from .geometry import Obstacle, Workspace, obstacle_selector
+from .geometry import Obstacle, Workspace, every_set
 from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned, straight
 from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
@@ -33,24 +33,19 @@ from .results import InputBounds, Result, load_result
 from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
 from .ocp_problem import Erosion, OcpProblem
-from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound, selector,
+from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
                    sigma_in_metric)
 
 
 def coordinate_sets(obstacles: list[Obstacle], workspace: Workspace | None) -> dict[str, tuple[int, ...]]:
     """State indices of every obstacle (by name) and of the workspace."""
-    sets = {o.name: o.axes for o in obstacles}
-    if workspace is not None:
-        sets["workspace"] = workspace.axes
-    return sets
+    return {o.name: o.axes for o in every_set(obstacles, workspace)}
 
 
 def erosion_objective(s: Scenario, n: int, noise: np.ndarray, obstacles: list[Obstacle],
                       workspace: Workspace | None) -> tuple[dict[str, np.ndarray], ErosionObjective]:
     """Coordinate map ``C`` (d, n) per obstacle name and ``'workspace'``, and the erosion objective they give."""
-    selectors = {o.name: obstacle_selector(o, n) for o in obstacles}
-    if workspace is not None:
-        selectors["workspace"] = selector(workspace.axes, n)
+    selectors = {o.name: o.selector(n) for o in every_set(obstacles, workspace)}
     distinct: list[np.ndarray] = []
     for C in selectors.values():
         if not any(C.shape == D.shape and np.array_equal(C, D) for D in distinct):
@@ -187,7 +182,7 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
                                                         f"workspace along {axes}{why}"))
     for loc, point, time_s in ((("start",), np.asarray(s.start, float), 0.0),
                                (("goal", "state"), np.asarray(s.goal.state, float), T)):
-        for o in list(obstacles) + ([workspace] if workspace is not None else []):
+        for o in every_set(obstacles, workspace):
             if loc == ("goal", "state") and any(modes[i] != "equality" for i in o.axes):
                 continue  # the goal is not imposed in this set's coordinates
             d = float(o.distance(point[list(o.axes)][:, None])[0])
@@ -286,8 +281,7 @@ def set_up(s: Scenario) -> Setup:
     region = build_region(s, loop)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
-    sets = list(obstacles) + ([workspace] if workspace is not None else [])
-    problem = build_ocp_problem(s, loop, sets, cost, region_bounds(loop, region) if region is not None else None)
+    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
     note = unstable_note(loop)
     return Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
                  waypoint_guess(s, problem, loop), (note,) if note else ())

@@ -128,6 +128,62 @@ def radius_sweep(settings: TubeRadius) -> list[tuple[float, float, float]]:
             for w in windows for eps in epsilons]
 
 
+@dataclass(frozen=True)
+class _DeviationProcess:
+    """The exact discretisation of a linear loop's deviation e = X − x, and what is measured of it.
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (n, n)
+        Transition matrix over one step.
+    L : ndarray, shape (n, m)
+        Factor of the step's noise covariance, ``L Lᵀ = Q``.
+    Theta : ndarray, shape (n, n)
+        ``‖e‖_P = ‖Θ e‖``.
+    C : ndarray, shape (k, n)
+        Selector of the obstacle coordinates.
+    radius : ndarray, shape (M + 1,)
+        Tube radius r_P at the steps.
+    """
+
+    Phi: np.ndarray
+    L: np.ndarray
+    Theta: np.ndarray
+    C: np.ndarray
+    radius: np.ndarray
+
+    def simulate(self, rng: np.random.Generator, size: int, record: int
+                 ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+        """Simulate ``size`` paths from e(0) = 0.
+
+        Returns
+        -------
+        sup : ndarray, shape (size,)
+            Largest deviation in the obstacle coordinates over the steps, m.
+        exits : int
+            Paths with ‖e‖_P > r_P at some step.
+        norms_P, norms_C : ndarray, shape (record, M + 1)
+            ‖e‖_P and the deviation in obstacle coordinates of the first ``record`` paths.
+        """
+        M = self.radius.size - 1
+        e = np.zeros((self.Phi.shape[0], size))
+        sup = np.zeros(size)
+        out = np.zeros(size, bool)
+        norms_P = np.zeros((record, M + 1))
+        norms_C = np.zeros((record, M + 1))
+        for j in range(1, M + 1):
+            e = self.Phi @ e + self.L @ rng.standard_normal((self.L.shape[1], size))
+            Ce = self.C @ e
+            dev = np.sqrt(np.einsum("ij,ij->j", Ce, Ce))
+            normP = np.linalg.norm(self.Theta @ e, axis=0)
+            np.maximum(sup, dev, out=sup)
+            out |= normP > self.radius[j]
+            norms_P[:, j] = normP[:record]
+            norms_C[:, j] = dev[:record]
+        return sup, int(out.sum()), norms_P, norms_C
+
+
+
 def deviation_tightness(
     loop: ClosedLoop,
     design: Tube,
@@ -167,38 +223,20 @@ def deviation_tightness(
                          "nonlinear one the deviation depends on the plan: solve, then `erosion validate` counts "
                          "the tube exits and `erosion plot` draws them")
     M = intervals * substeps
-    h = T / M
     t = np.linspace(0.0, T, M + 1)
-    Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
-    L = psd_factor(Q)
-    P = design.contraction.metric
-    Theta = np.linalg.cholesky(P).T  # ‖e‖_P = ‖Θ e‖
-    C = selector(axes, loop.n)
-    r = design.radius(t)
+    Phi, Q = ou_transition(loop.A_cl, loop.noise, T / M)
+    deviation = _DeviationProcess(Phi, psd_factor(Q), np.linalg.cholesky(design.contraction.metric).T,
+                                  selector(axes, loop.n), design.radius(t))
     sups = np.empty(paths)
     exits = 0
     kept_P, kept_C = [], []
     children = np.random.SeedSequence(seed).spawn(-(-paths // chunk))
     for c, child in enumerate(children):
-        rng = np.random.default_rng(child)
         size = min(chunk, paths - c * chunk)
-        e = np.zeros((loop.n, size))
-        sup = np.zeros(size)
-        out = np.zeros(size, bool)
         record = min(max(keep - c * chunk, 0), size)
-        nP = np.zeros((record, M + 1))
-        nC = np.zeros((record, M + 1))
-        for j in range(1, M + 1):
-            e = Phi @ e + L @ rng.standard_normal((L.shape[1], size))
-            dev = np.sqrt(np.einsum("ij,ij->j", C @ e, C @ e))
-            normP = np.linalg.norm(Theta @ e, axis=0)
-            np.maximum(sup, dev, out=sup)
-            out |= normP > r[j]
-            if record:
-                nP[:, j] = normP[:record]
-                nC[:, j] = dev[:record]
+        sup, chunk_exits, nP, nC = deviation.simulate(np.random.default_rng(child), size, record)
         sups[c * chunk:c * chunk + size] = sup
-        exits += int(out.sum())
+        exits += chunk_exits
         if record:
             kept_P.append(nP)
             kept_C.append(nC)

@@ -213,7 +213,7 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
             workers = cluster.worker_count(client)
             start = time.perf_counter()
             with progress_bar(paths, progress) as advance:
-                total = cluster.run_chunks(client, sim, chunks, advance)
+                total = cluster.run_on_cluster(client, sim, chunks, advance)
             wall = time.perf_counter() - start
     return summarise(stored, sim, total, options, paths, note, workers, wall)
 

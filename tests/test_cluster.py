@@ -91,7 +91,7 @@ def test_cluster_gives_the_in_process_counts(client, reference):
     workers = client.scheduler_info()["workers"]
     assert len(workers) == 2 and all(a.startswith(f"tcp://{cluster.LOCAL_HOST}:") for a in workers)
     done = []
-    result = cluster.run_chunks(client, sim, chunks, done.append)
+    result = cluster.run_on_cluster(client, sim, chunks, done.append)
     assert done == chunks.sizes  # one progress report per chunk, all of the same size here
     assert_identical(result, local)
 
@@ -110,7 +110,7 @@ def test_a_worker_killed_mid_run_changes_nothing(client, reference):
         killed.append(busy[0])
 
     done = []
-    result = cluster.run_chunks(client, sim, chunks, lambda paths: (done.append(paths), kill_a_busy_worker(paths)))
+    result = cluster.run_on_cluster(client, sim, chunks, lambda paths: (done.append(paths), kill_a_busy_worker(paths)))
     assert killed and len(done) == CHUNKS  # progress counted every chunk once
     assert_identical(result, local)
     client.wait_for_workers(2, timeout=60)
