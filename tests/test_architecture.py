@@ -105,3 +105,12 @@ def test_the_checker_sees_a_cycle_and_a_layer_breach():
     assert _imports("from . import scenario\nfrom .tube import x\nif TYPE_CHECKING:\n    from .ocp import Plan\n") \
         == {"scenario", "tube"}
     assert _layer("scenario") > _layer("ocp")
+
+
+def test_no_function_is_longer_than_80_lines():
+    long = []
+    for path in sorted(PACKAGE.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
+                long.append(f"{path.name}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert not long, long
