@@ -1,17 +1,19 @@
-"""Reproduce the paper's two case studies end to end (``make reproduce``).
+"""Reproduce the paper's two case studies, and the cases beyond it, end to end (``make reproduce``).
 
-For the 3-D double integrator and the unicycle this solves the scenario,
+For the 3-D double integrator and the unicycle (the paper's), and the double
+integrator with a synthesized gain and applied-input limits, the unicycle
+written as an expression model and the kinematic car (beyond it), this solves the scenario,
 validates the plan by Monte Carlo and draws the figures, each step through the
 ``erosion`` command line, then prints one markdown table read back from the
 result files and writes it to ``results/reproduce.md``.
 
 Usage::
 
-    python bench/reproduce.py [--paths-di N] [--paths-uni N] [--workers W]
+    python bench/reproduce.py [--paths N] [--paper-only] [--workers W]
     python bench/reproduce.py --ci
 
-With ``--ci`` (``make reproduce-ci``, run by ``.ci/run`` after the tests) each
-plan is validated with `erosion validate`'s default number of paths, the
+With ``--ci`` (``make reproduce-ci``, run by ``.ci/run`` after the tests) the
+paper's two plans are validated with `erosion validate`'s default number of paths, the
 smallest that certifies δ when nothing collides (3e4 for the double
 integrator's δ = 1e-4, 3e3 for the unicycle's 1e-3), no figure is drawn, and
 the run fails unless both plans are ``solved``, clear on the dense replay and
@@ -92,13 +94,19 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
             f"{float(v['cost_mean']):.4f} [{float(v['cost_ci_low']):.4f}, {float(v['cost_ci_high']):.4f}]",
             f"{int(v['collisions'])} / {int(v['paths'])}",
             f"{float(v['collision_cp_upper']):.2e}",
+            (f"{int(v['applied_violations'])} / {float(v['applied_cp_upper']):.2e}"
+             if "applied_violations" in v else "no limits"),
             _text(v["verdict"]),
             *(f"{timings[step]:.1f}" for step in ("solve", "validate", "plot")),
         ]
 
 
+PAPER = ["double_integrator_3d", "unicycle"]
+BEYOND = ["double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
+
 HEADER = ["scenario", "contraction rate c", "obtained by", "max erosion", "J_d",
-          "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound", "verdict (Monte Carlo)",
+          "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound",
+          "applied-input exits / CP upper bound", "verdict (Monte Carlo)",
           "solve (s)", "validate (s)", "plot (s)"]
 
 
@@ -145,20 +153,19 @@ def ci_problems(result: Path) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Parse the options, run both cases and write the summary table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--paths-di", type=int, default=100_000,
-                        help="Monte-Carlo paths for the double integrator (default 1e5, as in the paper).")
-    parser.add_argument("--paths-uni", type=int, default=100_000,
-                        help="Monte-Carlo paths for the unicycle (default 1e5; the paper used 1e4).")
+    parser.add_argument("--paths", type=int, default=100_000,
+                        help="Monte-Carlo paths per case (default 1e5; the paper used 1e5 for the double "
+                             "integrator and 1e4 for the unicycle).")
+    parser.add_argument("--paper-only", action="store_true", help="only the paper's two cases")
     parser.add_argument("--workers", type=int, default=None,
                         help="Worker processes of `erosion validate` (its default when omitted).")
     parser.add_argument("--ci", action="store_true",
                         help="validate with the default number of paths, draw nothing, and fail unless both cases "
                              "are solved, clear on the dense replay and certified")
     args = parser.parse_args(argv)
-    cases = [
-        Case("double_integrator_3d", ROOT / "scenarios" / "double_integrator_3d.yaml", 0 if args.ci else args.paths_di),
-        Case("unicycle", ROOT / "scenarios" / "unicycle.yaml", 0 if args.ci else args.paths_uni),
-    ]
+    paths = 0 if args.ci else args.paths
+    names = PAPER if args.ci or args.paper_only else PAPER + BEYOND
+    cases = [Case(name, ROOT / "scenarios" / f"{name}.yaml", paths) for name in names]
     RESULTS.mkdir(exist_ok=True)
     rows = [run(case, args.workers, args.ci) for case in cases]
     if args.ci:
