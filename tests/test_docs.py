@@ -36,6 +36,7 @@ SECTIONS = (
     "7. Initial guesses and infeasibility",
     "8. Monte-Carlo validation",
     "9. Sign conventions and labels",
+    "10. What the figures show, and why they are faithful",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.
