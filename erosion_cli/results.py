@@ -100,7 +100,7 @@ def _set_attrs(group: h5py.Group, attrs: dict) -> None:
             group.attrs[key] = value
 
 
-def guarantee(rate_certified: bool, status: str) -> str:
+def guarantee_text(rate_certified: bool, status: str) -> str:
     """What the stored plan is guaranteed to do, in the words of the result file's ``tube/guarantee``.
 
     Only a plan that converged and whose dense replay stays outside every
@@ -248,6 +248,11 @@ class Result:
         """Obstacles, separations and the workspace: every set the plan keeps clear of."""
         return every_set(self.obstacles, self.workspace)
 
+    @property
+    def guarantee(self) -> str:
+        """What the plan is guaranteed to do (``tube/guarantee``): ``'certified'``, conditional on the rate, or none."""
+        return guarantee_text(self.contraction.certified, self.status)
+
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
         """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.
 
@@ -344,7 +349,7 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     _set_attrs(tb, {"sigma": radius.sigma, "delta": radius.delta, "epsilon": radius.epsilon,
                     "window": radius.window, "n": radius.n, "T": radius.T, "rate": radius.c,
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
-                    "erosion_scale": r.erosion_scale, "guarantee": guarantee(c.certified, r.status)})
+                    "erosion_scale": r.erosion_scale, "guarantee": r.guarantee})
 
 
 def _write_sets(group: h5py.File, r: Result) -> None:

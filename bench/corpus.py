@@ -1,0 +1,98 @@
+"""The scenario corpus solved and validated end to end: the table of the robustness issue.
+
+Every scenario of ``tests/data/feasible`` (written as users write them: coupled
+linear models, walls with one passage, spheres on the straight line, polytopes,
+coarse grids, applied-input limits, two agents, an expression model, stiff
+unicycle gains) is solved and its plan validated by Monte Carlo against the
+original sets; every scenario of ``tests/data/infeasible`` is solved and must
+fail with the cause named in its ``cases.yaml``.
+
+Run: ``python bench/corpus.py [--paths N] [--seed S]`` (default 1e4 paths per
+plan); prints a markdown table and writes it to ``results/corpus.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+import erosion_cli as er
+from erosion_cli.errors import ErosionError
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+
+HEADER = ["scenario", "status", "guarantee", "iterations", "solve (s)", "dense clearance (m)", "max erosion", "J_d",
+          "collisions / paths", "95 % CP upper", "verdict", "validate (s)"]
+
+
+def feasible_row(path: Path, paths: int, seed: int) -> tuple[list[str], bool]:
+    """Solve and validate one scenario; the row, and whether it ended solved, clear and not violated."""
+    start = time.perf_counter()
+    result = er.solve(er.load_scenario(path))
+    solve_s = time.perf_counter() - start
+    row = [path.stem, result.status, result.guarantee, str(result.report.iterations),
+           f"{solve_s:.1f}", f"{result.dense.min_clearance:+.4f}", f"{float(np.max(result.erosion)):.4f}",
+           f"{result.objective:.4f}"]
+    if result.status != "solved":
+        return row + ["–", "–", result.status_reason[:60], "–"], False
+    start = time.perf_counter()
+    v = er.validate(result, paths=paths, seed=seed)
+    ok = result.dense.min_clearance >= 0 and v.verdict != "violated"
+    return row + [f"{v.collisions.count} / {v.paths}", f"{v.collisions.cp_upper:.2e}", v.verdict,
+                  f"{time.perf_counter() - start:.1f}"], ok
+
+
+def infeasible_row(path: Path, cause: str) -> tuple[list[str], bool]:
+    """Solve one scenario that has no plan; the row, and whether it failed naming ``cause``."""
+    start = time.perf_counter()
+    try:
+        result = er.solve(er.load_scenario(path))
+    except ErosionError as exc:
+        named = cause in str(exc)
+        return [path.stem, "input error", "none", "–", f"{time.perf_counter() - start:.1f}", "–", "–", "–", "–", "–",
+                ("cause named" if named else f"other cause: {str(exc)[:50]}"), "–"], named
+    named = result.status == "failed" and any(cause in d for d in result.diagnosis)
+    return [path.stem, result.status, "none", str(result.report.iterations), f"{time.perf_counter() - start:.1f}",
+            "–", "–", "–", "–", "–", "cause named" if named else "cause NOT named", "–"], named
+
+
+def markdown(rows: list[list[str]]) -> str:
+    """A markdown table of the rows under :data:`HEADER`."""
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "|".join("---" for _ in HEADER) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the corpus; exit 1 when a scenario ends otherwise than expected."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--paths", type=int, default=10_000, help="Monte-Carlo paths per plan (default 1e4)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    rows, bad = [], []
+    for path in sorted((DATA / "feasible").glob("*.yaml")):
+        row, ok = feasible_row(path, args.paths, args.seed)
+        rows.append(row)
+        bad += [] if ok else [path.stem]
+        print("| " + " | ".join(row) + " |", flush=True)
+    causes = yaml.safe_load((DATA / "infeasible" / "cases.yaml").read_text())
+    for name, cause in causes.items():
+        row, ok = infeasible_row(DATA / "infeasible" / name, cause)
+        rows.append(row)
+        bad += [] if ok else [Path(name).stem]
+        print("| " + " | ".join(row) + " |", flush=True)
+    table = markdown(rows)
+    (ROOT / "results").mkdir(exist_ok=True)
+    (ROOT / "results" / "corpus.md").write_text(table)
+    print("\n" + table + f"\n{len(rows) - len(bad)} of {len(rows)} scenarios ended as expected"
+          + (f"; not: {', '.join(bad)}" if bad else ""))
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
