@@ -8,7 +8,8 @@ original sets; every scenario of ``tests/data/infeasible`` is solved and must
 fail with the cause named in its ``cases.yaml``.
 
 Run: ``python bench/corpus.py [--paths N] [--seed S]`` (default 1e4 paths per
-plan); prints a markdown table and writes it to ``results/corpus.md``.
+plan); prints a markdown table and writes it to ``results/corpus.md``. The
+solve times are divided by the paper double integrator's, solved in the same run.
 """
 
 from __future__ import annotations
@@ -27,17 +28,27 @@ from erosion_cli.errors import ErosionError
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
 
-HEADER = ["scenario", "status", "guarantee", "iterations", "solve (s)", "dense clearance (m)", "max erosion", "J_d",
+HEADER = ["scenario", "status", "guarantee", "iterations", "solve (s)", "÷ paper DI", "dense clearance (m)", "max erosion", "J_d",
           "collisions / paths", "95 % CP upper", "verdict", "validate (s)"]
 
 
-def feasible_row(path: Path, paths: int, seed: int) -> tuple[list[str], bool]:
+PAPER_DI = ROOT / "scenarios" / "double_integrator_3d.yaml"
+
+
+def solve_time(path: Path) -> float:
+    """Wall time of one solve from the file, s (the reference the corpus's times are divided by)."""
+    start = time.perf_counter()
+    er.solve(er.load_scenario(path))
+    return time.perf_counter() - start
+
+
+def feasible_row(path: Path, paths: int, seed: int, reference_s: float) -> tuple[list[str], bool]:
     """Solve and validate one scenario; the row, and whether it ended solved, clear and not violated."""
     start = time.perf_counter()
     result = er.solve(er.load_scenario(path))
     solve_s = time.perf_counter() - start
     row = [path.stem, result.status, result.guarantee, str(result.report.iterations),
-           f"{solve_s:.1f}", f"{result.dense.min_clearance:+.4f}", f"{float(np.max(result.erosion)):.4f}",
+           f"{solve_s:.1f}", f"{solve_s / reference_s:.2f}", f"{result.dense.min_clearance:+.4f}", f"{float(np.max(result.erosion)):.4f}",
            f"{result.objective:.4f}"]
     if result.status != "solved":
         return row + ["–", "–", result.status_reason[:60], "–"], False
@@ -56,10 +67,11 @@ def infeasible_row(path: Path, cause: str) -> tuple[list[str], bool]:
     except ErosionError as exc:
         named = cause in str(exc)
         return [path.stem, "input error", "none", "–", f"{time.perf_counter() - start:.1f}", "–", "–", "–", "–", "–",
+                "–",
                 ("cause named" if named else f"other cause: {str(exc)[:50]}"), "–"], named
     named = result.status == "failed" and any(cause in d for d in result.diagnosis)
     return [path.stem, result.status, "none", str(result.report.iterations), f"{time.perf_counter() - start:.1f}",
-            "–", "–", "–", "–", "–", "cause named" if named else "cause NOT named", "–"], named
+            "–", "–", "–", "–", "–", "–", "cause named" if named else "cause NOT named", "–"], named
 
 
 def markdown(rows: list[list[str]]) -> str:
@@ -75,8 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     rows, bad = [], []
+    reference_s = solve_time(PAPER_DI)
+    print(f"paper double integrator: solve {reference_s:.1f} s (the reference of the ÷ column)", flush=True)
     for path in sorted((DATA / "feasible").glob("*.yaml")):
-        row, ok = feasible_row(path, args.paths, args.seed)
+        row, ok = feasible_row(path, args.paths, args.seed, reference_s)
         rows.append(row)
         bad += [] if ok else [path.stem]
         print("| " + " | ".join(row) + " |", flush=True)
@@ -89,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(rows)
     (ROOT / "results").mkdir(exist_ok=True)
     (ROOT / "results" / "corpus.md").write_text(table)
-    print("\n" + table + f"\n{len(rows) - len(bad)} of {len(rows)} scenarios ended as expected"
+    print("\n" + table + f"\npaper double integrator solve: {reference_s:.1f} s in the same run\n"
+          f"{len(rows) - len(bad)} of {len(rows)} scenarios ended as expected"
           + (f"; not: {', '.join(bad)}" if bad else ""))
     return 1 if bad else 0
 
