@@ -7,8 +7,8 @@ unicycle gains) is solved and its plan validated by Monte Carlo against the
 original sets; every scenario of ``tests/data/infeasible`` is solved and must
 fail with the cause named in its ``cases.yaml``.
 
-Run: ``python bench/corpus.py [--paths N] [--seed S]`` (default 1e4 paths per
-plan); prints a markdown table and writes it to ``results/corpus.md``. The
+Run: ``python bench/corpus.py [--paths N] [--seed S]`` (at least 1e4 paths per
+plan, and at least the number that certifies the scenario's δ when none collides); prints a markdown table and writes it to ``results/corpus.md``. The
 solve times are divided by the paper double integrator's, solved in the same run.
 """
 
@@ -24,6 +24,7 @@ import yaml
 
 import erosion_cli as er
 from erosion_cli.errors import ErosionError
+from erosion_cli.stats import paths_to_certify, round_up
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -53,7 +54,7 @@ def feasible_row(path: Path, paths: int, seed: int, reference_s: float) -> tuple
     if result.status != "solved":
         return row + ["–", "–", result.status_reason[:60], "–"], False
     start = time.perf_counter()
-    v = er.validate(result, paths=paths, seed=seed)
+    v = er.validate(result, paths=max(paths, round_up(paths_to_certify(result.tube.delta))), seed=seed)
     ok = result.dense.min_clearance >= 0 and v.verdict != "violated"
     return row + [f"{v.collisions.count} / {v.paths}", f"{v.collisions.cp_upper:.2e}", v.verdict,
                   f"{time.perf_counter() - start:.1f}"], ok
@@ -83,7 +84,7 @@ def markdown(rows: list[list[str]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the corpus; exit 1 when a scenario ends otherwise than expected."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--paths", type=int, default=10_000, help="Monte-Carlo paths per plan (default 1e4)")
+    parser.add_argument("--paths", type=int, default=10_000, help="Monte-Carlo paths per plan, at least (default 1e4; raised to what certifies δ)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     rows, bad = [], []
