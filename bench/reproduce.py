@@ -89,6 +89,7 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
             _text(f.attrs["name"]),
             f"{float(con['rate']):+.4f} 1/s",
             how,
+            f"{float(np.linalg.cond(f['contraction/metric'][()])):.3g}",
             f"{float(np.max(f['tube/erosion'][()])):.4f}",
             f"{float(f['solver'].attrs['objective']):.4f}",
             f"{float(v['cost_mean']):.4f} [{float(v['cost_ci_low']):.4f}, {float(v['cost_ci_high']):.4f}]",
@@ -104,7 +105,7 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
 PAPER = ["double_integrator_3d", "unicycle"]
 BEYOND = ["double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
 
-HEADER = ["scenario", "contraction rate c", "obtained by", "max erosion", "J_d",
+HEADER = ["scenario", "contraction rate c", "obtained by", "cond(P)", "max erosion", "J_d",
           "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound",
           "applied-input exits / CP upper bound", "verdict (Monte Carlo)",
           "solve (s)", "validate (s)", "plot (s)"]
