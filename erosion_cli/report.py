@@ -100,6 +100,7 @@ def solve_summary(result: Result) -> list[str]:
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} (obstacle coordinates)",
         f"solver          {report.solver}: {report.return_status} after {report.iterations} iterations in "
         f"{report.solve_time_s:.2f} s ({report.solves} solve(s), {report.variables} variables)",
+        *applied_input_lines(result),
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
         f"{dense.substeps} substeps per interval; clear between nodes by construction, this is the witness)",
@@ -108,6 +109,21 @@ def solve_summary(result: Result) -> list[str]:
     if report.solves > 1:
         lines += [f"attempt         {a}" for a in report.attempts]
     return lines
+
+
+def applied_input_lines(result: Result) -> list[str]:
+    """How much of each applied-input limit the feedback may take on the tube's edge (none without limits)."""
+    bounds, erosion = result.inputs, result.input_erosion
+    bounded = bounds.applied_bounded
+    if erosion is None or bounded.size == 0:
+        return []
+    parts = []
+    for i in bounded:
+        half = (bounds.applied_upper[i] - bounds.applied_lower[i]) / 2
+        share = f" ({erosion[:, i].max() / half:.0%} of the half-range)" if np.isfinite(half) else ""
+        parts.append(f"{result.loop.input_names[i]} {erosion[:, i].max():.4g}{share}")
+    return [f"applied input   the feedback deviates by at most {', '.join(parts)} on the tube's edge; the nominal "
+            "applied input keeps that far inside the limits, so they hold on the tube's event (probability 1 - delta)"]
 
 
 # ------------------------------------------------------------------------- tube

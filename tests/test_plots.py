@@ -425,3 +425,15 @@ def test_clearance_panel_labels_the_sets_nearest_their_depth(planar, monkeypatch
         assert f"{len(series.names) - 2} other sets, farther from their depth" in legend
     finally:
         plt.close(fig)
+
+
+def test_solve_report_states_the_feedbacks_share_of_each_applied_limit(applied):
+    """The share printed is max_t r_P(t)·sqrt(k_i P⁻¹ k_iᵀ) over the half-range, from the file's K, P and r_P."""
+    from erosion_cli.report import applied_input_lines
+
+    with h5py.File(applied) as f:
+        K, P, r = f["closed_loop/K"][()], f["contraction/metric"][()], f["tube/radius"][()]
+    deviation = r.max() * np.sqrt(np.einsum("ij,jk,ik->i", K, np.linalg.inv(P), K))
+    [line] = applied_input_lines(load_result(applied))
+    for name, d in zip(("ux", "uy"), deviation):
+        assert f"{name} {d:.4g} ({d / 5.0:.0%} of the half-range)" in line
