@@ -103,7 +103,7 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
 
 
 PAPER = ["double_integrator_3d", "unicycle"]
-BEYOND = ["double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
+BEYOND = ["double_integrator_3d_applied", "double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
 
 HEADER = ["scenario", "contraction rate c", "obtained by", "cond(P)", "max erosion", "J_d",
           "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound",
