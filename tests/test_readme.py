@@ -63,3 +63,13 @@ def test_overrides_merge_into_sections_and_are_validated():
     with pytest.raises(erosion_cli.InputError, match="with overrides horizon") as caught:
         erosion_cli.with_overrides(s, horizon={"intervals": -3})
     assert "horizon.intervals" in str(caught.value)
+
+
+def test_the_readme_minimal_scenario_solves_and_is_clear(tmp_path):
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Scenario files"):]
+    block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
+    result = erosion_cli.solve(yaml.safe_load(block))
+    assert result.status == "solved" and result.guarantee == "certified"
+    assert result.dense.min_clearance >= 0.0
+    assert result.loop.state_names == ("px", "py", "vx", "vy")  # the names the README's comment gives
