@@ -13,10 +13,11 @@ LAYERS = {
                  "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
                  "stats", "validation_data", "outlines"},
-    "files": {"results", "figure_data"},
+    "files": {"file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report"},
+    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
+                 "json_report", "templates"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }
 ORDER = list(LAYERS)
