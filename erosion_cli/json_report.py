@@ -20,7 +20,7 @@ import numpy as np
 
 from . import stats
 from .report import describe_method
-from .results import Result, guarantee
+from .results import Result, guarantee_text
 from .validation_data import CP_BOUNDS_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
@@ -94,7 +94,7 @@ def check_object(report: "CheckReport", s: "Scenario") -> dict:
         "tube": {"sigma": tube.radius.sigma, "n": tube.radius.n, "delta": tube.radius.delta,
                  "epsilon": tube.radius.epsilon, "window": tube.radius.window,
                  "radius_start": float(radius[0]), "radius_final": float(radius[-1]),
-                 "guarantee_if_solved": guarantee(tube.contraction.certified, "solved")},
+                 "guarantee_if_solved": guarantee_text(tube.contraction.certified, "solved")},
         "erosion": {"start": float(report.erosion[0]), "max": float(report.erosion.max())},
         "erosion_per_set": _erosion_per_set(tube.scales, radius),
         "gaps": [{"first": g.first, "second": g.second, "face": g.face or None, "width": g.width,
@@ -115,7 +115,7 @@ def solve_object(result: Result, source: str, output: Path, exit_code: int) -> d
     return {
         "command": "solve", "scenario": source, "output": output, "name": result.name,
         "status": result.status, "status_reason": result.status_reason or None,
-        "guarantee": guarantee(result.contraction.certified, result.status),
+        "guarantee": result.guarantee,
         "contraction": contraction_object(result.contraction),
         "tube": {"sigma": tube.sigma, "n": tube.n, "delta": tube.delta, "epsilon": tube.epsilon,
                  "window": tube.window, "radius_start": float(radius[0]), "radius_max": float(radius.max()),
