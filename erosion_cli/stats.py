@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as _st
+from scipy.special import betaincinv, stdtrit  # the quantiles of scipy.stats.beta and .t, without importing it
 
 #: Confidence level of every bound and interval in a validation.
 CONFIDENCE = 0.95
@@ -54,7 +54,7 @@ def cp_upper(k: int, n: int, confidence: float = CONFIDENCE) -> float:
         return 1.0
     if k == 0:
         return float(-np.expm1(np.log(alpha) / n))
-    return float(_st.beta.ppf(confidence, k + 1, n - k))
+    return float(betaincinv(k + 1, n - k, confidence))
 
 
 def cp_lower(k: int, n: int, confidence: float = CONFIDENCE) -> float:
@@ -72,7 +72,7 @@ def cp_lower(k: int, n: int, confidence: float = CONFIDENCE) -> float:
         return 0.0
     if k == n:
         return float(np.exp(np.log(alpha) / n))
-    return float(_st.beta.ppf(alpha, k, n - k + 1))
+    return float(betaincinv(k, n - k + 1, alpha))
 
 
 def clopper_pearson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
@@ -159,7 +159,7 @@ def mean_interval(total: float, total_sq: float, count: int, confidence: float =
         return MeanEstimate(m + offset, -math.inf, math.inf, 0.0, 1)
     var = max(total_sq - count * m * m, 0.0) / (count - 1)
     std = math.sqrt(var)
-    half = float(_st.t.ppf(0.5 * (1.0 + confidence), count - 1)) * std / math.sqrt(count)
+    half = float(stdtrit(count - 1, 0.5 * (1.0 + confidence))) * std / math.sqrt(count)
     return MeanEstimate(m + offset, m + offset - half, m + offset + half, std, count)
 
 
