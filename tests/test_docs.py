@@ -37,6 +37,7 @@ SECTIONS = (
     "8. Monte-Carlo validation",
     "9. Sign conventions and labels",
     "10. What the figures show, and why they are faithful",
+    "11. What `--json` and the file's attributes claim",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.
