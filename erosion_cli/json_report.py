@@ -123,6 +123,8 @@ def solve_object(result: Result, source: str, output: Path, exit_code: int) -> d
         "erosion": {"start": float(result.erosion[0]), "max": float(result.erosion.max()),
                     "units": "obstacle coordinates"},
         "erosion_per_set": _erosion_per_set(result.scales, radius),
+        "applied_inputs": [{"input": name, "max_feedback_deviation": deviation, "share_of_half_range": share}
+                           for name, deviation, share in result.applied_shares()],
         "objective": report.objective,
         "solver": {"name": report.solver, "return_status": report.return_status, "success": report.success,
                    "iterations": report.iterations, "solve_time_s": report.solve_time_s, "solves": report.solves,

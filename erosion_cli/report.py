@@ -113,15 +113,10 @@ def solve_summary(result: Result) -> list[str]:
 
 def applied_input_lines(result: Result) -> list[str]:
     """How much of each applied-input limit the feedback may take on the tube's edge (none without limits)."""
-    bounds, erosion = result.inputs, result.input_erosion
-    bounded = bounds.applied_bounded
-    if erosion is None or bounded.size == 0:
+    parts = [f"{name} {deviation:.4g}" + (f" ({share:.0%} of the half-range)" if np.isfinite(share) else "")
+             for name, deviation, share in result.applied_shares()]
+    if not parts:
         return []
-    parts = []
-    for i in bounded:
-        half = (bounds.applied_upper[i] - bounds.applied_lower[i]) / 2
-        share = f" ({erosion[:, i].max() / half:.0%} of the half-range)" if np.isfinite(half) else ""
-        parts.append(f"{result.loop.input_names[i]} {erosion[:, i].max():.4g}{share}")
     return [f"applied input   the feedback deviates by at most {', '.join(parts)} on the tube's edge; the nominal "
             "applied input keeps that far inside the limits, so they hold on the tube's event (probability 1 - delta)"]
 

@@ -247,6 +247,19 @@ class Result:
         gain = np.asarray(K, float) if K is not None else np.zeros((self.loop.p, self.loop.n))
         return np.outer(self.radius, applied_input_scales(gain, self.contraction.metric))
 
+    def applied_shares(self) -> list[tuple[str, float, float]]:
+        """Per input with an applied limit: its name, the feedback's largest deviation on the tube's edge, and
+        that deviation as a share of the limits' half-range (NaN for a one-sided limit); empty without limits."""
+        erosion = self.input_erosion
+        if erosion is None:
+            return []
+        out = []
+        for i in self.inputs.applied_bounded:
+            half = (self.inputs.applied_upper[i] - self.inputs.applied_lower[i]) / 2
+            deviation = float(erosion[:, i].max())
+            out.append((self.loop.input_names[i], deviation, deviation / half if np.isfinite(half) else float("nan")))
+        return out
+
     @property
     def objective(self) -> float:
         """J_d, the plan's deterministic cost."""
