@@ -15,6 +15,7 @@ figure (default ``docs/figures/double_integrator_3d_synth_tradeoff.png``).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -36,6 +37,9 @@ def main() -> None:
     parser.add_argument("-o", "--output", default=ROOT / "docs" / "figures" / "double_integrator_3d_synth_tradeoff.png")
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args()
+    if Path(args.output).exists() and not args.overwrite:  # before minutes of SDPs, not after
+        print(f"error: {args.output}: exists; pass --overwrite to replace it", file=sys.stderr)
+        raise SystemExit(2)
     s = load_scenario(args.scenario)
     if not isinstance(s.feedback, SynthesizeFeedback):
         raise SystemExit(f"{args.scenario}: expected feedback: synthesize")
