@@ -329,32 +329,36 @@ def _gain(loop: ClosedLoop) -> np.ndarray:
     return np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
 
 
-def node_erosion(problem: OcpProblem, radius: Callable[[np.ndarray], np.ndarray], scales: dict[str, float],
-                 extent: np.ndarray, applied_scales: np.ndarray) -> Erosion:
+def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndarray],
+                 states: Callable[[np.ndarray], np.ndarray],
+                 applied: Callable[[np.ndarray], np.ndarray]) -> Erosion:
     """The erosion of every set, state and bounded applied input at the nodes.
 
-    The radius is non-decreasing in time (both branches of the tube formula),
-    so its largest value on interval k is ``r(t_{k+1})`` and a node, which
-    serves two intervals, takes the larger of its neighbours'.
+    Every depth is non-decreasing in time: a non-negative combination of tube
+    radii (one joint radius, or one per agent), each non-decreasing (both
+    branches of the tube formula). So its largest value on interval k is at
+    ``t_{k+1}`` and a node, which serves two intervals, takes the larger of its
+    neighbours'.
 
     Parameters
     ----------
     problem : OcpProblem
-    radius : callable
-        ``r(t)`` for an array of times.
-    scales : dict
-        Depth per unit radius of each set, by name.
-    extent : ndarray, shape (n,)
-        Extent of the unit tube along each state, ``sqrt(diag P⁻¹)``.
-    applied_scales : ndarray, shape (p,)
-        Deviation of each applied input per unit radius.
+    depth : callable
+        ``depth(name, t)``: the depth of a set at an array of times, (len t,).
+    states : callable
+        ``states(t)``: the extent of the tube along each state at times t, (n, len t).
+    applied : callable
+        ``applied(t)``: the deviation of each applied input at times t, (p, len t).
     """
-    r = np.asarray(radius(problem.t), float)
-    padded = np.concatenate([r[:1], r, r[-1:]])
-    node = np.maximum(np.maximum(padded[:-2], padded[1:-1]), padded[2:])
-    sets = np.vstack([scales[s.name] * node for s in problem.sets]) if problem.sets else np.zeros((0, r.size))
+    t = problem.t
+
+    def node_max(v: np.ndarray) -> np.ndarray:
+        padded = np.concatenate([v[:, :1], v, v[:, -1:]], axis=1)
+        return np.maximum(np.maximum(padded[:, :-2], padded[:, 1:-1]), padded[:, 2:])
+
+    sets = node_max(np.vstack([depth(s.name, t) for s in problem.sets])) if problem.sets else np.zeros((0, t.size))
     bounded = problem.applied_bounded
-    return Erosion(sets, np.outer(extent, node), np.outer(applied_scales[bounded], r[1:]))
+    return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 
 
 def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],

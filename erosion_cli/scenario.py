@@ -350,12 +350,15 @@ class TubeSpec(Strict):
 
     ``epsilon`` and ``window`` may be ``auto``: the values minimising the radius
     at T (any fixed values give a valid bound, so the best ones do too).
+    ``split: agents`` gives every agent of ``separation.agents`` its own tube at
+    level δ/k (docs/notes/per_agent_tubes.md); ``none`` (default) one joint tube.
     """
 
     delta: UnitInterval
     epsilon: UnitInterval | Literal["auto"]
     window: PositiveFloat | Literal["auto"] = 0.01
     rate: RateSpec
+    split: Literal["none", "agents"] = "none"
 
 
 class SolverSpec(Strict):
@@ -829,6 +832,28 @@ def _tube_problems(s: Scenario, n: int, p: int) -> Problems:
     if isinstance(rate, LmiRate) and isinstance(s.model, UnicycleModel):
         out.append((("tube", "rate", "method"),
                     "lmi needs a linear closed loop; use 'interval', 'sampled' or 'declared' for the unicycle"))
+    return out + _split_problems(s)
+
+
+def _split_problems(s: Scenario) -> Problems:
+    """``tube.split: agents``: a separation section naming the agents, an LMI rate, a given gain.
+
+    Whether the closed loop splits into one block per agent is checked when the
+    tube is designed (:mod:`erosion_cli.agents`).
+    """
+    if s.tube.split != "agents":
+        return []
+    loc = ("tube", "split")
+    out: Problems = []
+    if s.separation is None:
+        out.append((loc, "agents needs a separation section: separation.agents names each agent's position "
+                         "coordinates, and every agent gets its own tube"))
+    if not isinstance(s.tube.rate, LmiRate):
+        out.append((loc, f"agents needs tube.rate.method: lmi (a linear closed loop whose LMI splits into one "
+                         f"block per agent), found {s.tube.rate.method!r}"))
+    if isinstance(s.feedback, SynthesizeFeedback):
+        out.append((loc, "agents cannot be combined with feedback: synthesize yet (the gain is designed for one "
+                         "joint tube); give the gain (feedback: linear or pd)"))
     return out
 
 

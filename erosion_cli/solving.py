@@ -13,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 
+from .agents import AgentSplitError, design_agent_tubes
 from .clearance import region_acceleration, region_bounds
 from .certify import certified_rate
 from .contraction import Contraction, lmi_contraction, sampled_contraction
@@ -110,6 +111,8 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
     over ``region`` for a sampled or certified rate.
     """
     selectors, problem = erosion_objective(s, loop.n, loop.noise, obstacles, workspace)
+    if s.tube.split == "agents":
+        return _agent_tube(s, loop, selectors)
     start = time.perf_counter()
     c = given if given is not None else rate_from_spec(s, loop, region, problem)
     contraction_s = given_s if given is not None else time.perf_counter() - start
@@ -126,6 +129,26 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
     )
     scales = {name: erosion_scale(c.metric, C) for name, C in selectors.items()}
     return Tube(c, settings, scales, {"contraction_s": contraction_s, "tube_s": time.perf_counter() - start})
+
+
+def _agent_tube(s: Scenario, loop: ClosedLoop, selectors: dict[str, np.ndarray]) -> Tube:
+    """``tube.split: agents``: one tube per agent of ``separation.agents``, each at δ/k (docs/notes/per_agent_tubes.md).
+
+    Raises
+    ------
+    InputError
+        At ``tube.split`` when the closed loop does not split into one block per agent.
+    """
+    positions = [tuple(loop.state_names.index(a) for a in agent) for agent in s.separation.agents]
+    start = time.perf_counter()
+    try:
+        joint, agents, contraction_s = design_agent_tubes(
+            loop.A_cl, loop.noise, positions, selectors, s.tube.rate.objective, float(s.horizon.T), s.tube.delta,
+            s.tube.epsilon, s.tube.window, loop.state_names)
+    except AgentSplitError as exc:
+        raise error_at(s, ("tube", "split"), f"agents: {exc}") from None
+    return Tube(joint, None, {}, {"contraction_s": contraction_s,
+                                 "tube_s": time.perf_counter() - start - contraction_s}, agents)
 
 
 def scenario_synthesis(s: Scenario, obstacles: list[Obstacle], workspace: Workspace | None) -> SynthesisProblem:
@@ -187,15 +210,16 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
     note = unstable_note(loop)
     why = f"; {note}" if note else ""
     with np.errstate(over="ignore", invalid="ignore"):
-        r_T = float(tube.radius(T))
-    if not np.isfinite(r_T):
+        r_T = tube.agents.radius(T) if tube.split else np.asarray(tube.radius(T), float)
+    if not np.all(np.isfinite(r_T)):
+        sigma = ", ".join(f"{r.sigma:.4g}" for r in tube.agents.radii) if tube.split else f"{tube.radius.sigma:.4g}"
         raise error_at(s, ("tube",), f"the tube radius is not finite at T = {T:g} s (contraction rate "
-                                     f"c = {tube.contraction.rate:.4g} 1/s, sigma_P = {tube.radius.sigma:.4g}): "
+                                     f"c = {tube.contraction.rate:.4g} 1/s, sigma_P = {sigma}): "
                                      f"expected a closed loop whose rate times the horizon stays moderate{why}")
     modes = terminal_modes(s)
     problems = []
     if workspace is not None:
-        depth = r_T * tube.scales[workspace.name]
+        depth = float(tube.depth(workspace.name, T))
         narrow = np.flatnonzero(workspace.upper - workspace.lower <= 2 * depth)
         if narrow.size:
             axes = ", ".join(loop.state_names[workspace.axes[i]] for i in narrow)
@@ -207,7 +231,7 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
             if loc == ("goal", "state") and any(modes[i] != "equality" for i in o.axes):
                 continue  # the goal is not imposed in this set's coordinates
             d = float(o.distance(point[list(o.axes)][:, None])[0])
-            depth = float(tube.radius(time_s)) * tube.scales[o.name]
+            depth = float(tube.depth(o.name, time_s))
             what = "the workspace" if o.shape == "workspace" else f"obstacle {o.name!r}"
             if d < 0:
                 where = "outside the workspace" if o.shape == "workspace" else f"inside obstacle {o.name!r}"
@@ -259,13 +283,22 @@ class Setup:
 
     def erosion(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
                 scales: dict[str, float] | None = None) -> Erosion:
-        """The node erosion of the tube (or of another rule's radius and scales)."""
-        return node_erosion(self.problem, radius or self.tube.radius, scales or self.tube.scales, self.extent,
-                            applied_input_scales(_gain_matrix(self.loop), self.tube.contraction.metric))
+        """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
+        K = _gain_matrix(self.loop)
+        if radius is None and scales is None:
+            tube = self.tube
+            return node_erosion(self.problem, tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
+        radius, scales = radius or self.tube.radius, scales or self.tube.scales
+        applied = applied_input_scales(K, self.tube.contraction.metric)
+        return node_erosion(self.problem, self.depth(radius, scales),
+                            lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
+                            lambda t: np.outer(applied, np.asarray(radius(t), float)))
 
     def depth(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
               scales: dict[str, float] | None = None) -> Callable[[str, np.ndarray], np.ndarray]:
         """``depth(name, times)`` of every set, for the dense check."""
+        if radius is None and scales is None:
+            return self.tube.depth
         radius, scales = radius or self.tube.radius, scales or self.tube.scales
         return lambda name, times: scales[name] * np.asarray(radius(times), float)
 
@@ -330,10 +363,10 @@ def initial_guesses(setup: Setup, warm: InitialGuess | None = None) -> tuple[lis
         return first + [setup.waypoints, line] + last, None
     if mode == "straight":
         return first + [line] + last, None
-    r = np.asarray(setup.tube.radius(problem.t[[0, -1]]), float)
-    depth = {name: scale * float(r[-1]) for name, scale in setup.tube.scales.items()}
+    ends = problem.t[[0, -1]]
+    depth = {st.name: float(setup.tube.depth(st.name, ends)[-1]) for st in problem.sets}
     plan = planned(problem.t, problem.start, problem.goal, problem.fixed, loop.p, list(problem.sets), depth,
-                   float(r[0] / r[-1]) if r[-1] > 0 else 1.0, loop.state_names)
+                   setup.tube.start_fraction(ends), loop.state_names)
     if plan.guess is None:
         return first + [line] + last, plan
     # A path that keeps the largest erosion avoids the line's traps (an obstacle centred on it, a wall);
@@ -405,7 +438,7 @@ def run_solve(s: Scenario, text: str, source: str, warm: InitialGuess | None = N
 def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
     """Why a solve failed: the reason, what relaxations of the problem say, violated constraints, narrow gaps."""
     erosion = setup.erosion()
-    largest = {name: float(scale * setup.tube.radius(setup.problem.t[-1])) for name, scale in setup.tube.scales.items()}
+    largest = {st.name: float(setup.tube.depth(st.name, setup.problem.t[-1])) for st in setup.problem.sets}
     lines = [ocp.reason] if ocp.reason else []
     if ocp.report.solves:  # the solver ran and failed: relaxations, and the constraints its last iterate violates
         lines += relaxed_causes(setup.problem, lambda relaxed: _converges(setup, relaxed))

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-if TYPE_CHECKING:  # annotations only: contraction.py imports this module
+if TYPE_CHECKING:  # annotations only: contraction.py and agents.py import this module
+    from .agents import AgentTubes
     from .contraction import Contraction
 
 
@@ -236,28 +237,44 @@ class ErosionObjective:
 
 @dataclass(frozen=True)
 class Tube:
-    """The contraction, the tube it gives and the erosion depth per obstacle.
+    """The contraction, the tube it gives and the erosion depth per set.
+
+    Two forms (``tube.split``): one joint tube, ``‖X_t − x_t‖_P ≤ r_P(t)``, whose depth in a set's
+    coordinates is ``scales[set] · r_P(t)``; or one tube per agent (``agents``), whose depth in a
+    set is a sum of per-agent terms (:class:`erosion_cli.agents.AgentTubes`). Read depths through
+    :meth:`depth`, :meth:`erosion`, :meth:`state_extent` and :meth:`applied_deviation`, which
+    serve both.
 
     Attributes
     ----------
     contraction : Contraction
-    radius : TubeRadius
-        Rate, σ_P and the bound's parameters.
+        The joint rate and metric (for per-agent tubes: the block-diagonal metric of the agents'
+        metrics and its exact rate, the largest agent rate).
+    radius : TubeRadius or None
+        Rate, σ_P and the bound's parameters of the joint tube; None for per-agent tubes.
     scales : dict
         ``sqrt(λmax(C P⁻¹ Cᵀ))`` per obstacle name and ``'workspace'``: erosion
-        depth per unit P-norm radius in that set's coordinates.
+        depth per unit P-norm radius in that set's coordinates (joint tube; empty per agent).
     timings : dict
         ``contraction_s`` and ``tube_s``, seconds.
+    agents : AgentTubes or None
+        The per-agent tubes (``tube.split: agents``).
     """
 
     contraction: Contraction
-    radius: TubeRadius
+    radius: TubeRadius | None
     scales: dict[str, float]
     timings: dict[str, float] = field(default_factory=dict)
+    agents: AgentTubes | None = None
+
+    @property
+    def split(self) -> bool:
+        """True for one tube per agent."""
+        return self.agents is not None
 
     @property
     def max_scale(self) -> float:
-        """Largest erosion scale over the obstacles and the workspace.
+        """Largest erosion scale over the obstacles and the workspace (joint tube).
 
         Without any, the extent of the unit P-ball in all state coordinates.
         """
@@ -266,9 +283,37 @@ class Tube:
         return max(self.scales.values())
 
     def scales_for(self, axes: tuple[int, ...]) -> float:
-        """Erosion depth per unit radius in the state coordinates ``axes``."""
+        """Erosion depth per unit radius in the state coordinates ``axes`` (joint tube)."""
         return erosion_scale(self.contraction.metric, selector(axes, self.radius.n))
 
+    def depth(self, name: str, t: np.ndarray | float) -> np.ndarray:
+        """Erosion depth of the set ``name`` at times t (non-decreasing in t), in its coordinates."""
+        if self.agents is not None:
+            return self.agents.depth(name, t)
+        return self.scales[name] * np.asarray(self.radius(t), float)
+
     def erosion(self, t: np.ndarray) -> np.ndarray:
-        """Largest erosion depth over the obstacle coordinate sets at times t."""
+        """Largest erosion depth over the sets at times t."""
+        if self.agents is not None:
+            return np.max([self.agents.depth(name, t) for name in self.agents.scales], axis=0)
         return self.radius(t) * self.max_scale
+
+    def start_fraction(self, ends: np.ndarray) -> float:
+        """A lower bound on every set's ``depth(t0)/depth(T)`` for ``ends = [t0, T]``: ``r(t0)/r(T)``, or its
+        smallest over the agents (a set's depth is ``Σ_a s_a r_a(t)`` with ``s_a ≥ 0``); 1 for a zero radius."""
+        r = self.agents.radius(ends) if self.agents is not None else np.asarray(self.radius(ends), float)[None, :]
+        ratios = [float(a[0] / a[-1]) for a in r if a[-1] > 0]
+        return min(ratios) if ratios else 1.0
+
+    def state_extent(self, t: np.ndarray) -> np.ndarray:
+        """Extent of the tube along each state component at times t, shape (n, len t)."""
+        if self.agents is not None:
+            return self.agents.state_extent(t)
+        extent = np.sqrt(np.diag(np.linalg.inv(self.contraction.metric)))
+        return np.outer(extent, np.asarray(self.radius(t), float))
+
+    def applied_deviation(self, K: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Largest deviation of each applied input of the linear law with gain K (p, n) on the tube, (p, len t)."""
+        if self.agents is not None:
+            return self.agents.applied_deviation(K, t)
+        return np.outer(applied_input_scales(K, self.contraction.metric), np.asarray(self.radius(t), float))
