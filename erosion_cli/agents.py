@@ -54,13 +54,16 @@ class AgentTubes:
         radius of each agent's tube in the set's coordinates (0 for an agent the set does not read).
     delta : float
         δ, the level of all k tubes together.
+    positions : tuple of tuple of int
+        Each agent's position coordinates (``separation.agents``), state indices.
     """
 
     states: tuple[tuple[int, ...], ...]
     contractions: tuple[Contraction, ...]
     radii: tuple[TubeRadius, ...]
-    scales: dict[str, np.ndarray] = field(default_factory=dict)
-    delta: float = 0.0
+    scales: dict[str, np.ndarray]
+    delta: float
+    positions: tuple[tuple[int, ...], ...]
 
     @property
     def k(self) -> int:
@@ -79,6 +82,16 @@ class AgentTubes:
     def extents(self, C: np.ndarray) -> np.ndarray:
         """``sqrt(λmax(C_a P_a⁻¹ C_aᵀ))`` per agent (k,) for coordinates C (d, n); 0 where C reads none of a's states."""
         return agent_extents(self.states, [c.metric for c in self.contractions], C)
+
+    def position_extents(self) -> np.ndarray:
+        """Extent of each agent's unit P_a-ball in its own positions, ``sqrt(λmax(S_a P_a⁻¹ S_aᵀ))``, (k,)."""
+        return np.array([erosion_scale(c.metric, _selector_in(pos, states))
+                         for pos, states, c in zip(self.positions, self.states, self.contractions)])
+
+    def position_depth(self, t: np.ndarray | float) -> np.ndarray:
+        """``d_a(t) = r_a(t) · sqrt(λmax(S_a P_a⁻¹ S_aᵀ))``: how far each agent's position may deviate, (k,) + shape of t."""
+        extents = self.position_extents()
+        return extents.reshape((-1,) + (1,) * np.ndim(t)) * self.radius(t)
 
     def depth(self, name: str, t: np.ndarray | float) -> np.ndarray:
         """Depth of set ``name`` at times t: ``Σ_a scales[name][a] · r_a(t)`` over the agents it reads."""
@@ -120,6 +133,13 @@ class AgentTubes:
         for a, states in enumerate(self.states):
             out[list(states)] = a
         return out
+
+
+def _selector_in(axes: tuple[int, ...], states: tuple[int, ...]) -> np.ndarray:
+    """Selector (d, n_a) of the state indices ``axes`` among an agent's ``states``."""
+    C = np.zeros((len(axes), len(states)))
+    C[np.arange(len(axes)), [states.index(i) for i in axes]] = 1.0
+    return C
 
 
 def agent_extents(states: tuple[tuple[int, ...], ...], metrics: list[np.ndarray], C: np.ndarray) -> np.ndarray:
@@ -289,7 +309,7 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     states = tuple(blocks)
     metrics = [c.metric for c in contractions]
     scales = {name: agent_extents(states, metrics, C) for name, C in selectors.items()}
-    tubes = AgentTubes(states, tuple(contractions), tuple(radii), scales, delta)
+    tubes = AgentTubes(states, tuple(contractions), tuple(radii), scales, delta, tuple(positions))
     P = tubes.metric()
     sizes = "/".join(map(str, sorted({len(b) for b in blocks})))
     inner = sorted({c.details["structure"] for c in contractions})

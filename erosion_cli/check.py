@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gaps import Gap, blocked_gaps, gaps
-from .report import describe_method, rate_detail_lines, synthesis_lines
+from .report import agent_tube_lines, describe_method, rate_detail_lines, synthesis_lines
 from .scenario import Scenario
 from .solving import Tube, set_up
 
@@ -54,8 +54,8 @@ def run_check(s: Scenario, source: str) -> CheckReport:
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     erosion = tube.erosion(t)
     found = gaps(obstacles, workspace, loop.state_names)
-    largest = float(tube.radius(s.horizon.T))
-    blocked = blocked_gaps(found, {k: v * largest for k, v in tube.scales.items()})
+    largest = {st.name: float(tube.depth(st.name, s.horizon.T)) for st in setup.problem.sets}
+    blocked = blocked_gaps(found, largest)
     c = tube.contraction
     how = describe_method(c)
     lines = [
@@ -63,15 +63,16 @@ def run_check(s: Scenario, source: str) -> CheckReport:
         f"grid            T = {s.horizon.T:g} s, {s.horizon.intervals} intervals of {s.horizon.T / s.horizon.intervals:g} s",
         f"contraction     c = {c.rate:+.6f} 1/s ({how}), cond(P) = {np.linalg.cond(c.metric):.3g}",
         *rate_detail_lines(c),
-        f"tube            sigma_P = {tube.radius.sigma:.6g}, radius {tube.radius(0.0):.4f} at t = 0 to "
-        f"{tube.radius(s.horizon.T):.4f} at T ({'c<0' if c.rate < 0 else 'c>=0'} branch)",
+        *(agent_tube_lines(tube.agents, float(s.horizon.T)) if tube.split else
+          [f"tube            sigma_P = {tube.radius.sigma:.6g}, radius {tube.radius(0.0):.4f} at t = 0 to "
+           f"{tube.radius(s.horizon.T):.4f} at T ({'c<0' if c.rate < 0 else 'c>=0'} branch)"]),
         *(synthesis_lines(c, loop.parameters["K"], loop.input_names) if "K" in loop.parameters else []),
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} in obstacle coordinates",
         f"obstacles       {len(obstacles)}" + (", workspace box" if workspace is not None else ""),
     ]
     for g in found[:3]:
         lines.append(f"gap             {g.width:.4g} between {g.between()} "
-                     f"(the two sides erode {largest * (tube.scales.get(g.first, 0) + tube.scales.get(g.second, 0)):.4g})")
+                     f"(the two sides erode {largest.get(g.first, 0) + largest.get(g.second, 0):.4g})")
     lines += [f"blocked         {b}" for b in blocked]
     lines += [f"warning         {note}" for note in setup.notes]
     lines.append("start and goal  outside every obstacle and its inflated version")

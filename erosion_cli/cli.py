@@ -196,6 +196,9 @@ def tube(
         if plot_file is not None and plot_file.exists() and not overwrite:
             raise OutputExists(f"{plot_file}: exists; pass --overwrite to replace it")
         s, _ = load_scenario(scenario)
+        if plot_file is not None and s.tube.split == "agents":
+            raise InputError(str(plot_file), "--plot draws one tube radius; with tube.split: agents every agent "
+                                             "has its own (not drawn yet): leave out --plot")
         try:
             e = explore(s, paths or None, substeps, seed, str(scenario))
         except ValueError as exc:

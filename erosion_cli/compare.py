@@ -16,7 +16,7 @@ import numpy as np
 
 from .ocp import solve as ocp_solve
 from .solving import build_solver, initial_guesses, make_result, set_up
-from .scenario import Scenario
+from .scenario import Scenario, error_at
 from .tightening import RULES, tightening
 from .validation import ValidationOptions, ValidationOutcome, run_validation
 
@@ -58,6 +58,9 @@ def compare(s: Scenario, text: str, source: str, rules: tuple[str, ...] = RULES,
     Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
     are left out with their reason as the guarantee and no validation.
     """
+    if s.tube.split == "agents":
+        raise error_at(s, ("tube", "split"), "erosion compare's rules inflate the sets by one radius; with agents "
+                                             "every agent has its own tube: compare the scenario with split: none")
     setup = set_up(s, source)
     loop, obstacles, workspace, design = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = setup.problem.t

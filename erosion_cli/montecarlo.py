@@ -61,6 +61,7 @@ from .integrate import replay_closed_loop
 from .models import CasadiOps, ClosedLoop, NumpyOps, make_closed_loop
 
 if TYPE_CHECKING:  # worker processes only simulate: they need neither the OCP nor scipy
+    from .agents import AgentTubes
     from .ocp import Plan
 
 EXACT_OU = "exact-ou"
@@ -227,6 +228,22 @@ def metric_coordinates(P: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.nda
     return V.T @ Theta, Theta_inv @ V, lam
 
 
+def agent_metric_coordinates(P: np.ndarray, W: np.ndarray,
+                             states: tuple[tuple[int, ...], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`metric_coordinates` agent by agent, for a metric P (n, n) block-diagonal over the agents' states.
+
+    Agent a's coordinates ``y[states_a] = T_a e_a`` come from its own block, so
+    ``‖y[states_a]‖² = ‖e_a‖²_{P_a}`` (one rotation over all agents could mix
+    agents whose cost weights coincide).
+    """
+    n = P.shape[0]
+    T, T_inv, lam = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
+    for members in states:
+        ix = np.ix_(members, members)
+        T[ix], T_inv[ix], lam[list(members)] = metric_coordinates(P[ix], W[list(members)])
+    return T, T_inv, lam
+
+
 # --------------------------------------------------------------------- the problem
 @dataclass(frozen=True)
 class Simulation:
@@ -265,12 +282,13 @@ class Simulation:
         Trapezoid integral of ``ℓ`` along the deterministic path.
     terminal_nominal : float
         ``Φ(x_T)`` of the deterministic path.
-    radius2 : ndarray, shape (M,)
-        Squared tube radius ``r_P(t)²``.
-    threshold : ndarray, shape (M,)
+    radius2 : ndarray, shape (M,), or (M, k) per agent
+        Squared tube radius ``r_P(t)²``; per agent (``agent_rows``), each ``r_a(t)²``.
+    threshold : ndarray, shape (M,), or (M, k) per agent
         Screening threshold on ``‖e‖_P²``: a path is checked exactly on a block
         of steps when ``‖e‖_P²`` reaches the smallest threshold of the block
         there (below it the path is inside the tube and no obstacle is reachable).
+        Per agent: the same on each agent's ``‖e_a‖²_{P_a}``, checked when any agent reaches its own.
     obstacles : list of Sphere or Box
     workspace : Workspace or None
     cost : CostModel
@@ -295,6 +313,9 @@ class Simulation:
     applied_low, applied_high : ndarray, shape (M, p) or None
         Range allowed to that deviation at each grid time, for the inputs of
         both intervals that meet there (affine mode).
+    agent_rows : ndarray, shape (k, n) or None
+        Per-agent tubes (``tube.split: agents``): row a is 1 on the coordinates of y that hold
+        agent a's ``Θ_a e_a`` (so ``‖e_a‖²_{P_a}`` is the sum of their squares); None for one joint tube.
     """
 
     sampler: str
@@ -330,6 +351,7 @@ class Simulation:
     applied_gain: np.ndarray | None
     applied_low: np.ndarray | None
     applied_high: np.ndarray | None
+    agent_rows: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -387,6 +409,7 @@ def prepare_simulation(
     rk4_steps: int = 1,
     sampler: str | None = None,
     applied_limits: tuple[np.ndarray, np.ndarray] | None = None,
+    agents: AgentTubes | None = None,
 ) -> Simulation:
     """Precompute the fine grid, the sampler's matrices and the check thresholds.
 
@@ -401,8 +424,8 @@ def prepare_simulation(
     workspace : Workspace or None
     metric : ndarray, shape (n, n)
         The tube's metric P.
-    radius : callable
-        ``r_P(t)`` for an array of times.
+    radius : callable or None
+        ``r_P(t)`` for an array of times; None with ``agents``.
     substeps : int
         K ≥ 1 fine steps per control interval.
     rk4_steps : int
@@ -413,6 +436,9 @@ def prepare_simulation(
         Lower and upper limits (p,) of the applied input ``w = law(X, u, x_ref)``
         that every path must respect at all times (±inf where unbounded); None
         for none.
+    agents : AgentTubes or None
+        Per-agent tubes: a path leaves the tube when any agent leaves its own, ``metric`` is
+        block-diagonal over the agents (``AgentTubes.metric``) and ``radius`` is not used.
 
     Raises
     ------
@@ -439,7 +465,10 @@ def prepare_simulation(
     # interval ending at node i ("left") where the input switches.
     k_right = np.minimum(np.arange(M) // K, N - 1)
     l_right, a_right, W = cost_expansion(cost, x_fine, plan.u[k_right], plan.x_ref[k_right], t)
-    T, T_inv, lam = metric_coordinates(metric, W)
+    if agents is None:
+        T, T_inv, lam = metric_coordinates(metric, W)
+    else:
+        T, T_inv, lam = agent_metric_coordinates(metric, W, agents.states)
     weights = np.full(M, h)
     weights[[0, -1]] = 0.5 * h
     boundary = np.arange(1, N) * K
@@ -450,33 +479,39 @@ def prepare_simulation(
     running_fine = float(weights @ l_right + 0.5 * h * np.sum(l_left - l_right[boundary]))
     terminal_nominal = float(cost.terminal_cost(x_fine[-1][:, None])[0])
 
-    r = np.asarray(radius(t), dtype=float)
-    radius2 = r * r
     # Screen: below the threshold on ‖e‖_P², a path is inside the tube and cannot reach a set, with a
     # margin of BRIDGE_SIGMAS one-step standard deviations (plus half a nominal step) for the crossing
     # estimate between grid times.
     tube_noise = (T @ loop.noise) @ (T @ loop.noise).T
     tube_margin = BRIDGE_SIGMAS * math.sqrt(h * max(float(np.linalg.eigvalsh(tube_noise).max()), 0.0))
-    threshold = _squared_margin(r, tube_margin + 0.5 * float(np.abs(np.diff(r)).max(initial=0.0)), 1.0)
     bridge = bridge_sets(list(obstacles), workspace, loop.noise)
-    # Each distance is 1-Lipschitz in its own coordinates C (obstacle_selector), so a path can only
-    # reach the set once ‖C e‖ ≤ sqrt(λmax(C P⁻¹ Cᵀ)) ‖e‖_P exceeds the clearance.
     sets = [(o.axes, o.distance) for o in obstacles]
     if workspace is not None:
         sets.append((workspace.axes, workspace.distance))
-    for (axes, distance), b_set in zip(sets, bridge):
-        clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
-        step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
-        margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
-        threshold = np.minimum(threshold, _squared_margin(clearance, margin, erosion_scale(metric, b_set.C)))
-
     applied = _applied_checks(loop, x_fine, plan, K, T_inv, applied_limits)
-    if applied["applied_mode"] == APPLIED_AFFINE:
-        # |Δw_i| ≤ ‖(K_e T⁻¹)_i‖ ‖y‖: below this threshold no input can leave its range.
-        room = np.minimum(-applied["applied_low"], applied["applied_high"])  # (M, p)
-        scale = np.linalg.norm(applied["applied_gain"], axis=1)
-        for i in range(room.shape[1]):
-            threshold = np.minimum(threshold, _squared_margin(room[:, i], 0.0, scale[i]))
+    if agents is None:
+        r = np.asarray(radius(t), dtype=float)
+        radius2 = r * r
+        threshold = _squared_margin(r, tube_margin + 0.5 * float(np.abs(np.diff(r)).max(initial=0.0)), 1.0)
+        # Each distance is 1-Lipschitz in its own coordinates C (obstacle_selector), so a path can only
+        # reach the set once ‖C e‖ ≤ sqrt(λmax(C P⁻¹ Cᵀ)) ‖e‖_P exceeds the clearance.
+        for (axes, distance), b_set in zip(sets, bridge):
+            clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
+            step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
+            margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
+            threshold = np.minimum(threshold, _squared_margin(clearance, margin, erosion_scale(metric, b_set.C)))
+        if applied["applied_mode"] == APPLIED_AFFINE:
+            # |Δw_i| ≤ ‖(K_e T⁻¹)_i‖ ‖y‖: below this threshold no input can leave its range.
+            room = np.minimum(-applied["applied_low"], applied["applied_high"])  # (M, p)
+            scale = np.linalg.norm(applied["applied_gain"], axis=1)
+            for i in range(room.shape[1]):
+                threshold = np.minimum(threshold, _squared_margin(room[:, i], 0.0, scale[i]))
+        agent_rows = None
+    else:
+        radius2, threshold = _agent_screen(agents, t, x_fine, sets, bridge, applied, tube_margin, h)
+        agent_rows = np.zeros((agents.k, loop.n))
+        for a, members in enumerate(agents.states):
+            agent_rows[a, list(members)] = 1.0
 
     F = noise_step = None
     if sampler == EXACT_OU:
@@ -492,8 +527,44 @@ def prepare_simulation(
         radius2=radius2, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
         F=F, noise_step=noise_step, loop_spec=loop_spec,
         u=np.asarray(plan.u, float), x_ref=np.asarray(plan.x_ref, float),
-        bridge=bridge, tube_noise=tube_noise, **applied,
+        bridge=bridge, tube_noise=tube_noise, **applied, agent_rows=agent_rows,
     )
+
+
+def _agent_screen(agents: AgentTubes, t: np.ndarray, x_fine: np.ndarray, sets: list, bridge: list[BridgeSet],
+                  applied: dict, tube_margin: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Squared per-agent radii and screening thresholds, both (M, k), for per-agent tubes.
+
+    A path is checked exactly on a block once some agent's ``q_a = ‖e_a‖²_{P_a}``
+    reaches its threshold. Below every threshold each agent is inside its tube
+    (with the crossing margin), and no set is reachable: a set with per-agent
+    scales ``s_a`` (the extent of agent a's unit P_a-ball in its coordinates C)
+    moves by ``‖C e‖ ≤ Σ_a s_a sqrt(q_a)``, which stays below its clearance when
+    every agent it reads has ``sqrt(q_a) < (clearance − margin)/Σ_b s_b``; the
+    same for an applied input, ``|Δw_i| ≤ Σ_a ‖(K_e T⁻¹)_{i,a}‖ sqrt(q_a)``.
+    """
+    r = agents.radius(t).T  # (M, k)
+    radius2 = r * r
+    step_r = np.abs(np.diff(r, axis=0)).max(axis=0, initial=0.0)  # (k,)
+    threshold = np.column_stack([_squared_margin(r[:, a], tube_margin + 0.5 * float(step_r[a]), 1.0)
+                                 for a in range(agents.k)])
+    for (axes, distance), b_set in zip(sets, bridge):
+        clearance = np.maximum(distance(x_fine[:, list(axes)].T), 0.0)
+        step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
+        margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
+        scales = agents.extents(b_set.C)
+        limit = _squared_margin(clearance, margin, float(scales.sum()))
+        for a in np.flatnonzero(scales):
+            threshold[:, a] = np.minimum(threshold[:, a], limit)
+    if applied["applied_mode"] == APPLIED_AFFINE:
+        room = np.minimum(-applied["applied_low"], applied["applied_high"])  # (M, p)
+        gain = applied["applied_gain"]
+        for i in range(room.shape[1]):
+            parts = np.array([np.linalg.norm(gain[i, list(members)]) for members in agents.states])
+            limit = _squared_margin(room[:, i], 0.0, float(parts.sum()))
+            for a in np.flatnonzero(parts):
+                threshold[:, a] = np.minimum(threshold[:, a], limit)
+    return radius2, threshold
 
 
 def _squared_margin(room: np.ndarray, margin: float, scale: float) -> np.ndarray:
@@ -658,9 +729,12 @@ class _Accumulator:
         self.sim = sim
         B, n = BLOCK_STEPS, sim.n
         self.G = np.vstack([np.ones(n), sim.lam])  # rows: ‖y‖², Σ λ y²
+        if sim.agent_rows is not None:  # and ‖e_a‖²_{P_a} of every agent
+            self.G = np.vstack([self.G, sim.agent_rows])
         self.squares = np.empty((B, n, paths))
-        self.forms = np.empty((B, 2, paths))
-        self.q_last = np.zeros(paths)  # ‖y‖² at the node before the block (y = 0 at t = 0)
+        self.forms = np.empty((B, self.G.shape[0], paths))
+        # ‖y‖² (one joint tube) or every ‖e_a‖²_{P_a} (k, paths) at the node before the block (y = 0 at t = 0)
+        self.q_last = np.zeros(paths) if sim.agent_rows is None else np.zeros((sim.agent_rows.shape[0], paths))
         self.sum_d = np.zeros(sim.t.size)
         self.sum_d2 = np.zeros(sim.t.size)
         self.cost = np.zeros(paths)
@@ -728,8 +802,13 @@ class _Accumulator:
         S = np.square(Y[1:], out=self.squares[:nb])
         forms = np.matmul(self.G, S, out=self.forms[:nb])
         q, d = forms[:, 0], forms[:, 1]
-        reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
-        flagged = np.flatnonzero(reach >= sim.threshold[i0:i0 + nb + 1].min())
+        if sim.agent_rows is not None:  # per-agent tubes: each agent against its own threshold
+            q = forms[:, 2:]  # (nb, k, paths)
+            reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
+            flagged = np.flatnonzero((reach >= sim.threshold[i0:i0 + nb + 1].min(axis=0)[:, None]).any(axis=0))
+        else:
+            reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
+            flagged = np.flatnonzero(reach >= sim.threshold[i0:i0 + nb + 1].min())
         self.q_last[:] = q[nb - 1]
         if flagged.size:
             self._exact(i0, nb, Y, q, flagged, X)
@@ -755,7 +834,8 @@ class _Accumulator:
         """Exact tube, obstacle and applied-input checks of paths ``cols`` on a block, and the crossing estimate."""
         sim, nodes = self.sim, slice(i0 + 1, i0 + nb + 1)
         self.screened += cols.size
-        self.exited[cols] |= (q[:, cols] > sim.radius2[nodes, None]).any(axis=0)
+        # q (nb, paths) against r² (nb,), or per agent (nb, k, paths) against (nb, k): any node, any agent.
+        self.exited[cols] |= (q[..., cols] > sim.radius2[nodes][..., None]).reshape(-1, cols.size).any(axis=0)
         Xc = X[:, :, cols] if X is not None else self._states(i0, Y, cols)
         hit = self._hits(Xc[1:])
         new = hit.any(axis=0) & ~self.collided[cols]
@@ -785,7 +865,14 @@ class _Accumulator:
             p += b_set.crossing(X0, X1, sim.h)
         r = np.sqrt(sim.radius2[i0:i0 + nb + 1])
         Y0, Y1 = ends(Y)
-        pt = tube_crossing(Y0, Y1, np.repeat(r[:-1], k), np.repeat(r[1:], k), sim.tube_noise, sim.h)
+        if sim.agent_rows is None:
+            pt = tube_crossing(Y0, Y1, np.repeat(r[:-1], k), np.repeat(r[1:], k), sim.tube_noise, sim.h)
+        else:  # any agent's tube, combined by Boole within a step like the sets
+            pt = np.zeros(nb * k)
+            for a, row in enumerate(sim.agent_rows):
+                m = np.flatnonzero(row)
+                pt += tube_crossing(Y0[m], Y1[m], np.repeat(r[:-1, a], k), np.repeat(r[1:, a], k),
+                                    sim.tube_noise[np.ix_(m, m)], sim.h)
         with np.errstate(divide="ignore"):  # p = 1: log 0 = −inf, the path is missed for sure
             self.collision_clear[cols] += np.log1p(-np.minimum(p, 1.0)).reshape(nb, k).sum(axis=0)
             self.tube_clear[cols] += np.log1p(-np.minimum(pt, 1.0)).reshape(nb, k).sum(axis=0)

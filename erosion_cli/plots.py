@@ -337,9 +337,9 @@ class Scene:
         r = self.result
         if style.paper:
             failed = {"solved": "", "unverified": " [UNVERIFIED]"}.get(r.status, " [FAILED]")
-            return f"{what} ({_delta_text(r.tube.delta)}, {_rate_short(r)}){failed}"
+            return f"{what} ({_delta_text(r.delta)}, {_rate_short(r)}){failed}"
         failed = {"solved": "", "unverified": "  [UNVERIFIED: no guarantee]"}.get(r.status, "  [FAILED: last iterate]")
-        return f"{r.name}: {what}  ({_delta_text(r.tube.delta)}){failed}\n{_rate_text(r)}"
+        return f"{r.name}: {what}  ({_delta_text(r.delta)}){failed}\n{_rate_text(r)}"
 
 
 def _delta_text(delta: float) -> str:
@@ -388,8 +388,11 @@ def _drawing_axes(r: Result) -> tuple[int, ...]:
 def build_scene(result: Result, validation: Validation | None) -> Scene:
     """Choose the drawing coordinates and the obstacles' largest erosion depths."""
     axes = _drawing_axes(result)
-    r_max = float(np.max(result.radius))
     drawn = [o for o in result.obstacles if o.axes == axes and o.shape != "separation"]
+    if result.agents is not None:  # per-agent tubes: each set's own depth
+        return Scene(result, validation, axes, drawn,
+                     {st.name: float(np.max(result.depth(st.name, result.plan.t))) for st in result.sets})
+    r_max = float(np.max(result.radius))
     return Scene(result, validation, axes, drawn, {name: scale * r_max for name, scale in result.scales.items()})
 
 
@@ -599,7 +602,7 @@ def _clearance_panel(ax, scene: Scene, series: ClearanceSeries, norm: Normalize,
         ax.text(0.5, 0.5, "no obstacle or workspace to keep clear of", transform=ax.transAxes, ha="center",
                 fontsize=style.legend)
         return []
-    scales = np.array([r.scales[name] for name in series.names])
+    scales = np.array([r.scales[name] for name in series.names]) if r.agents is None else series.depth
     common = np.allclose(scales, scales[0], rtol=1e-9, atol=0.0)
     top = 2.5 * float(series.depth.max()) if series.depth.max() > 0 else 1.1 * float(series.distance.min(axis=1).max())
     band = 0.035 * top
@@ -927,8 +930,10 @@ def snapshots_figure(scene: Scene, times: list[float], style: Style = STYLES["de
 def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     """Sampled deviations against the tube radius and against the erosion depth."""
     r, v = scene.result, scene.validation
-    P = r.contraction.metric
     dev = v.sample_paths - v.nominal_fine_x[None]
+    if r.agents is not None:
+        return _agent_tube_figure(scene, style, dev)
+    P = r.contraction.metric
     sets = [(o.axes, r.scales[o.name]) for o in r.obstacles]
     if r.workspace is not None:
         sets.append((r.workspace.axes, r.scales["workspace"]))
@@ -941,6 +946,31 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
         (np.linalg.norm(dev @ C.T, axis=-1), r.erosion, rf"$\|X_t - x_t\|$ in {', '.join(names)}",
          "erosion depth", f"deviation in {', '.join(names)} ({scene.unit(names)})"),
     ]
+    return _tube_panels(scene, style, series)
+
+
+def _agent_tube_figure(scene: Scene, style: Style, dev: np.ndarray) -> Figure:
+    """The tube figure of per-agent tubes: every agent against its own radius, and the widest set's depth."""
+    r, v = scene.result, scene.validation
+    a = r.agents
+    radius = a.radius(v.sample_t)  # (k, M)
+    ratio = np.max([_p_norm(dev[..., list(m)], c.metric) / radius[i]
+                    for i, (m, c) in enumerate(zip(a.states, a.contractions))], axis=0)
+    widest = max(r.sets, key=lambda st: float(r.depth(st.name, r.plan.t[-1:])[0]))
+    names = tuple(r.loop.state_names[i] for i in widest.axes)
+    series = [
+        (ratio, np.ones_like(r.plan.t), r"$\max_a \|X_a - x_a\|_{P_a} / r_a(t)$", "each agent's own tube",
+         "largest agent's deviation / its radius"),
+        (np.linalg.norm(dev @ widest.selector(r.loop.n).T, axis=-1), r.depth(widest.name, r.plan.t),
+         f"deviation in {widest.name}'s coordinates", f"erosion depth of {widest.name}",
+         f"deviation in {', '.join(names)} ({scene.unit(names)})"),
+    ]
+    return _tube_panels(scene, style, series)
+
+
+def _tube_panels(scene: Scene, style: Style, series: list) -> Figure:
+    """The two panels of the tube figure: sampled values against their bound."""
+    r, v = scene.result, scene.validation
     fig = _figure(style, (13, 5.2), 4.2)
     panels = fig.subplots(2, 1, sharex=True) if style.paper else fig.subplots(1, 2)
     for ax, (values, bound, what, bound_label, ylabel) in zip(panels, series):
@@ -962,7 +992,7 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
             ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2,
                       fontsize=style.legend, framealpha=0.9)
     panels[-1].set_xlabel("time t (s)")
-    exits = f"{int(v.attrs['tube_exits'])} of {v.paths} paths leave the tube (δ allows {r.tube.delta * v.paths:.3g})"
+    exits = f"{int(v.attrs['tube_exits'])} of {v.paths} paths leave the tube (δ allows {r.delta * v.paths:.3g})"
     panels[0].set_title(exits, fontsize=style.panel)
     panels[1].set_title("in the obstacle coordinates" if style.paper else
                         "deviation in the obstacle coordinates against the erosion depth", fontsize=style.panel)
@@ -1165,7 +1195,7 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
                            f"pass --overwrite to replace")
     builders = {
         "scene": lambda: scene_figure(scene, chosen),
-        "snapshots": lambda: snapshots_figure(scene, snapshot_times(times, result.tube.T), chosen),
+        "snapshots": lambda: snapshots_figure(scene, snapshot_times(times, float(result.plan.t[-1])), chosen),
         "tube": lambda: tube_figure(scene, chosen),
         "cost": lambda: cost_figure(scene, chosen),
         "inputs": lambda: inputs_figure(scene, limits, chosen),

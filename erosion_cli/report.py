@@ -14,6 +14,7 @@ import numpy as np
 
 from . import montecarlo as mc
 from . import stats
+from .agents import AgentTubes
 from .contraction import Contraction
 from .results import Result
 from .validation import EULER_NOTE, REPLAY_TOLERANCE, BinomialSummary, ValidationOutcome, percent
@@ -75,6 +76,43 @@ def synthesis_lines(c: Contraction, K: np.ndarray, input_names: tuple[str, ...])
     return lines
 
 
+# ------------------------------------------------------------------------- tube
+def _ranges(indices: list[int]) -> str:
+    """``[0, 1, 2, 5]`` as ``"0-2, 5"``."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 1 else f"{r[0]}" for r in runs)
+
+
+def agent_tube_lines(agents: AgentTubes, T: float) -> list[str]:
+    """Report lines of per-agent tubes (``tube.split: agents``): δ/k, and each agent's n, rate, σ_P, radius and depth.
+
+    Agents with the same tube (identical blocks, solved once) share a line.
+    """
+    k, level = agents.k, agents.radii[0].delta
+    ends = np.array([0.0, T])
+    r, d = agents.radius(ends), agents.position_depth(ends)
+    lines = [f"tube            per agent (tube.split: agents): {k} tubes, each at delta/k = {level:.4g}; by Boole's "
+             f"inequality all hold together with probability >= 1 - delta = 1 - {agents.delta:g}"]
+    groups: dict[tuple, list[int]] = {}
+    for a, radius in enumerate(agents.radii):
+        groups.setdefault((radius, float(d[a, -1])), []).append(a)
+    for (radius, _), members in groups.items():
+        a = members[0]
+        label = f"agent{'s' if len(members) > 1 else ''} {_ranges(members)}"
+        lines.append(
+            f"{label:<15} n = {radius.n}, c = {radius.c:+.6f} 1/s, "
+            f"sigma_P = {radius.sigma:.6g}, epsilon = {radius.epsilon:.4g}, window = {radius.window:.3g} s; radius r_a "
+            f"{r[a, 0]:.4f} at t = 0 to {r[a, -1]:.4f} at T; depth in its positions d_a {d[a, 0]:.4f} to {d[a, -1]:.4f}")
+    lines.append("                an obstacle of agent a is eroded by d_a(t), a pair i, j is kept distance + d_i(t) + "
+                 "d_j(t) apart")
+    return lines
+
+
 # ------------------------------------------------------------------------ solve
 def solve_summary(result: Result) -> list[str]:
     """Human-readable summary of a solve (stdout of ``erosion solve``)."""
@@ -93,9 +131,12 @@ def solve_summary(result: Result) -> list[str]:
     if "K" in result.loop.parameters:
         lines += synthesis_lines(c, result.loop.parameters["K"], result.loop.input_names)
     erosion = result.erosion
+    if result.agents is not None:
+        lines += agent_tube_lines(result.agents, float(result.plan.t[-1]))
+    else:
+        lines.append(f"tube            sigma_P = {settings.sigma:.6g}, n = {settings.n}, delta = {settings.delta:g}, "
+                     f"epsilon = {settings.epsilon:g}, window = {settings.window:g} s")
     lines += [
-        f"tube            sigma_P = {settings.sigma:.6g}, n = {settings.n}, delta = {settings.delta:g}, "
-        f"epsilon = {settings.epsilon:g}, window = {settings.window:g} s",
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} (obstacle coordinates)",
         f"solver          {report.solver}: {report.return_status} after {report.iterations} iterations in "
         f"{report.solve_time_s:.2f} s ({report.solves} solve(s), {report.variables} variables)",
@@ -117,14 +158,20 @@ def tube_lines(e: "TubeReport") -> list[str]:
     lines = [f"contraction     c = {c.rate:+.6f} 1/s ({describe_method(c)})", *rate_detail_lines(c)]
     if "structure" in c.details:
         lines.append(f"structure       {c.details['structure']}")
+    if d.agents is not None:
+        lines += agent_tube_lines(d.agents, float(e.t[-1]))
+        lines.append(f"bound           agent 0's best epsilon for its window {e.best_epsilon:.4f}")
+    else:
+        lines += [
+            f"metric          cond(P) = {np.linalg.cond(c.metric):.4g}, sigma_P = {d.radius.sigma:.6g}, n = {d.radius.n}",
+            f"bound           delta = {d.radius.delta:g}, epsilon = {d.radius.epsilon:g}, window = {d.radius.window:g} s "
+            f"({'c<0' if c.rate < 0 else 'c>=0'} branch); best epsilon for this window {e.best_epsilon:.4f}",
+            f"radius r_P      start {e.radius[0]:.4f}, min {e.radius.min():.4f}, max {e.radius.max():.4f}",
+        ]
     lines += [
-        f"metric          cond(P) = {np.linalg.cond(c.metric):.4g}, sigma_P = {d.radius.sigma:.6g}, n = {d.radius.n}",
-        f"bound           delta = {d.radius.delta:g}, epsilon = {d.radius.epsilon:g}, window = {d.radius.window:g} s "
-        f"({'c<0' if c.rate < 0 else 'c>=0'} branch); best epsilon for this window {e.best_epsilon:.4f}",
-        f"radius r_P      start {e.radius[0]:.4f}, min {e.radius.min():.4f}, max {e.radius.max():.4f}",
         f"erosion         start {e.erosion[0]:.4f}, min {e.erosion.min():.4f}, max {e.erosion.max():.4f}, "
         f"final {e.erosion[-1]:.4f} (coordinates {', '.join(map(str, e.coordinates))})",
-        "sweep           r_P(T) for epsilon (rows: window)",
+        "sweep           r_P(T) for epsilon (rows: window)" + (", agent 0's r_a(T)" if d.agents is not None else ""),
     ]
     epsilons = sorted({eps for eps, _, _ in e.sweep})
     lines.append("                window    " + "  ".join(f"{x:>7g}" for x in epsilons))
@@ -217,8 +264,11 @@ def validation_lines(o: ValidationOutcome) -> list[str]:
         t = o.first_collision_times
         lines.append(f"first contact   earliest {t.min():.4g} s, median {np.median(t):.4g} s, latest {t.max():.4g} s")
     lines += [
-        f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) left the tube ||X - x||_P <= r_P(t); "
-        f"{bounds_text(e)}",
+        (f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) had an agent leave its own tube "
+         f"||X_a - x_a||_(P_a) <= r_a(t) (one of {o.agents} per-agent tubes, each at delta/{o.agents}); {bounds_text(e)}"
+         if o.agents else
+         f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) left the tube ||X - x||_P <= r_P(t); "
+         f"{bounds_text(e)}"),
         f"tube verdict    {verdict_line('tube exit', e, o.delta, rate_note)}",
     ]
     if o.applied is not None:

@@ -30,6 +30,7 @@ from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
+from .agents import AgentTubes
 from .tube import TubeRadius, applied_input_scales
 
 FORMAT = "erosion-result"
@@ -110,6 +111,19 @@ def guarantee(rate_certified: bool, status: str) -> str:
     return "certified" if rate_certified else "conditional on the contraction rate (not certified)"
 
 
+def agent_guarantee(rate_certified: bool, status: str, agents: AgentTubes) -> str:
+    """``tube/guarantee`` for per-agent tubes: :func:`guarantee` and the argument (docs/notes/per_agent_tubes.md)."""
+    base = guarantee(rate_certified, status)
+    if status != "solved":
+        return base
+    return (f"{base}: {agents.k} per-agent tubes, agent a's deviation ||X_a - x_a||_{{P_a}} <= r_a(t) for all t with "
+            f"probability >= 1 - delta/k = 1 - {agents.delta / agents.k:g} each; by Boole's inequality all hold "
+            f"together with probability >= 1 - delta = 1 - {agents.delta:g}. On that event every set is cleared by "
+            "the sum over the agents it reads of r_a(t) times the extent of agent a's unit P_a-ball in the set's "
+            "coordinates (triangle inequality): an obstacle of agent a by d_a(t), and agents i and j, planned at "
+            "least distance + d_i(t) + d_j(t) apart, stay at least distance apart")
+
+
 @dataclass(frozen=True)
 class InputBounds:
     """Bounds on the feed-forward and on the applied input, ±inf where unbounded.
@@ -161,12 +175,14 @@ class Result:
         Node times (s), states, held inputs and references.
     contraction : Contraction
         Rate, metric and how they were obtained.
-    tube : TubeRadius
-        The radius ``r_P(t)`` (callable) and its parameters.
+    tube : TubeRadius or None
+        The radius ``r_P(t)`` (callable) and its parameters; None for per-agent tubes (``agents``).
     scales : dict
-        Erosion depth per unit radius of every set, by name (``'workspace'`` included).
+        Erosion depth per unit radius of every set, by name (``'workspace'`` included); empty for
+        per-agent tubes, whose scales are ``agents.scales``.
     erosion_scale : float
-        The largest of them (the extent of the unit tube in all states without any set).
+        The largest of them (the extent of the unit tube in all states without any set); NaN for
+        per-agent tubes.
     obstacles : list of Obstacle
         Obstacles and pairwise separations.
     workspace : Workspace or None
@@ -181,6 +197,8 @@ class Result:
         Why no verified plan was found (empty for a solved plan).
     path : Path or None
         The file it was read from or saved to.
+    agents : AgentTubes or None
+        One tube per agent (``tube.split: agents``); None for one joint tube.
     """
 
     name: str
@@ -190,7 +208,7 @@ class Result:
     loop: ClosedLoop
     plan: Plan
     contraction: Contraction
-    tube: TubeRadius
+    tube: TubeRadius | None
     scales: dict[str, float]
     erosion_scale: float
     obstacles: list[Obstacle]
@@ -203,16 +221,32 @@ class Result:
     timings: dict = field(default_factory=dict)
     diagnosis: tuple[str, ...] = ()
     path: Path | None = None
+    agents: AgentTubes | None = None
 
     @property
     def radius(self) -> np.ndarray:
-        """``r_P(t_k)`` at the nodes (N+1,)."""
+        """``r_P(t_k)`` at the nodes (N+1,); for per-agent tubes each agent's ``r_a(t_k)``, (k, N+1)."""
+        if self.agents is not None:
+            return self.agents.radius(self.plan.t)
         return np.asarray(self.tube(self.plan.t), float)
 
     @property
     def erosion(self) -> np.ndarray:
         """The largest erosion depth over the sets at the nodes (N+1,)."""
+        if self.agents is not None:
+            return np.max([self.agents.depth(st.name, self.plan.t) for st in self.sets], axis=0)
         return self.radius * self.erosion_scale
+
+    @property
+    def delta(self) -> float:
+        """δ, the failure probability the tube (all the agents' tubes together) is designed for."""
+        return self.agents.delta if self.agents is not None else self.tube.delta
+
+    def depth(self, name: str, t: np.ndarray) -> np.ndarray:
+        """Erosion depth of the set ``name`` at times t (s), (len t,)."""
+        if self.agents is not None:
+            return self.agents.depth(name, t)
+        return self.scales[name] * np.asarray(self.tube(t), float)
 
     @property
     def objective(self) -> float:
@@ -310,6 +344,9 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
                      **c.details})
     con.create_dataset("metric", data=c.metric)
     tb = group.create_group("tube")
+    if r.agents is not None:
+        _write_agent_tube(tb, r)
+        return
     tb.create_dataset("radius", data=r.radius)
     tb.create_dataset("erosion", data=r.erosion)
     if loop.is_linear:
@@ -319,7 +356,30 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     _set_attrs(tb, {"sigma": radius.sigma, "delta": radius.delta, "epsilon": radius.epsilon,
                     "window": radius.window, "n": radius.n, "T": radius.T, "rate": radius.c,
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
-                    "erosion_scale": r.erosion_scale, "guarantee": guarantee(c.certified, r.status)})
+                    "erosion_scale": r.erosion_scale, "guarantee": guarantee(c.certified, r.status),
+                    "split": "none"})
+
+
+def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
+    """``/tube`` of per-agent tubes: one radius per agent, (k, N+1), and the agents' parameters as (k,) arrays."""
+    a, loop = r.agents, r.loop
+    tb.create_dataset("radius", data=r.radius)
+    tb.create_dataset("erosion", data=r.erosion)
+    tb.create_dataset("agent_of_state", data=a.agent_of_state())
+    tb.create_dataset("agent_positions", data=np.asarray(a.positions, dtype=np.int64))
+    if loop.is_linear:
+        K = loop.parameters.get("K")
+        gain = np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
+        tb.create_dataset("input_erosion", data=a.applied_deviation(gain, r.plan.t).T)
+    radii = a.radii
+    _set_attrs(tb, {"split": "agents", "agents": a.k, "delta": a.delta, "agent_delta": radii[0].delta,
+                    "sigma": np.array([x.sigma for x in radii]), "n": np.array([x.n for x in radii], dtype=np.int64),
+                    "rate": np.array([x.c for x in radii]), "epsilon": np.array([x.epsilon for x in radii]),
+                    "window": np.array([x.window for x in radii]), "T": radii[0].T,
+                    "branch": ["c<0" if x.c < 0 else "c>=0" for x in radii],
+                    "norm": "row a of radius: the P_a-norm of agent a's states (agent_of_state == a), P_a the block "
+                            "of /contraction/metric on them",
+                    "guarantee": agent_guarantee(r.contraction.certified, r.status, a)})
 
 
 def _write_sets(group: h5py.File, r: Result) -> None:
@@ -329,13 +389,18 @@ def _write_sets(group: h5py.File, r: Result) -> None:
     for o in r.obstacles:
         og = obs.create_group(o.name)
         _set_attrs(og, {"shape": o.shape, "axes": np.asarray(o.axes, dtype=np.int64),
-                        "axis_names": [names[i] for i in o.axes], "erosion_scale": r.scales[o.name],
+                        "axis_names": [names[i] for i in o.axes], "erosion_scale": _set_scale(r, o.name),
                         **o.attributes()})
     if r.workspace is not None:
         w = r.workspace
         wg = group.create_group("workspace")
         _set_attrs(wg, {"axes": np.asarray(w.axes, dtype=np.int64), "lower": w.lower, "upper": w.upper,
-                        "axis_names": [names[i] for i in w.axes], "erosion_scale": r.scales["workspace"]})
+                        "axis_names": [names[i] for i in w.axes], "erosion_scale": _set_scale(r, "workspace")})
+
+
+def _set_scale(r: Result, name: str) -> float | np.ndarray:
+    """A set's ``erosion_scale``: its depth per unit radius, one per agent (k,) for per-agent tubes."""
+    return r.agents.scales[name] if r.agents is not None else r.scales[name]
 
 
 def update_file(path: Path, writer: Callable[[h5py.File], None]) -> None:
@@ -414,9 +479,10 @@ def _read(path: Path, f: h5py.File) -> Result:
     details = {k: _scalar(v) for k, v in con.attrs.items() if k not in ("rate", "method", "certified")}
     contraction = Contraction(float(con.attrs["rate"]), _scalar(con.attrs["method"]), con["metric"][()],
                               bool(con.attrs["certified"]), details)
-    tube = TubeRadius(c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]),
-                        T=float(tb.attrs["T"]), delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]),
-                        window=float(tb.attrs["window"]))
+    split = _scalar(tb.attrs.get("split", "none")) == "agents"  # written within layout 1: absent means joint
+    tube = None if split else TubeRadius(
+        c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]), T=float(tb.attrs["T"]),
+        delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]), window=float(tb.attrs["window"]))
     obstacles: list[Obstacle] = []
     scales: dict[str, float] = {}
     for name, og in f["obstacles"].items():
@@ -432,12 +498,14 @@ def _read(path: Path, f: h5py.File) -> Result:
             obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
         else:
             raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
-        scales[name] = float(og.attrs["erosion_scale"])
+        scales[name] = og.attrs["erosion_scale"]
     workspace = None
     if "workspace" in f:
         wg = f["workspace"]
         workspace = Workspace(tuple(int(a) for a in wg.attrs["axes"]), wg.attrs["lower"], wg.attrs["upper"])
-        scales["workspace"] = float(wg.attrs["erosion_scale"])
+        scales["workspace"] = wg.attrs["erosion_scale"]
+    agents = _read_agent_tubes(tb, contraction, scales) if split else None
+    scales = {} if split else {name: float(v) for name, v in scales.items()}
     cost = CostModel(guess=cg.attrs["guess"], input=cg.attrs["input"], reference=cg.attrs["reference"],
                      terminal=cg.attrs["terminal"], start=cg.attrs["start"], goal=cg.attrs["goal"],
                      T=float(cg.attrs["T"]), uses_reference=bool(cg.attrs["uses_reference"]))
@@ -453,11 +521,29 @@ def _read(path: Path, f: h5py.File) -> Result:
         name=_scalar(f.attrs.get("name", "")), scenario_text=_scalar(f["scenario"][()]),
         status=_scalar(f.attrs["status"]), status_reason=_scalar(f.attrs.get("status_reason", "")),
         loop=loop, plan=plan, contraction=contraction, tube=tube, scales=scales,
-        erosion_scale=float(tb.attrs["erosion_scale"]), obstacles=obstacles, workspace=workspace, cost=cost,
+        erosion_scale=float("nan") if split else float(tb.attrs["erosion_scale"]), obstacles=obstacles,
+        workspace=workspace, cost=cost,
         inputs=_read_inputs(path, f, loop.p), report=report, dense=dense, rk4_steps=int(sv.attrs["rk4_steps"]),
         diagnosis=_strings(sv.attrs["diagnosis"]) if "diagnosis" in sv.attrs else (),
-        timings={k[5:]: float(v) for k, v in sv.attrs.items() if k.startswith("time_")}, path=path,
+        timings={k[5:]: float(v) for k, v in sv.attrs.items() if k.startswith("time_")}, path=path, agents=agents,
     )
+
+
+def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.ndarray]) -> AgentTubes:
+    """Per-agent tubes from ``/tube`` (see :func:`_write_agent_tube`); each metric is its block of the joint one."""
+    owner = np.asarray(tb["agent_of_state"][()], dtype=np.int64)
+    k = int(tb.attrs["agents"])
+    states = tuple(tuple(int(i) for i in np.flatnonzero(owner == a)) for a in range(k))
+    arrays = {key: np.asarray(tb.attrs[key]).reshape(-1) for key in ("rate", "sigma", "n", "epsilon", "window")}
+    T, level = float(tb.attrs["T"]), float(tb.attrs["agent_delta"])
+    radii = tuple(TubeRadius(c=float(arrays["rate"][a]), sigma=float(arrays["sigma"][a]), n=int(arrays["n"][a]), T=T,
+                             delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]))
+                  for a in range(k))
+    contractions = tuple(Contraction(float(arrays["rate"][a]), joint.method, joint.metric[np.ix_(m, m)],
+                                     joint.certified, {}) for a, m in enumerate(states))
+    positions = tuple(tuple(int(i) for i in row) for row in tb["agent_positions"][()])
+    return AgentTubes(states, contractions, radii, {name: np.asarray(v, float).reshape(k) for name, v in scales.items()},
+                      float(tb.attrs["delta"]), positions)
 
 
 def _read_inputs(path: Path, f: h5py.File, p: int) -> InputBounds:

@@ -423,11 +423,12 @@ def make_result(name: str, text: str, setup: Setup, ocp: OcpSolution, timings: d
     p = setup.problem
     return Result(name=name, scenario_text=text, status=ocp.status, status_reason=ocp.reason, loop=setup.loop,
                   plan=ocp.plan, contraction=setup.tube.contraction, tube=setup.tube.radius,
-                  scales=dict(setup.tube.scales), erosion_scale=setup.tube.max_scale, obstacles=list(setup.obstacles),
+                  scales=dict(setup.tube.scales),
+                  erosion_scale=float("nan") if setup.tube.split else setup.tube.max_scale, obstacles=list(setup.obstacles),
                   workspace=setup.workspace, cost=setup.cost,
                   inputs=InputBounds(p.input_lower, p.input_upper, p.applied_lower, p.applied_upper),
                   report=ocp.report, dense=ocp.dense, rk4_steps=setup.settings.rk4_steps, timings=dict(timings or {}),
-                  diagnosis=tuple(diagnosis))
+                  diagnosis=tuple(diagnosis), agents=setup.tube.agents)
 
 
 def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:

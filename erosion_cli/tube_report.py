@@ -68,14 +68,18 @@ class TubeReport:
     design : Tube
     t : ndarray, shape (N+1,)
         Node times, s.
-    radius, erosion : ndarray, shape (N+1,)
-        ``r_P(t)`` and the largest erosion depth in obstacle coordinates.
+    radius : ndarray, shape (N+1,), or (k, N+1) per agent
+        ``r_P(t)``, or each agent's ``r_a(t)``.
+    erosion : ndarray, shape (N+1,)
+        The largest erosion depth in obstacle coordinates.
     coordinates : tuple of int
-        State indices of the obstacle coordinates with the largest erosion scale.
+        State indices of the obstacle coordinates with the largest erosion scale (per agent: of the
+        set with the largest depth).
     sweep : list of (epsilon, window, radius_T)
-        The radius at T over a grid of ε (and Δt for c < 0).
+        The radius at T over a grid of ε (and Δt for c < 0); per agent, agent 0's.
     best_epsilon : float
-        The ε minimising the radius for the scenario's window (what ``epsilon: auto`` takes).
+        The ε minimising the radius for the scenario's window (what ``epsilon: auto`` takes); per
+        agent, agent 0's.
     tightness : Tightness or None
     """
 
@@ -97,12 +101,18 @@ class TubeReport:
             "certified": d.contraction.certified,
             "structure": d.contraction.details.get("structure"),
             "metric_condition": float(np.linalg.cond(d.contraction.metric)),
-            "sigma": d.radius.sigma,
-            "n": d.radius.n,
-            "delta": d.radius.delta,
-            "epsilon": d.radius.epsilon,
-            "window": d.radius.window,
-            "radius_start": float(self.radius[0]),
+        }
+        if d.agents is None:
+            out |= {"split": "none", "sigma": d.radius.sigma, "n": d.radius.n, "delta": d.radius.delta,
+                    "epsilon": d.radius.epsilon, "window": d.radius.window}
+        else:  # one entry per agent
+            a = d.agents
+            out |= {"split": "agents", "delta": a.delta, "agent_delta": a.radii[0].delta,
+                    "rates": [r.c for r in a.radii], "sigma": [r.sigma for r in a.radii], "n": [r.n for r in a.radii],
+                    "epsilon": [r.epsilon for r in a.radii], "window": [r.window for r in a.radii],
+                    "position_depth_max": a.position_depth(self.t[-1]).tolist()}
+        out |= {
+            "radius_start": float(self.radius[..., 0].min()),
             "radius_min": float(self.radius.min()),
             "radius_max": float(self.radius.max()),
             "erosion_start": float(self.erosion[0]),
@@ -131,7 +141,8 @@ def radius_sweep(settings: TubeRadius) -> list[tuple[float, float, float]]:
 def deviation_tightness(
     loop: ClosedLoop,
     design: Tube,
-    axes: tuple[int, ...],
+    C: np.ndarray,
+    erosion_max: float,
     T: float,
     intervals: int,
     paths: int,
@@ -147,8 +158,11 @@ def deviation_tightness(
     loop : ClosedLoop
         A linear closed loop.
     design : Tube
-    axes : tuple of int
-        Obstacle coordinates in which the deviation is measured.
+        For per-agent tubes a path exits when any agent leaves its own tube.
+    C : ndarray, shape (d, n)
+        Coordinates in which the deviation is measured.
+    erosion_max : float
+        The erosion there at T, compared with the simulated deviation.
     T : float
         Horizon, s.
     intervals : int
@@ -171,10 +185,14 @@ def deviation_tightness(
     t = np.linspace(0.0, T, M + 1)
     Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
     L = psd_factor(Q)
-    P = design.contraction.metric
-    Theta = np.linalg.cholesky(P).T  # ‖e‖_P = ‖Θ e‖
-    C = selector(axes, loop.n)
-    r = design.radius(t)
+    if design.agents is None:
+        blocks = [tuple(range(loop.n))]
+        thetas = [np.linalg.cholesky(design.contraction.metric).T]  # ‖e‖_P = ‖Θ e‖
+        r = np.asarray(design.radius(t), float)[None, :]
+    else:  # each agent's ‖e_a‖_{P_a} against its own r_a(t)
+        blocks = list(design.agents.states)
+        thetas = [np.linalg.cholesky(c.metric).T for c in design.agents.contractions]
+        r = design.agents.radius(t)
     sups = np.empty(paths)
     exits = 0
     kept_P, kept_C = [], []
@@ -191,9 +209,11 @@ def deviation_tightness(
         for j in range(1, M + 1):
             e = Phi @ e + L @ rng.standard_normal((L.shape[1], size))
             dev = np.sqrt(np.einsum("ij,ij->j", C @ e, C @ e))
-            normP = np.linalg.norm(Theta @ e, axis=0)
+            norms = [np.linalg.norm(theta @ e[list(b)], axis=0) for b, theta in zip(blocks, thetas)]
             np.maximum(sup, dev, out=sup)
-            out |= normP > r[j]
+            for a, norm in enumerate(norms):
+                out |= norm > r[a, j]
+            normP = norms[0] if design.agents is None else np.max([v / r[a, j] for a, v in enumerate(norms)], axis=0)
             if record:
                 nP[:, j] = normP[:record]
                 nC[:, j] = dev[:record]
@@ -202,12 +222,11 @@ def deviation_tightness(
         if record:
             kept_P.append(nP)
             kept_C.append(nC)
-    delta = design.radius.delta
+    delta = design.radius.delta if design.agents is None else design.agents.delta
     if paths >= 10 / delta:
         statistic, kind = float(np.quantile(sups, 1 - delta)), "quantile"
     else:
         statistic, kind = float(sups.max()), "maximum"
-    erosion_max = float(design.radius(T)) * design.scales_for(axes)
     return Tightness(paths, substeps, statistic, kind, erosion_max / statistic, exits, t,
                      np.vstack(kept_P) if kept_P else np.zeros((0, M + 1)),
                      np.vstack(kept_C) if kept_C else np.zeros((0, M + 1)))
@@ -221,14 +240,20 @@ def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int 
     """
     setup = set_up(s, source)
     loop, obstacles, workspace, design = setup.loop, setup.obstacles, setup.workspace, setup.tube
+    T = float(s.horizon.T)
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
-    sets = coordinate_sets(obstacles, workspace)
-    axes = max(sets.values(), key=lambda a: design.scales_for(a)) if sets else tuple(range(loop.n))
-    settings = design.radius
+    if design.agents is None:
+        sets = coordinate_sets(obstacles, workspace)
+        axes = max(sets.values(), key=lambda a: design.scales_for(a)) if sets else tuple(range(loop.n))
+        C, erosion_max = selector(axes, loop.n), float(design.radius(T)) * design.scales_for(axes)
+        settings, radius = design.radius, design.radius(t)
+    else:  # the set with the largest depth at T, in its own coordinates; the sweep of agent 0's radius
+        widest = max(setup.problem.sets, key=lambda st: float(design.depth(st.name, T)))
+        axes, C, erosion_max = widest.axes, widest.selector(loop.n), float(design.depth(widest.name, T))
+        settings, radius = design.agents.radii[0], design.agents.radius(t)
     tightness = None
     if paths:
-        tightness = deviation_tightness(loop, design, axes, float(s.horizon.T), s.horizon.intervals, paths,
+        tightness = deviation_tightness(loop, design, C, erosion_max, T, s.horizon.intervals, paths,
                                         substeps, seed, keep=min(paths, KEEP_FOR_PLOTS))
     best = best_epsilon(settings.n, log_term(settings.c, settings.T, settings.delta, settings.window))
-    return TubeReport(design, t, settings(t), design.erosion(t), axes, radius_sweep(settings), best,
-                       tightness)
+    return TubeReport(design, t, radius, design.erosion(t), axes, radius_sweep(settings), best, tightness)

@@ -29,6 +29,7 @@ from .cost import CostModel
 from .errors import InputError, OutputExists
 from .models import ClosedLoop
 from .results import Result, load_result, update_file
+from .tube import sigma_in_metric
 
 #: Paths per chunk: the unit of seeding and of work handed to a worker.
 CHUNK_SIZE = 2000
@@ -212,6 +213,9 @@ class ValidationOutcome:
         Peak resident memory of the largest simulating process, MiB.
     wall_time_s : float
         Simulation wall time, seconds.
+    agents : int
+        k for per-agent tubes (a path counts as a tube exit when any agent leaves its own tube); 0 for one
+        joint tube.
     """
 
     path: Path | None
@@ -254,6 +258,7 @@ class ValidationOutcome:
     tube_exit_bridge: float
     worker_peak_rss_mib: float
     wall_time_s: float
+    agents: int = 0
 
     @property
     def summaries(self) -> list[BinomialSummary]:
@@ -380,11 +385,11 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
         why = stored.status_reason or "the optimisation did not converge"
         raise InputError(where, f"has status {stored.status!r} ({why}), so the stored plan carries no "
                                     "guarantee; pass --force to validate it anyway")
-    delta = stored.tube.delta
+    delta = stored.delta
     paths, note = choose_paths(delta, options.paths, options.max_paths)
     sim = mc.prepare_simulation(stored.loop, stored.plan, stored.cost, stored.obstacles, stored.workspace,
                                 stored.contraction.metric, stored.tube, options.substeps, stored.rk4_steps,
-                                applied_limits=stored.inputs.applied_limits())
+                                applied_limits=stored.inputs.applied_limits(), agents=stored.agents)
     samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
     chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
     if scheduler is None:
@@ -410,11 +415,14 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
     ``wall`` is the simulation's wall time (seconds), without starting or
     connecting to a cluster.
     """
-    delta = stored.tube.delta
+    delta = stored.delta
     N = total.paths
     mean_d = total.sum_d / N
     var_d = np.maximum(total.sum_d2 - N * mean_d * mean_d, 0.0) / max(N - 1, 1)
-    bound, c = cost_gap_bound(stored.loop, stored.cost, stored.contraction.metric, stored.tube.sigma,
+    # The bound needs σ_P of the metric it is stated in: the tube's, or for per-agent tubes that of the
+    # block-diagonal metric of the agents' metrics.
+    sigma = stored.tube.sigma if stored.agents is None else sigma_in_metric(stored.loop.noise, stored.contraction.metric)
+    bound, c = cost_gap_bound(stored.loop, stored.cost, stored.contraction.metric, sigma,
                               float(stored.plan.t[-1] - stored.plan.t[0]))
     e_mean = total.terminal_sum / N
     e_cov = (total.terminal_outer - N * np.outer(e_mean, e_mean)) / max(N - 1, 1)
@@ -439,7 +447,7 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
                  else BinomialSummary.of(total.applied_violations, N, delta)),
         applied_lower=sim.applied_lower, applied_upper=sim.applied_upper,
         collision_bridge=total.collision_bridge, tube_exit_bridge=total.tube_exit_bridge,
-        worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall,
+        worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall, agents=stored.agents.k if stored.agents else 0,
     )
 
 
@@ -459,6 +467,8 @@ def write_group(f: h5py.File, outcome: ValidationOutcome) -> None:
         "collision_cp_upper": c.cp_upper, "verdict": c.verdict,
         "tube_exits": e.count, "tube_exit_rate": e.rate, "tube_exit_cp_low": e.cp_low,
         "tube_exit_cp_upper": e.cp_upper, "tube_verdict": e.verdict,
+        "tube_exit_event": (f"some agent a left its own tube ||X_a - x_a||_(P_a) <= r_a(t) ({outcome.agents} tubes)"
+                            if outcome.agents else "||X - x||_P > r_P(t)"),
         "cp_bounds": CP_BOUNDS_NOTE,
         "cost_mean": outcome.cost.mean, "cost_ci_low": outcome.cost.low, "cost_ci_high": outcome.cost.high,
         "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
