@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -174,13 +175,14 @@ def test_validate_writes_the_agent_count_and_the_exit_event(split_solved, tmp_pa
     assert "had an agent leave its own tube" in res.output
     v = load_result(copy).validation
     assert v.agents == 2 and v.collisions.count == 0
-    import h5py
-
     with h5py.File(copy, "r") as f:
         assert f["validation"].attrs["agents"] == 2
         assert "own tube" in f["validation"].attrs["tube_exit_event"]
         assert f["tube"].attrs["split"] == "agents"
         assert f["tube"]["radius"].shape == (2, 81)
+    res = CliRunner().invoke(app, ["plot", str(copy), "-o", str(tmp_path / "figs")])
+    assert res.exit_code == 0, res.output
+    assert {p.name for p in (tmp_path / "figs").iterdir()} == {"scene.png", "snapshots.png", "tube.png", "cost.png"}
 
 
 def test_compare_refuses_the_split(tmp_path):
