@@ -115,7 +115,12 @@ DATASETS: dict[str, tuple[str, str]] = {
     "contraction/metric": ("contraction metric P (n, n), symmetric positive definite: ||v||_P = sqrt(v' P v)",
                            "entry (i, j): 1 / ([x_i] [x_j]), so that ||v||_P is a number"),
     "tube/radius": ("tube radius r_P(t_k) at the nodes (N+1,): bounds ||X_t - x_t||_P for all t with "
-                    "probability 1 - delta (see /tube.guarantee for what is certified)", "1 (P-norm)"),
+                    "probability 1 - delta (see /tube.guarantee for what is certified); with tube.split: agents "
+                    "one row per agent (k, N+1), agent a's in the P_a-norm of its own states at level delta/k",
+                    "1 (P-norm)"),
+    "tube/agent_of_state": ("with tube.split: agents, the agent each state belongs to (n,)", "none (index)"),
+    "tube/agent_positions": ("with tube.split: agents, the state indices of each agent's position (k, d)",
+                             "none (index)"),
     "tube/erosion": ("largest erosion depth over the sets at the nodes (N+1,): r_P(t_k) times the largest "
                      "/obstacles/*.erosion_scale", "{sets}"),
     "tube/input_erosion": ("largest deviation of each applied input on the tube's edge, r_P(t_k) sqrt(k_i P^-1 "
@@ -169,6 +174,24 @@ AXES: dict[str, tuple[tuple[str, str | None], ...]] = {
     "validation/running_cost_nominal": (("t_fine", "validation/sample_t"),),
     "validation/terminal_deviation_mean": (("state", None),),
 }
+
+#: The axes of the datasets that have one row per agent with ``tube.split: agents`` (they replace :data:`AXES`).
+AGENT_AXES: dict[str, tuple[tuple[str, str | None], ...]] = {
+    "tube/radius": (("agent", None), ("t", "nominal/t")),
+    "tube/agent_of_state": (("state", None),),
+    "tube/agent_positions": (("agent", None), ("position", None)),
+}
+
+
+def axes_of(name: str, ndim: int) -> tuple[tuple[str, str | None], ...] | None:
+    """The axes of dataset ``name`` with ``ndim`` dimensions: its per-agent layout when that matches, else
+    :data:`AXES`'s, else None (a dataset without labelled axes)."""
+    agent = AGENT_AXES.get(name)
+    if agent is not None and len(agent) == ndim:
+        return agent
+    joint = AXES.get(name)
+    return joint if joint is not None and len(joint) == ndim else None
+
 
 #: The datasets that are dimension scales, with their scale names.
 SCALES = {"nominal/t": "t", "nominal/t_interval": "t_interval", "validation/sample_t": "t_fine"}
