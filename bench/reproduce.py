@@ -9,8 +9,11 @@ result files and writes it to ``results/reproduce.md``.
 
 Usage::
 
-    python bench/reproduce.py [--paths N] [--paper-only] [--workers W]
+    python bench/reproduce.py [--paths N] [--paper-only] [--workers W] [--docs]
     python bench/reproduce.py --ci
+
+With ``--docs`` the figures the README shows (``docs/figures/<case>_<figure>.png``)
+are replaced by the ones just drawn, so that they come from this run.
 
 With ``--ci`` (``make reproduce-ci``, run by ``.ci/run`` after the tests) the
 paper's two plans are validated with `erosion validate`'s default number of paths, the
@@ -23,6 +26,7 @@ certified by the Monte Carlo.
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import sys
 import time
@@ -137,6 +141,23 @@ def run(case: Case, workers: int | None, ci: bool = False) -> list[str]:
     return summary_row(case, result, timings)
 
 
+def update_docs_figures(names: list[str]) -> list[Path]:
+    """Copy this run's PNG figures over those of ``docs/figures`` that the repository already shows.
+
+    Only files that exist there are replaced (``<case>_<figure>.png``), so the
+    documentation keeps its choice of figures and gets this run's numbers.
+    """
+    docs = ROOT / "docs" / "figures"
+    replaced = []
+    for name in names:
+        for png in sorted((FIGURES / name).glob("*.png")):
+            target = docs / f"{name}_{png.name}"
+            if target.exists():
+                shutil.copyfile(png, target)
+                replaced.append(target)
+    return replaced
+
+
 def ci_problems(result: Path) -> list[str]:
     """What keeps a reproduced case from passing CI: not solved, not clear, not certified by the Monte Carlo."""
     with h5py.File(result, "r") as f:
@@ -158,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="Monte-Carlo paths per case (default 1e5; the paper used 1e5 for the double "
                              "integrator and 1e4 for the unicycle).")
     parser.add_argument("--paper-only", action="store_true", help="only the paper's two cases")
+    parser.add_argument("--docs", action="store_true",
+                        help="replace the README's figures (docs/figures/<case>_<figure>.png) by this run's")
     parser.add_argument("--workers", type=int, default=None,
                         help="Worker processes of `erosion validate` (its default when omitted).")
     parser.add_argument("--ci", action="store_true",
@@ -177,6 +200,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if failing else 0
     table = markdown(rows)
     (RESULTS / "reproduce.md").write_text(table)
+    if args.docs:
+        for written in update_docs_figures([c.name for c in cases]):
+            print(f"replaced {written.relative_to(ROOT)}")
     print()
     print(table, end="")
     print(f"\nwritten {(RESULTS / 'reproduce.md').relative_to(ROOT)}; figures in "
