@@ -1,66 +1,69 @@
-"""Benchmark of ``erosion solve``: the eroded OCP against the same OCP without erosion.
+"""Benchmark of the eroded OCP against the same OCP without erosion (what the erosion costs the solver).
 
-For each paper scenario, the contraction/tube stage and the IPOPT solve are
-timed over several runs; the solve with the erosion is reported next to the
-same transcription solved with zero erosion, measured in the same run, as a
-ratio of medians.
+For each paper scenario the set-up (contraction rate, metric, tube, planning the
+guesses) and the solver build are timed, then the one built solver is called
+from the same first initial guess twice: with the tube's node erosion and with
+zero erosion (``Erosion.scaled(0.0)``, the same transcription and parameters).
+Medians over the runs and the ratio of the two solver times, measured in the
+same run. ``bench/run.py`` (``make bench``) times ``erosion solve`` end to end
+against a hand-written baseline; this script isolates the solver calls.
+
+Run: ``.venv/bin/python bench/solve_bench.py [--runs R]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-
-from erosion_cli.ocp import solve_ocp
-from erosion_cli.solving import set_up
 from erosion_cli.scenario import load_scenario
+from erosion_cli.solving import build_solver, initial_guesses, set_up
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ("double_integrator_3d", "unicycle")
 
 
 def _time_case(name: str, runs: int) -> dict:
-    path = ROOT / "scenarios" / f"{name}.yaml"
-    s = load_scenario(path)
-    tube_times, eroded, plain, iters = [], [], [], []
+    """Medians of the set-up, build and both solver calls of one scenario."""
+    s = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+    setup_s, build_s, eroded, plain = [], [], [], []
     for _ in range(runs):
         start = time.perf_counter()
         setup = set_up(s)
-        tube_times.append(time.perf_counter() - start)
-        loop, obstacles, workspace, cost, tube = setup.loop, setup.obstacles, setup.workspace, setup.cost, setup.tube
-        extent = setup.extent
+        guesses, _ = initial_guesses(setup)
+        setup_s.append(time.perf_counter() - start)
         start = time.perf_counter()
-        sol = solve_ocp(s, loop, cost, obstacles, workspace, tube.radius, tube.scales, extent)
-        eroded.append(time.perf_counter() - start)
-        iters.append(sol.report.iterations)
-        zero = lambda t: np.zeros_like(np.asarray(t, float))  # noqa: E731
-        start = time.perf_counter()
-        base = solve_ocp(s, loop, cost, obstacles, workspace, zero, tube.scales, extent)
-        plain.append(time.perf_counter() - start)
-        assert sol.report.success and base.report.success
+        solver = build_solver(setup)
+        build_s.append(time.perf_counter() - start)
+        erosion, v0 = setup.erosion(), solver.initial_vector(guesses[0])
+        eroded.append(solver.run(erosion, v0, guesses[0].label))
+        plain.append(solver.run(erosion.scaled(0.0), v0, guesses[0].label + ", without erosion"))
     med = statistics.median
     return {
-        "scenario": name,
-        "contraction_tube_s": med(tube_times),
-        "solve_eroded_s": med(eroded),
-        "solve_zero_erosion_s": med(plain),
-        "ratio": med(eroded) / med(plain),
-        "iterations": med(iters),
+        "scenario": name, "solver": setup.settings.name, "guess": guesses[0].label,
+        "setup_s": med(setup_s), "build_s": med(build_s),
+        "eroded_s": med(a.seconds for a in eroded), "plain_s": med(a.seconds for a in plain),
+        "eroded": eroded[-1], "plain": plain[-1],
     }
 
 
-def main(runs: int = 5) -> list[dict]:
+def main(argv: list[str] | None = None) -> list[dict]:
     """Time both paper scenarios and print a markdown table of medians."""
-    rows = [_time_case(name, runs) for name in SCENARIOS]
-    print(f"\n## solve (median of {runs} runs; includes transcription and the dense re-check)\n")
-    print("| scenario | contraction + tube [s] | solve, eroded [s] | solve, zero erosion [s] | ratio | IPOPT iterations |")
-    print("|---|---|---|---|---|---|")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args(argv)
+    rows = [_time_case(name, args.runs) for name in SCENARIOS]
+    print(f"\n## the eroded OCP against zero erosion (median of {args.runs} runs, one solver call each)\n")
+    print("| scenario | solver | first guess | set-up + guesses [s] | build [s] | eroded: status, iterations, [s] "
+          "| zero erosion: status, iterations, [s] | ratio |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['scenario']} | {r['contraction_tube_s']:.3f} | {r['solve_eroded_s']:.3f} | "
-              f"{r['solve_zero_erosion_s']:.3f} | {r['ratio']:.2f} | {r['iterations']:.0f} |")
+        e, p = r["eroded"], r["plain"]
+        print(f"| {r['scenario']} | {r['solver']} | {r['guess']} | {r['setup_s']:.2f} | {r['build_s']:.2f} "
+              f"| {e.status}, {e.iterations}, {r['eroded_s']:.2f} | {p.status}, {p.iterations}, {r['plain_s']:.2f} "
+              f"| {r['eroded_s'] / r['plain_s']:.2f} |")
     return rows
 
 
