@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 SCENARIO ?= scenarios/double_integrator_3d.yaml
 RESULTS := results
 
-.PHONY: install demo test bench reproduce reproduce-ci clean
+.PHONY: install demo test bench bench-readme reproduce reproduce-ci clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,8 +26,14 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# One table of solve and validate times against the baseline and the random-number floor (issue 15);
+# `make bench BENCH_FLAGS=--quick` for a short run; `make bench-readme` copies the table into README.md.
+BENCH_FLAGS ?=
 bench: $(STAMP)
-	$(BIN)/python bench/run.py
+	$(BIN)/python bench/run.py --markdown $(RESULTS)/bench.md $(BENCH_FLAGS)
+
+bench-readme: $(STAMP)
+	$(BIN)/python bench/update_readme.py $(RESULTS)/bench.md
 
 reproduce: $(STAMP)
 	$(BIN)/python bench/reproduce.py

@@ -1,27 +1,392 @@
-"""``make bench``: every benchmark, medians and ratios measured in one run."""
+"""``make bench``: one table of the solve and validate benchmarks, every ratio measured in the same run (issue #15).
+
+Rows
+----
+* ``solve`` rows: ``erosion solve SCENARIO -o FILE`` run as a subprocess, from
+  the YAML to the written HDF5 file (interpreter start-up, imports, contraction
+  rate and tube, planning, transcription, the solver, the dense check, writing),
+  for ``double_integrator_3d`` with IPOPT and with FATROP (the same scenario with
+  ``solver.name: fatrop``), ``unicycle`` and ``swarm_20`` (one joint tube for the
+  120 states). Each row is interleaved, repetition by repetition, with runs of
+  the *baseline*: ``bench/baseline_ipopt.py`` on the paper's double integrator
+  (issue #15's straightforward stage-wise CasADi Opti/IPOPT script: the three
+  spheres, no box, N = 500, RK4, the same cost), also a subprocess, its spheres
+  inflated at every node by the erosion of the tube of the first IPOPT
+  ``erosion solve`` result of that scenario. Every ratio is against that one
+  baseline, as the goals are. For the unicycle the same script is also run on
+  its own scenario (its disks inflated by its tube; no box): the *same-problem
+  script* column (not for the swarm: the script on its joint 120-state problem
+  with 190 pairwise separations did not finish in 145 s at 2 GiB). A solve that does not end
+  ``solved`` is not repeated; FATROP is stopped after a time limit.
+* ``validate`` rows: ``validation.validate_file`` run in this process (read
+  the file, prepare, start the workers, simulate, write ``/validation``) on the
+  IPOPT result of the solve rows, interleaved with the *floor*: numpy's default
+  generator drawing the same number of standard normals in the same chunks on
+  the same number of already started worker processes (``bench/validate_bench.py``).
+
+Columns
+-------
+scenario, task, solver
+    The scenario, what is timed, and ``solver.name`` for a solve or the sampler
+    (exact Ornstein–Uhlenbeck or Euler–Maruyama) for a validation.
+iterations
+    The solver's iterations summed over every solver call of ``erosion solve``
+    (``/solver/iterations``), with the number of calls.
+runs
+    Repetitions (medians are over them).
+time [s]
+    Median wall time of the timed task.
+baseline [s]
+    Median wall time of the baseline over the runs interleaved with this row, and its iterations.
+ratio (goal)
+    time / baseline, and issue #15's goal for it.
+same-problem script [s]
+    Median wall time and iterations of ``bench/baseline_ipopt.py`` on this row's scenario.
+paths, floor [s], MC ratio (goal)
+    Monte-Carlo paths of a validation, the median wall time of its random-number floor, and
+    validation time / floor with the goal.
+peak memory [MiB]
+    Solve: the largest resident set of the ``erosion solve`` process over the runs
+    (``os.wait4``'s ``ru_maxrss``). Validate: the peak of this process plus the peak of
+    every worker process (an upper bound on their peak together).
+
+Below the table: the growth exponent of the swarm solve time in k (least
+squares of log time on log k over ``swarm_2/5/10/20``), for the solve stages
+alone (``/solver`` attributes ``time_setup_s`` + ``time_ocp_s``: from the
+scenario to the plan, without start-up and writing) and for the end-to-end wall
+time; the load average.
+
+Run: ``python bench/run.py [--quick] [--markdown FILE]``; ``--quick``: one
+repetition, 1e4 paths, no swarm_20, FATROP stopped after 60 s (120 s otherwise).
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
 import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import certify_bench  # noqa: E402
-import planner_bench  # noqa: E402
-import solve_bench  # noqa: E402
-import swarm_bench  # noqa: E402
 import validate_bench  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+EROSION = Path(sys.executable).with_name("erosion")
+BASELINE = ROOT / "bench" / "baseline_ipopt.py"
+#: The scenario of the baseline: the paper's double integrator.
+PAPER = "double_integrator_3d"
 
-def main() -> None:
-    """The solve benchmark (eroded against zero erosion), the certified rates, the planner, the validation
-    benchmark, the swarms."""
-    solve_bench.main()
-    certify_bench.main()
-    planner_bench.main()
-    validate_bench.main([])
-    swarm_bench.main()
+#: Issue 15's goals for the solve time over the baseline's.
+SOLVE_GOALS = {"double_integrator_3d": 1 / 2, "unicycle": 1.0, "swarm_20": 8.0}
+#: Issue 15's goal for the growth exponent of the swarm solve time in k.
+EXPONENT_GOAL = 1.3
+SWARMS = (2, 5, 10, 20)
+#: The ``/solver`` attributes that together time the solve from the scenario to the plan, s.
+STAGES = ("time_setup_s", "time_ocp_s")
+MIB = 1024.0  # ru_maxrss is in KiB on Linux
+
+
+@dataclass
+class Timed:
+    """One benchmarked task: wall times and peak memory per repetition, and what the last run reported."""
+
+    times: list[float] = field(default_factory=list)
+    memory: list[float] = field(default_factory=list)
+    iterations: int = 0
+    calls: int = 0
+    status: str = ""
+    stages: list[float] = field(default_factory=list)
+
+    @property
+    def median(self) -> float:
+        return statistics.median(self.times)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("solved", "Solve_Succeeded")
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A finished (or stopped) subprocess: wall time (s), exit code (None when stopped), output, peak RSS (MiB)."""
+
+    wall: float
+    code: int | None
+    stdout: str
+    stderr: str
+    peak_mib: float
+
+
+def run_measured(command: list[str], timeout: float | None = None) -> Finished:
+    """Run ``command``, timing it and reading its peak resident memory from ``os.wait4``.
+
+    With a ``timeout`` the process is polled every 10 ms and killed when it runs out.
+    """
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        start = time.perf_counter()
+        process = subprocess.Popen(command, stdout=out, stderr=err, text=True)
+        stopped = False
+        if timeout is None:
+            _, status, usage = os.wait4(process.pid, 0)
+        else:
+            while True:
+                pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+                if pid:
+                    break
+                if time.perf_counter() - start > timeout:
+                    process.kill()
+                    _, status, usage = os.wait4(process.pid, 0)
+                    stopped = True
+                    break
+                time.sleep(0.01)
+        wall = time.perf_counter() - start
+        process.returncode = os.waitstatus_to_exitcode(status)  # reaped here: Popen must not wait again
+        out.seek(0)
+        err.seek(0)
+        return Finished(wall, None if stopped else process.returncode, out.read(), err.read(), usage.ru_maxrss / MIB)
+
+
+def erosion_solve(scenario: Path, output: Path, timeout: float | None = None) -> tuple[Finished, dict]:
+    """``erosion solve SCENARIO -o OUTPUT`` as a subprocess, and what the file says of it.
+
+    Returns the finished process and a dict with ``status`` (``solved``, ``unverified``, ``failed``,
+    or ``stopped after T s`` when ``timeout`` ran out), ``iterations``, ``calls`` and ``stages_s``
+    (the solve stages' own timings, s).
+    """
+    run = run_measured([str(EROSION), "solve", str(scenario), "-o", str(output), "--overwrite"], timeout)
+    if run.code is None:
+        return run, {"status": f"stopped after {timeout:g} s", "iterations": 0, "calls": 0, "stages_s": float("nan")}
+    if run.code not in (0, 3) or not output.exists():
+        raise RuntimeError(f"erosion solve {scenario} exited with {run.code}:\n{run.stderr[-2000:]}")
+    with h5py.File(output, "r") as f:
+        solver = f["solver"].attrs
+        return run, {"status": str(f.attrs["status"]), "iterations": int(solver["iterations"]),
+                     "calls": int(solver["solves"]), "stages_s": sum(float(solver[k]) for k in STAGES)}
+
+
+def baseline_depths(result: Path, target: Path) -> None:
+    """Write the baseline's depth file: per node t_k, the largest erosion depth of a sphere of the result.
+
+    The depth of an obstacle at t_k is its ``erosion_scale`` times the tube radius r_P(t_k).
+    """
+    with h5py.File(result, "r") as f:
+        radius = f["tube/radius"][()]
+        scales = [float(o.attrs["erosion_scale"]) for o in f["obstacles"].values() if o.attrs["shape"] == "sphere"]
+    np.savetxt(target, max(scales, default=0.0) * radius)
+
+
+def baseline(scenario: Path, depths: Path) -> tuple[Finished, dict]:
+    """``bench/baseline_ipopt.py SCENARIO DEPTHS`` as a subprocess, and its JSON report."""
+    run = run_measured([sys.executable, str(BASELINE), str(scenario), str(depths)])
+    if run.code != 0:
+        raise RuntimeError(f"baseline on {scenario} exited with {run.code}:\n{run.stderr[-2000:]}")
+    return run, json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def record(timed: Timed, run: Finished, report: dict) -> None:
+    """Add one repetition to ``timed``."""
+    timed.times.append(run.wall)
+    timed.memory.append(run.peak_mib)
+    timed.status = report["status"]
+    timed.iterations = report["iterations"]
+    timed.calls = report.get("calls", 1)
+    timed.stages.append(report.get("stages_s", float("nan")))
+
+
+def with_solver(scenario: Path, name: str, folder: Path) -> Path:
+    """A copy of ``scenario`` with ``solver.name: name``."""
+    data = yaml.safe_load(scenario.read_text())
+    data.setdefault("solver", {})["name"] = name
+    target = folder / f"{scenario.stem}_{name}.yaml"
+    target.write_text(yaml.safe_dump(data, sort_keys=False))
+    return target
+
+
+def say(line: str) -> None:
+    """Progress on stderr (the table goes to stdout)."""
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One solve row: the scenario file, the row's label and solver, repetitions, time limit, and whether the
+    baseline script is also run on the row's own scenario."""
+
+    name: str
+    scenario: Path
+    solver: str
+    runs: int
+    timeout: float | None = None
+    own: bool = False
+
+
+def solve_row(case: Case, folder: Path, paper_depths: Path) -> dict:
+    """Interleave ``erosion solve`` on the case with the baseline (and the same-problem script if ``case.own``)."""
+    ours, base, own = Timed(), Timed(), Timed()
+    result = folder / f"{case.name}_{case.solver}.h5"
+    depths = paper_depths if case.name == PAPER else folder / f"{case.name}_depths.txt"
+    for rep in range(case.runs):
+        say(f"{case.name}: erosion solve ({case.solver}), run {rep + 1} of {case.runs}")
+        record(ours, *erosion_solve(case.scenario, result, case.timeout))
+        if rep == 0 and not depths.exists():
+            baseline_depths(result, depths)
+        say(f"{case.name}: baseline, run {rep + 1} of {case.runs}")
+        record(base, *baseline(ROOT / "scenarios" / f"{PAPER}.yaml", paper_depths))
+        if case.own:
+            say(f"{case.name}: the same-problem script, run {rep + 1} of {case.runs}")
+            record(own, *baseline(case.scenario, depths))
+        if not (ours.ok and base.ok):  # a failure is not timed again
+            break
+    return {"scenario": case.name, "solver": case.solver, "ours": ours, "base": base,
+            "own": own if case.own else None, "result": result}
+
+
+def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeout: float,
+               folder: Path) -> tuple[list[dict], dict[int, Timed]]:
+    """The solve rows and the swarm timings the exponent is fitted to."""
+    paper = ROOT / "scenarios" / f"{PAPER}.yaml"
+    paper_depths = folder / f"{PAPER}_depths.txt"
+    cases = [Case(PAPER, paper, "ipopt", runs),
+             Case(PAPER, with_solver(paper, "fatrop", folder), "fatrop", runs, fatrop_timeout),
+             Case("unicycle", ROOT / "scenarios" / "unicycle.yaml", "ipopt", runs, own=True)]
+    cases += [Case("swarm_20", ROOT / "scenarios" / "swarm_20.yaml", "ipopt", swarm_runs) for k in swarms if k == 20]
+    rows = [solve_row(case, folder, paper_depths) for case in cases]
+    swarm_times: dict[int, Timed] = {}
+    for k in swarms:
+        if k == 20:
+            swarm_times[k] = next(r["ours"] for r in rows if r["scenario"] == "swarm_20")
+            continue
+        timed = Timed()
+        for rep in range(swarm_runs):
+            say(f"swarm_{k}: erosion solve, run {rep + 1} of {swarm_runs}")
+            record(timed, *erosion_solve(ROOT / "scenarios" / f"swarm_{k}.yaml", folder / f"swarm_{k}.h5"))
+        swarm_times[k] = timed
+    return rows, swarm_times
+
+
+def validate_rows(paths: int, runs: int, workers: int, solves: list[dict]) -> list[dict]:
+    """The validation rows, on the IPOPT results of the solve rows."""
+    rows = []
+    for name in (PAPER, "unicycle"):
+        source = next(r["result"] for r in solves if r["scenario"] == name and r["solver"] == "ipopt")
+        say(f"{name}: validate {paths} paths against the floor, {runs} run(s)")
+        rows.append(validate_bench.measure(validate_bench.Case(name, paths), runs, workers, source=source,
+                                           generators=("default",)))
+    return rows
+
+
+def goal(value: float, bound: float) -> str:
+    """``value (≤ bound: met)`` or ``NOT met``."""
+    return f"{value:.2f} (≤ {bound:g}: {'met' if value <= bound else 'NOT met'})"
+
+
+def exponent(ks: list[int], times: list[float]) -> float:
+    """Least-squares slope of log time against log k."""
+    return float(np.polyfit(np.log(ks), np.log(times), 1)[0])
+
+
+HEADER = ("scenario", "task", "solver", "iterations", "runs", "time [s]", "baseline [s]", "ratio (goal)",
+          "same-problem script [s]", "paths", "floor [s]", "MC ratio (goal)", "peak memory [MiB]")
+
+
+def memory_cell(mib: float) -> str:
+    """Peak memory against issue #15's 1 GiB."""
+    return f"{mib:.0f} ({'below' if mib < validate_bench.MEMORY_GOAL_MIB else 'ABOVE'} 1 GiB)"
+
+
+def solve_cells(r: dict) -> list[str]:
+    """The cells of one solve row."""
+    ours, base, own = r["ours"], r["base"], r["own"]
+    label = r["scenario"] + (" (joint tube)" if r["scenario"].startswith("swarm") else "")
+    if ours.ok and base.ok:
+        ratio = goal(ours.median / base.median, SOLVE_GOALS[r["scenario"]])
+    else:
+        ratio = "– (" + (ours.status if not ours.ok else "baseline " + base.status) + ")"
+    iterations = f"{ours.iterations} ({ours.calls} call{'s' * (ours.calls != 1)})" if ours.calls else "–"
+    same = "" if own is None else f"{own.median:.2f} ({own.iterations} it.{', ' + own.status if not own.ok else ''})"
+    return [label, "solve", r["solver"], iterations, str(len(ours.times)), f"{ours.median:.2f}",
+            f"{base.median:.2f} ({base.iterations} it.)", ratio, same, "", "", "", memory_cell(max(ours.memory))]
+
+
+def validate_cells(v: dict) -> list[str]:
+    """The cells of one validation row."""
+    name, m = v["case"].name, v["median"]
+    return [name, "validate", v["sampler"], "", str(len(v["per_run"])), f"{m['validate']:.2f}", "", "", "",
+            f"{v['case'].paths:.0e}", f"{m['default']:.2f}", goal(v["ratio_default"], validate_bench.GOALS[name]),
+            memory_cell(v["memory"])]
+
+
+def table(solves: list[dict], validations: list[dict], swarm_times: dict[int, Timed], quick: bool,
+          workers: int) -> list[str]:
+    """The benchmark table and its notes (markdown lines)."""
+    rows = [solve_cells(r) for r in solves] + [validate_cells(v) for v in validations]
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
+    ks = sorted(swarm_times)
+    stages = [statistics.median(swarm_times[k].stages) for k in ks]
+    walls = [swarm_times[k].median for k in ks]
+    lines += [
+        "",
+        f"Swarm solve time against k = {', '.join(map(str, ks))} (joint tube): growth exponent "
+        f"{goal(exponent(ks, stages), EXPONENT_GOAL)} for the solve stages "
+        f"({', '.join(f'{t:.1f}' for t in stages)} s), {exponent(ks, walls):.2f} end to end "
+        f"({', '.join(f'{t:.1f}' for t in walls)} s)" + (" (--quick: without swarm_20)" if quick else "") + ".",
+        "",
+        "Solve: `erosion solve` as a subprocess, YAML to HDF5. Baseline: `bench/baseline_ipopt.py` on the paper's double "
+        "integrator (stage-wise CasADi Opti, RK4, IPOPT; the three spheres inflated by the same tube's erosion at each "
+        "node; no box, workspace, region, between-node clearance, LMI, dense check or file) as a subprocess, "
+        "interleaved run by run with each row; the same-problem script is that script on the row's own scenario. "
+        "Validate: `validate_file` in this process against numpy's default generator drawing the same normals on the "
+        f"same {workers} worker process(es), interleaved; medians. Load average {os.getloadavg()[0]:.1f} at the end "
+        f"on {os.cpu_count()} cores shared with other work; {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}.",
+    ]
+    return lines
+
+
+def parse_table(text: str) -> list[dict[str, str]]:
+    """The rows of a table :func:`table` wrote, as dicts keyed by the header (for checks and the README)."""
+    lines = [line for line in text.splitlines() if line.startswith("|")]
+    if len(lines) < 2:
+        return []
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    return [dict(zip(header, (cell.strip() for cell in line.strip("|").split("|")))) for line in lines[2:]]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark, print the table, and write it to ``--markdown`` if given."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="one repetition, 1e4 paths, no swarm_20, FATROP stopped after 60 s")
+    parser.add_argument("--markdown", type=Path, help="also write the table to this file")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="validation worker processes")
+    args = parser.parse_args(argv)
+    if not EROSION.exists():
+        sys.exit(f"{EROSION} not found: run bench/run.py with the virtual environment's python (make bench)")
+    runs, swarm_runs, validate_runs = (1, 1, 1) if args.quick else (5, 3, 3)
+    paths = 10_000 if args.quick else 100_000
+    swarms = SWARMS[:-1] if args.quick else SWARMS
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
+        validations = validate_rows(paths, validate_runs, args.workers, solves)
+    lines = table(solves, validations, swarm_times, args.quick, args.workers)
+    print("\n".join(lines))
+    if args.markdown is not None:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

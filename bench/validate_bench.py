@@ -136,24 +136,29 @@ def normal_floor(paths: int, steps: int, dim: int, workers: int, chunk_size: int
         return time.perf_counter() - start, cpu
 
 
-def measure(case: Case, runs: int, workers: int) -> dict:
-    """Interleaved floors and validations of one case; medians, ratios and memory."""
+def measure(case: Case, runs: int, workers: int, source: Path | None = None,
+            generators: tuple[str, ...] = ("default", "same")) -> dict:
+    """Interleaved floors and validations of one case; medians, ratios and memory.
+
+    ``source``: the result file to validate (copied first; default: :func:`ensure_result`'s);
+    ``generators``: the floors to measure (``"default"`` and/or ``"same"``, see :func:`normal_floor`).
+    """
     from erosion_cli.results import load_result
     from erosion_cli.validation import ValidationOptions, validate_file
 
-    source = ensure_result(case)
+    source = ensure_result(case) if source is None else source
     stored = load_result(source)
     options = ValidationOptions()
     sim = mc.prepare_simulation(stored.loop, stored.plan, stored.cost, stored.obstacles, stored.workspace,
                                 stored.contraction.metric, stored.tube, options.substeps, stored.rk4_steps)
     steps, dim = sim.steps, sim.noise_dim
-    times: dict[str, list[float]] = {"default": [], "same": [], "validate": [], "simulate": []}
-    cpu: dict[str, list[float]] = {"default": [], "same": [], "validate": []}
+    times: dict[str, list[float]] = {k: [] for k in (*generators, "validate", "simulate")}
+    cpu: dict[str, list[float]] = {k: [] for k in (*generators, "validate")}
     memory, counts = [], []
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / source.name
         for run in range(runs):
-            for generator in ("default", "same"):
+            for generator in generators:
                 wall, used = normal_floor(case.paths, steps, dim, workers, options.chunk_size, generator)
                 times[generator].append(wall)
                 cpu[generator].append(used)
@@ -168,13 +173,13 @@ def measure(case: Case, runs: int, workers: int) -> dict:
             memory.append(outcome.worker_peak_rss_mib)
             counts.append((outcome.collisions.count, outcome.tube_exits.count))
     median = {k: statistics.median(v) for k, v in times.items()}
-    cpu_ratio = {k: statistics.median(v / f for v, f in zip(cpu["validate"], cpu[k])) for k in ("default", "same")}
+    cpu_ratio = {k: statistics.median(v / f for v, f in zip(cpu["validate"], cpu[k])) for k in generators}
     parent, child = mc.peak_rss_mib(), max(memory)
     return {
         "case": case, "sampler": sim.sampler, "variates": case.paths * steps * dim, "median": median,
-        "ratio_default": median["validate"] / median["default"], "ratio_same": median["validate"] / median["same"],
+        **{f"ratio_{k}": median["validate"] / median[k] for k in generators},
         "cpu_ratio": cpu_ratio, "cpu_validate": statistics.median(cpu["validate"]),
-        "per_run": [v / f for v, f in zip(times["validate"], times["default"])],
+        "per_run": [v / f for v, f in zip(times["validate"], times[generators[0]])],
         "memory": parent + (workers * child if workers > 1 else 0.0), "counts": counts,
     }
 

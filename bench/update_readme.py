@@ -1,0 +1,77 @@
+"""Copy the benchmark table into README.md's performance section (``make bench-readme``).
+
+The table is the file ``bench/run.py --markdown FILE`` wrote (``make bench``
+writes ``results/bench.md``); it replaces whatever stands between the lines
+``<!-- bench:start -->`` and ``<!-- bench:end -->`` of README.md, so that the
+README's numbers are the table's. A file whose first table does not have
+``bench/run.py``'s header is refused.
+
+Run: ``python bench/update_readme.py [TABLE] [--readme README]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run import HEADER, parse_table  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+
+
+def replace_block(readme: str, table: str) -> str:
+    """``readme`` with the text between its bench markers replaced by ``table``.
+
+    Raises
+    ------
+    ValueError
+        When the markers are missing, repeated or out of order.
+    """
+    lines = readme.splitlines(keepends=True)
+    starts = [i for i, line in enumerate(lines) if line.strip() == START]
+    ends = [i for i, line in enumerate(lines) if line.strip() == END]
+    if len(starts) != 1 or len(ends) != 1 or starts[0] > ends[0]:
+        raise ValueError(f"expected one line {START!r} followed by one line {END!r}, found {len(starts)} "
+                         f"and {len(ends)}" + (" in the wrong order" if starts and ends and starts[0] > ends[0] else ""))
+    body = table if table.endswith("\n") else table + "\n"
+    return "".join(lines[:starts[0] + 1]) + body + "".join(lines[ends[0]:])
+
+
+def check_table(table: str) -> None:
+    """Raise ValueError unless ``table`` holds a benchmark table with ``bench/run.py``'s header and rows."""
+    rows = parse_table(table)
+    if not rows or tuple(rows[0]) != HEADER:
+        raise ValueError(f"expected a markdown table with the header {' | '.join(HEADER)} and at least one row")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Replace README.md's bench block by the table file's text."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("table", type=Path, nargs="?", default=ROOT / "results" / "bench.md")
+    parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    args = parser.parse_args(argv)
+    if not args.table.exists():
+        print(f"{args.table}: no benchmark table; run `make bench` (bench/run.py --markdown {args.table}) first",
+              file=sys.stderr)
+        sys.exit(2)
+    table = args.table.read_text(encoding="utf-8")
+    try:
+        check_table(table)
+    except ValueError as exc:
+        print(f"{args.table}: {exc}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        text = replace_block(args.readme.read_text(encoding="utf-8"), table)
+    except ValueError as exc:
+        print(f"{args.readme}: {exc}", file=sys.stderr)
+        sys.exit(2)
+    args.readme.write_text(text, encoding="utf-8")
+    print(f"{args.readme}: performance section replaced by {args.table}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,105 @@
+"""The benchmark table of ``bench/run.py`` and the README updater (no timing: fixed numbers in, text out)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+sys.path.insert(0, str(BENCH))
+
+import run  # noqa: E402
+import update_readme  # noqa: E402
+import validate_bench  # noqa: E402
+
+
+def timed(times, status="solved", iterations=20, calls=1, stages=None, memory=300.0) -> run.Timed:
+    return run.Timed(times=list(times), memory=[memory] * len(times), iterations=iterations, calls=calls,
+                     status=status, stages=list(stages if stages is not None else times))
+
+
+def example_table() -> list[str]:
+    solves = [
+        {"scenario": "double_integrator_3d", "solver": "ipopt", "ours": timed([2.0, 1.0, 3.0], calls=2),
+         "base": timed([4.0, 5.0, 6.0], status="Solve_Succeeded", iterations=28), "own": None},
+        {"scenario": "double_integrator_3d", "solver": "fatrop",
+         "ours": timed([60.5], status="stopped after 60 s", iterations=0, calls=0),
+         "base": timed([5.0], status="Solve_Succeeded"), "own": None},
+        {"scenario": "unicycle", "solver": "ipopt", "ours": timed([6.0, 6.0, 6.0]),
+         "base": timed([4.0, 4.0, 4.0], status="Solve_Succeeded"), "own": timed([2.5, 2.0, 3.0], iterations=31)},
+    ]
+    validations = [{"case": validate_bench.Case("double_integrator_3d", 100_000), "sampler": "exact OU",
+                    "median": {"validate": 36.0, "default": 30.0}, "ratio_default": 1.2, "per_run": [1.2, 1.1, 1.3],
+                    "memory": 1500.0}]
+    ks = (2, 5, 10)
+    swarms = {k: timed([1.0 + k ** 1.5], stages=[0.5 * k ** 1.5]) for k in ks}
+    return run.table(solves, validations, swarms, quick=True, workers=2)
+
+
+def test_the_table_parses_back_with_its_header_and_ratios_of_medians():
+    rows = run.parse_table("\n".join(example_table()))
+    assert [tuple(r) for r in rows] == [run.HEADER] * 4
+    di, fatrop, uni, validation = rows
+    assert (di["time [s]"], di["baseline [s]"], di["iterations"]) == ("2.00", "5.00 (28 it.)", "20 (2 calls)")
+    assert di["ratio (goal)"] == "0.40 (≤ 0.5: met)"  # median 2 over median 5
+    assert uni["ratio (goal)"] == "1.50 (≤ 1: NOT met)"
+    assert uni["same-problem script [s]"] == "2.50 (31 it.)"
+    assert fatrop["ratio (goal)"] == "– (stopped after 60 s)" and fatrop["iterations"] == "–"
+    assert validation["MC ratio (goal)"] == "1.20 (≤ 1.2: met)"
+    assert validation["peak memory [MiB]"] == "1500 (ABOVE 1 GiB)" and di["peak memory [MiB]"] == "300 (below 1 GiB)"
+
+
+def test_the_swarm_exponent_is_the_power_law_slope():
+    notes = [line for line in example_table() if line.startswith("Swarm")]
+    assert "growth exponent 1.50 (≤ 1.3: NOT met) for the solve stages" in notes[0]
+    assert run.exponent([1, 2, 4, 8], list(3.0 * np.array([1, 2, 4, 8]) ** 0.7)) == pytest.approx(0.7)
+
+
+def test_a_text_without_a_table_parses_to_no_rows():
+    assert run.parse_table("no table here\n") == []
+
+
+README = "# title\n\n## Performance\n\ntext\n\n<!-- bench:start -->\nold table\n<!-- bench:end -->\n\n## Next\n"
+
+
+def test_the_readme_block_is_replaced_and_the_rest_kept():
+    table = "\n".join(example_table()) + "\n"
+    once = update_readme.replace_block(README, table)
+    assert once == README.replace("old table\n", table)
+    assert update_readme.replace_block(once, table) == once
+
+
+@pytest.mark.parametrize("readme", ["no markers\n", README + "<!-- bench:start -->\n",
+                                    "<!-- bench:end -->\n<!-- bench:start -->\n"])
+def test_missing_repeated_or_swapped_markers_are_refused(readme):
+    with pytest.raises(ValueError, match="bench:start"):
+        update_readme.replace_block(readme, "| a |\n")
+
+
+def test_the_updater_refuses_a_file_that_is_not_the_benchmark_table(tmp_path, capsys):
+    readme, table = tmp_path / "README.md", tmp_path / "bench.md"
+    readme.write_text(README)
+    table.write_text("| a | b |\n|---|---|\n| 1 | 2 |\n")
+    with pytest.raises(SystemExit) as exit_info:
+        update_readme.main([str(table), "--readme", str(readme)])
+    assert exit_info.value.code == 2 and "bench.md" in capsys.readouterr().err
+    assert readme.read_text() == README
+    table.write_text("\n".join(example_table()) + "\n")
+    update_readme.main([str(table), "--readme", str(readme)])
+    assert readme.read_text() == README.replace("old table\n", table.read_text())
+
+
+def test_the_repository_readme_has_one_bench_block():
+    text = (BENCH.parent / "README.md").read_text(encoding="utf-8")
+    assert update_readme.replace_block(text, "x\n").count("x\n<!-- bench:end -->") == 1
+
+
+def test_run_measured_reads_the_child_peak_memory_and_stops_at_the_timeout():
+    grow = run.run_measured([sys.executable, "-c", "import numpy; a = numpy.ones(40_000_000); print(a.sum())"])
+    assert grow.code == 0 and grow.stdout.strip() == "40000000.0"
+    assert grow.peak_mib >= 40e6 * 8 / 2 ** 20  # the 305 MiB array was resident
+    stopped = run.run_measured([sys.executable, "-c", "import time; time.sleep(60)"], timeout=0.5)
+    assert stopped.code is None
