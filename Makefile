@@ -29,11 +29,12 @@ test: $(STAMP)
 # One table of solve and validate times against the baseline and the random-number floor (issue 15);
 # `make bench BENCH_FLAGS=--quick` for a short run; `make bench-readme` copies the table into README.md.
 BENCH_FLAGS ?=
+BENCH_TABLE := results/bench.md
 bench: $(STAMP)
-	$(BIN)/python bench/run.py --markdown $(RESULTS)/bench.md $(BENCH_FLAGS)
+	$(BIN)/python bench/run.py --markdown $(BENCH_TABLE) $(BENCH_FLAGS)
 
 bench-readme: $(STAMP)
-	$(BIN)/python bench/update_readme.py $(RESULTS)/bench.md
+	$(BIN)/python bench/update_readme.py $(BENCH_TABLE)
 
 reproduce: $(STAMP)
 	$(BIN)/python bench/reproduce.py
