@@ -68,7 +68,7 @@ def clearance_series(r: Result) -> ClearanceSeries:
     does, exact at the grid points for a linear closed loop and ``rk4_steps`` RK4 steps
     per grid step otherwise, so ``min(slack)`` reproduces ``/solver`` ``dense_min_clearance``.
     """
-    sets = list(r.obstacles) + ([r.workspace] if r.workspace is not None else [])
+    sets = r.sets
     h = float(r.plan.t[1] - r.plan.t[0])
     substeps = r.dense.substeps
     plan = (r.plan.x[0], r.plan.u, r.plan.x_ref, h)
@@ -77,9 +77,8 @@ def clearance_series(r: Result) -> ClearanceSeries:
     else:
         x = replay_closed_loop(r.loop, *plan, substeps * r.rk4_steps)[::r.rk4_steps]
     t = np.linspace(r.plan.t[0], r.plan.t[-1], x.shape[0])
-    radius = np.asarray(r.tube(t), float)
     distance = np.array([s.distance(x[:, list(s.axes)].T) for s in sets]).reshape(len(sets), t.size)
-    depth = np.array([r.scales[s.name] * radius for s in sets]).reshape(len(sets), t.size)
+    depth = np.array([r.depth(s.name, t) for s in sets]).reshape(len(sets), t.size)
     return ClearanceSeries(t, x, tuple(s.name for s in sets), tuple(s.shape for s in sets),
                            tuple(tuple(s.axes) for s in sets), distance, depth, substeps)
 

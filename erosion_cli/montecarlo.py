@@ -56,11 +56,12 @@ import numpy as np
 
 from .bridge import BridgeSet, bridge_sets, tube_crossing
 from .cost import CostModel
-from .geometry import Obstacle, Workspace
+from .geometry import Obstacle, Workspace, every_set
 from .integrate import replay_closed_loop
 from .models import CasadiOps, ClosedLoop, NumpyOps, make_closed_loop
 
 if TYPE_CHECKING:  # worker processes only simulate: they need neither the OCP nor scipy
+    from .agents import AgentTubes
     from .ocp import Plan
 
 EXACT_OU = "exact-ou"
@@ -227,6 +228,22 @@ def metric_coordinates(P: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.nda
     return V.T @ Theta, Theta_inv @ V, lam
 
 
+def agent_metric_coordinates(P: np.ndarray, W: np.ndarray,
+                             states: tuple[tuple[int, ...], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`metric_coordinates` agent by agent, for a metric P (n, n) block-diagonal over the agents' states.
+
+    Agent a's coordinates ``y[states_a] = T_a e_a`` come from its own block, so
+    ``‖y[states_a]‖² = ‖e_a‖²_{P_a}`` (one rotation over all agents could mix
+    agents whose cost weights coincide).
+    """
+    n = P.shape[0]
+    T, T_inv, lam = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
+    for members in states:
+        ix = np.ix_(members, members)
+        T[ix], T_inv[ix], lam[list(members)] = metric_coordinates(P[ix], W[list(members)])
+    return T, T_inv, lam
+
+
 # --------------------------------------------------------------------- the problem
 @dataclass(frozen=True)
 class Simulation:
@@ -265,12 +282,13 @@ class Simulation:
         Trapezoid integral of ``ℓ`` along the deterministic path.
     terminal_nominal : float
         ``Φ(x_T)`` of the deterministic path.
-    radius2 : ndarray, shape (M,)
-        Squared tube radius ``r_P(t)²``.
-    threshold : ndarray, shape (M,)
+    radius2 : ndarray, shape (M,), or (M, k) per agent
+        Squared tube radius ``r_P(t)²``; per agent (``agent_rows``), each ``r_a(t)²``.
+    threshold : ndarray, shape (M,), or (M, k) per agent
         Screening threshold on ``‖e‖_P²``: a path is checked exactly on a block
         of steps when ``‖e‖_P²`` reaches the smallest threshold of the block
         there (below it the path is inside the tube and no obstacle is reachable).
+        Per agent: the same on each agent's ``‖e_a‖²_{P_a}``, checked when any agent reaches its own.
     obstacles : list of Sphere or Box
     workspace : Workspace or None
     cost : CostModel
@@ -295,6 +313,9 @@ class Simulation:
     applied_low, applied_high : ndarray, shape (M, p) or None
         Range allowed to that deviation at each grid time, for the inputs of
         both intervals that meet there (affine mode).
+    agent_rows : ndarray, shape (k, n) or None
+        Per-agent tubes (``tube.split: agents``): row a is 1 on the coordinates of y that hold
+        agent a's ``Θ_a e_a`` (so ``‖e_a‖²_{P_a}`` is the sum of their squares); None for one joint tube.
     """
 
     sampler: str
@@ -330,6 +351,7 @@ class Simulation:
     applied_gain: np.ndarray | None
     applied_low: np.ndarray | None
     applied_high: np.ndarray | None
+    agent_rows: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -387,6 +409,7 @@ def prepare_simulation(
     rk4_steps: int = 1,
     sampler: str | None = None,
     applied_limits: tuple[np.ndarray, np.ndarray] | None = None,
+    agents: AgentTubes | None = None,
 ) -> Simulation:
     """Precompute the fine grid, the sampler's matrices and the check thresholds.
 
@@ -401,8 +424,8 @@ def prepare_simulation(
     workspace : Workspace or None
     metric : ndarray, shape (n, n)
         The tube's metric P.
-    radius : callable
-        ``r_P(t)`` for an array of times.
+    radius : callable or None
+        ``r_P(t)`` for an array of times; None with ``agents``.
     substeps : int
         K ≥ 1 fine steps per control interval.
     rk4_steps : int
@@ -413,6 +436,9 @@ def prepare_simulation(
         Lower and upper limits (p,) of the applied input ``w = law(X, u, x_ref)``
         that every path must respect at all times (±inf where unbounded); None
         for none.
+    agents : AgentTubes or None
+        Per-agent tubes: a path leaves the tube when any agent leaves its own, ``metric`` is
+        block-diagonal over the agents (``AgentTubes.metric``) and ``radius`` is not used.
 
     Raises
     ------
@@ -425,28 +451,46 @@ def prepare_simulation(
     x_fine = fine_nominal(loop, plan, K, rk4_steps)
     t = plan.t[0] + h * np.arange(N * K + 1)
     t[-1] = plan.t[-1]
-    c = _cost_terms(cost, plan, x_fine, t, K, metric)
+    c = _cost_terms(cost, plan, x_fine, t, K, metric, agents)
     T, T_inv = c["T"], c["T_inv"]
-    r = np.asarray(radius(t), dtype=float)
     tube_noise = (T @ loop.noise) @ (T @ loop.noise).T
-    bridge = bridge_sets(list(obstacles), workspace, loop.noise)
+    sets = every_set(obstacles, workspace)
+    bridge = bridge_sets(sets, loop.noise)
     applied = _applied_checks(loop, x_fine, plan, K, T_inv, applied_limits)
-    sets = list(obstacles) + ([workspace] if workspace is not None else [])
-    threshold = _screen_threshold(x_fine, r, h, tube_noise, metric, sets, bridge, applied)
-    F = noise_step = None
-    if sampler == EXACT_OU:
-        Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
-        F = np.hstack([T @ Phi @ T_inv, psd_factor(T @ Q @ T.T)])
+    if agents is None:
+        r = np.asarray(radius(t), dtype=float)
+        radius2, agent_rows = r * r, None
+        threshold = _screen_threshold(x_fine, r, h, tube_noise, metric, sets, bridge, applied)
     else:
-        noise_step = math.sqrt(h) * loop.noise
+        radius2, threshold = _agent_screen(agents, t, x_fine, h, tube_noise, sets, bridge, applied)
+        agent_rows = _agent_rows(agents, loop.n)
+    F, noise_step = _sampler_step(loop, sampler, h, T, T_inv)
     loop_spec = (loop.model, loop.feedback, loop.state_names, loop.input_names, loop.noise, loop.parameters)
     return Simulation(
         sampler=sampler, h=h, substeps=K, t=t, x_fine=x_fine, **c,
-        radius2=r * r, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
+        radius2=radius2, threshold=threshold, obstacles=list(obstacles), workspace=workspace, cost=cost,
         F=F, noise_step=noise_step, loop_spec=loop_spec,
         u=np.asarray(plan.u, float), x_ref=np.asarray(plan.x_ref, float),
-        bridge=bridge, tube_noise=tube_noise, **applied,
+        bridge=bridge, tube_noise=tube_noise, **applied, agent_rows=agent_rows,
     )
+
+
+def _agent_rows(agents: AgentTubes, n: int) -> np.ndarray:
+    """Indicator (k, n) of each agent's states."""
+    rows = np.zeros((agents.k, n))
+    for a, members in enumerate(agents.states):
+        rows[a, list(members)] = 1.0
+    return rows
+
+
+def _sampler_step(loop: ClosedLoop, sampler: str, h: float, T: np.ndarray, T_inv: np.ndarray
+                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(F, None)`` for the exact sampler (``[T Φ T⁻¹, factor of T Q Tᵀ]`` over one step of ``h`` s, in the
+    whitened coordinates ``T``), or ``(None, sqrt(h) g)`` for Euler–Maruyama."""
+    if sampler == EXACT_OU:
+        Phi, Q = ou_transition(loop.A_cl, loop.noise, h)
+        return np.hstack([T @ Phi @ T_inv, psd_factor(T @ Q @ T.T)]), None
+    return None, math.sqrt(h) * loop.noise
 
 
 def _chosen_sampler(loop: ClosedLoop, sampler: str | None, substeps: int) -> str:
@@ -468,11 +512,12 @@ def _chosen_sampler(loop: ClosedLoop, sampler: str | None, substeps: int) -> str
 
 
 def _cost_terms(cost: CostModel, plan: Plan, x_fine: np.ndarray, t: np.ndarray, K: int,
-                metric: np.ndarray) -> dict:
+                metric: np.ndarray, agents: AgentTubes | None = None) -> dict:
     """The running cost's expansion about the nominal path on the fine grid, in the metric's coordinates.
 
     Interval ``k(i) = min(i // K, N − 1)`` acts at grid point i (the "right" input); where the
     input switches (the nodes), the interval ending there ("left") gets half a step of its own.
+    With per-agent tubes the coordinates are taken agent by agent (:func:`agent_metric_coordinates`).
 
     Returns
     -------
@@ -484,7 +529,10 @@ def _cost_terms(cost: CostModel, plan: Plan, x_fine: np.ndarray, t: np.ndarray, 
     h = float(t[1] - t[0])
     k_right = np.minimum(np.arange(M) // K, N - 1)
     l_right, a_right, W = cost_expansion(cost, x_fine, plan.u[k_right], plan.x_ref[k_right], t)
-    T, T_inv, lam = metric_coordinates(metric, W)
+    if agents is None:
+        T, T_inv, lam = metric_coordinates(metric, W)
+    else:
+        T, T_inv, lam = agent_metric_coordinates(metric, W, agents.states)
     weights = np.full(M, h)
     weights[[0, -1]] = 0.5 * h
     boundary = np.arange(1, N) * K
@@ -522,6 +570,42 @@ def _screen_threshold(x_fine: np.ndarray, r: np.ndarray, h: float, tube_noise: n
         for i in range(room.shape[1]):
             threshold = np.minimum(threshold, _squared_margin(room[:, i], 0.0, scale[i]))
     return threshold
+
+
+def _agent_screen(agents: AgentTubes, t: np.ndarray, x_fine: np.ndarray, h: float, tube_noise: np.ndarray,
+                  sets: list, bridge: list[BridgeSet], applied: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Squared per-agent radii and screening thresholds, both (M, k), for per-agent tubes.
+
+    A path is checked exactly on a block once some agent's ``q_a = ‖e_a‖²_{P_a}``
+    reaches its threshold. Below every threshold each agent is inside its tube
+    (with the crossing margin), and no set is reachable: a set with per-agent
+    scales ``s_a`` (the extent of agent a's unit P_a-ball in its coordinates C)
+    moves by ``‖C e‖ ≤ Σ_a s_a sqrt(q_a)``, which stays below its clearance when
+    every agent it reads has ``sqrt(q_a) < (clearance − margin)/Σ_b s_b``; the
+    same for an applied input, ``|Δw_i| ≤ Σ_a ‖(K_e T⁻¹)_{i,a}‖ sqrt(q_a)``.
+    """
+    tube_margin = BRIDGE_SIGMAS * math.sqrt(h * max(float(np.linalg.eigvalsh(tube_noise).max()), 0.0))
+    r = agents.radius(t).T  # (M, k)
+    step_r = np.abs(np.diff(r, axis=0)).max(axis=0, initial=0.0)  # (k,)
+    threshold = np.column_stack([_squared_margin(r[:, a], tube_margin + 0.5 * float(step_r[a]), 1.0)
+                                 for a in range(agents.k)])
+    for o, b_set in zip(sets, bridge):
+        clearance = np.maximum(o.distance(x_fine[:, list(o.axes)].T), 0.0)
+        step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
+        margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
+        scales = agents.extents(b_set.C)
+        limit = _squared_margin(clearance, margin, float(scales.sum()))
+        for a in np.flatnonzero(scales):
+            threshold[:, a] = np.minimum(threshold[:, a], limit)
+    if applied["applied_mode"] == APPLIED_AFFINE:
+        room = np.minimum(-applied["applied_low"], applied["applied_high"])  # (M, p)
+        gain = applied["applied_gain"]
+        for i in range(room.shape[1]):
+            parts = np.array([np.linalg.norm(gain[i, list(members)]) for members in agents.states])
+            limit = _squared_margin(room[:, i], 0.0, float(parts.sum()))
+            for a in np.flatnonzero(parts):
+                threshold[:, a] = np.minimum(threshold[:, a], limit)
+    return r * r, threshold
 
 
 def _squared_margin(room: np.ndarray, margin: float, scale: float) -> np.ndarray:
@@ -686,9 +770,12 @@ class _Accumulator:
         self.sim = sim
         B, n = BLOCK_STEPS, sim.n
         self.G = np.vstack([np.ones(n), sim.lam])  # rows: ‖y‖², Σ λ y²
+        if sim.agent_rows is not None:  # and ‖e_a‖²_{P_a} of every agent
+            self.G = np.vstack([self.G, sim.agent_rows])
         self.squares = np.empty((B, n, paths))
-        self.forms = np.empty((B, 2, paths))
-        self.q_last = np.zeros(paths)  # ‖y‖² at the node before the block (y = 0 at t = 0)
+        self.forms = np.empty((B, self.G.shape[0], paths))
+        # ‖y‖² (one joint tube) or every ‖e_a‖²_{P_a} (k, paths) at the node before the block (y = 0 at t = 0)
+        self.q_last = np.zeros(paths) if sim.agent_rows is None else np.zeros((sim.agent_rows.shape[0], paths))
         self.sum_d = np.zeros(sim.t.size)
         self.sum_d2 = np.zeros(sim.t.size)
         self.cost = np.zeros(paths)
@@ -716,12 +803,9 @@ class _Accumulator:
         """In an obstacle or outside the workspace, (B, k) for states X (B, n, k)."""
         B, _, k = X.shape
         hit = np.zeros((B, k), dtype=bool)
-        sets = [(o.axes, o.distance) for o in self.sim.obstacles]
-        if self.sim.workspace is not None:
-            sets.append((self.sim.workspace.axes, self.sim.workspace.distance))
-        for axes, distance in sets:
-            z = X[:, list(axes), :].transpose(1, 0, 2).reshape(len(axes), B * k)
-            hit |= (distance(z) < 0.0).reshape(B, k)
+        for o in every_set(self.sim.obstacles, self.sim.workspace):
+            z = X[:, list(o.axes), :].transpose(1, 0, 2).reshape(len(o.axes), B * k)
+            hit |= (o.distance(z) < 0.0).reshape(B, k)
         return hit
 
     def _check_law(self, first: int, X: np.ndarray, cols: np.ndarray | slice = slice(None)) -> None:
@@ -756,8 +840,13 @@ class _Accumulator:
         S = np.square(Y[1:], out=self.squares[:nb])
         forms = np.matmul(self.G, S, out=self.forms[:nb])
         q, d = forms[:, 0], forms[:, 1]
-        reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
-        flagged = np.flatnonzero(reach >= sim.threshold[i0:i0 + nb + 1].min())
+        if sim.agent_rows is not None:  # per-agent tubes: each agent against its own threshold
+            q = forms[:, 2:]  # (nb, k, paths)
+            reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
+            flagged = np.flatnonzero((reach >= sim.threshold[i0:i0 + nb + 1].min(axis=0)[:, None]).any(axis=0))
+        else:
+            reach = np.maximum(q.max(axis=0), self.q_last, out=self.q_last)
+            flagged = np.flatnonzero(reach >= sim.threshold[i0:i0 + nb + 1].min())
         self.q_last[:] = q[nb - 1]
         if flagged.size:
             self._exact(i0, nb, Y, q, flagged, X)
@@ -783,7 +872,8 @@ class _Accumulator:
         """Exact tube, obstacle and applied-input checks of paths ``cols`` on a block, and the crossing estimate."""
         sim, nodes = self.sim, slice(i0 + 1, i0 + nb + 1)
         self.screened += cols.size
-        self.exited[cols] |= (q[:, cols] > sim.radius2[nodes, None]).any(axis=0)
+        # q (nb, paths) against r² (nb,), or per agent (nb, k, paths) against (nb, k): any node, any agent.
+        self.exited[cols] |= (q[..., cols] > sim.radius2[nodes][..., None]).reshape(-1, cols.size).any(axis=0)
         Xc = X[:, :, cols] if X is not None else self._states(i0, Y, cols)
         hit = self._hits(Xc[1:])
         new = hit.any(axis=0) & ~self.collided[cols]
@@ -813,7 +903,14 @@ class _Accumulator:
             p += b_set.crossing(X0, X1, sim.h)
         r = np.sqrt(sim.radius2[i0:i0 + nb + 1])
         Y0, Y1 = ends(Y)
-        pt = tube_crossing(Y0, Y1, np.repeat(r[:-1], k), np.repeat(r[1:], k), sim.tube_noise, sim.h)
+        if sim.agent_rows is None:
+            pt = tube_crossing(Y0, Y1, np.repeat(r[:-1], k), np.repeat(r[1:], k), sim.tube_noise, sim.h)
+        else:  # any agent's tube, combined by Boole within a step like the sets
+            pt = np.zeros(nb * k)
+            for a, row in enumerate(sim.agent_rows):
+                m = np.flatnonzero(row)
+                pt += tube_crossing(Y0[m], Y1[m], np.repeat(r[:-1, a], k), np.repeat(r[1:, a], k),
+                                    sim.tube_noise[np.ix_(m, m)], sim.h)
         with np.errstate(divide="ignore"):  # p = 1: log 0 = −inf, the path is missed for sure
             self.collision_clear[cols] += np.log1p(-np.minimum(p, 1.0)).reshape(nb, k).sum(axis=0)
             self.tube_clear[cols] += np.log1p(-np.minimum(pt, 1.0)).reshape(nb, k).sum(axis=0)

@@ -44,7 +44,7 @@ def _number_as_text(value: object) -> object:
 
 
 #: The text of an arithmetic expression (see :mod:`erosion_cli.expressions`); a number is accepted.
-ExpressionText = Annotated[str, BeforeValidator(_number_as_text)]
+ExpressionText = Annotated[str, BeforeValidator(_number_as_text, json_schema_input_type=Union[str, float])]
 
 
 class Strict(BaseModel):
@@ -350,12 +350,15 @@ class TubeSpec(Strict):
 
     ``epsilon`` and ``window`` may be ``auto``: the values minimising the radius
     at T (any fixed values give a valid bound, so the best ones do too).
+    ``split: agents`` gives every agent of ``separation.agents`` its own tube at
+    level δ/k (docs/theory.md §12); ``none`` (default) one joint tube.
     """
 
     delta: UnitInterval
     epsilon: UnitInterval | Literal["auto"]
     window: PositiveFloat | Literal["auto"] = 0.01
     rate: RateSpec
+    split: Literal["none", "agents"] = "none"
 
 
 class SolverSpec(Strict):
@@ -433,6 +436,38 @@ class Scenario(Strict):
         if duplicates:
             raise ValueError(f"obstacle names must be unique, repeated: {duplicates}")
         return obstacles
+
+
+# ---------------------------------------------------------------------- JSON Schema
+#: The dialect of :func:`json_schema` (pydantic writes JSON Schema 2020-12).
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
+def json_schema() -> dict:
+    """The JSON Schema of the scenario format, from the pydantic models, for editors and other tools.
+
+    It checks the structure: sections, keys (unknown ones are errors), types,
+    choices and ranges. The checks that need the model (lengths of ``start``,
+    shapes of ``K`` and ``A``, expressions that parse, a start outside the
+    obstacles) are made by ``erosion check`` only.
+
+    Returns
+    -------
+    dict
+        A JSON Schema (draft 2020-12) with ``title`` and ``description``.
+    """
+    schema = Scenario.model_json_schema()
+    schema.pop("title", None)
+    schema.pop("description", None)
+    return {
+        "$schema": SCHEMA_DIALECT,
+        "title": "erosion scenario",
+        "description": "A scenario file of erosion (trajectory optimisation under trajectory-level chance "
+                       "constraints by set erosion): model, feedback, noise, start, goal, horizon, inputs, cost, "
+                       "obstacles, workspace, tube and solver. Units: seconds for times, the states' own units "
+                       "elsewhere. This schema checks the structure; `erosion check FILE` checks the rest.",
+        **schema,
+    }
 
 
 # ------------------------------------------------------------------------- loading
@@ -839,6 +874,28 @@ def _tube_problems(s: Scenario, n: int, p: int) -> Problems:
     if isinstance(rate, LmiRate) and isinstance(s.model, UnicycleModel):
         out.append((("tube", "rate", "method"),
                     "lmi needs a linear closed loop; use 'interval', 'sampled' or 'declared' for the unicycle"))
+    return out + _split_problems(s)
+
+
+def _split_problems(s: Scenario) -> Problems:
+    """``tube.split: agents``: a separation section naming the agents, an LMI rate, a given gain.
+
+    Whether the closed loop splits into one block per agent is checked when the
+    tube is designed (:mod:`erosion_cli.agents`).
+    """
+    if s.tube.split != "agents":
+        return []
+    loc = ("tube", "split")
+    out: Problems = []
+    if s.separation is None:
+        out.append((loc, "agents needs a separation section: separation.agents names each agent's position "
+                         "coordinates, and every agent gets its own tube"))
+    if not isinstance(s.tube.rate, LmiRate):
+        out.append((loc, f"agents needs tube.rate.method: lmi (a linear closed loop whose LMI splits into one "
+                         f"block per agent), found {s.tube.rate.method!r}"))
+    if isinstance(s.feedback, SynthesizeFeedback):
+        out.append((loc, "agents cannot be combined with feedback: synthesize yet (the gain is designed for one "
+                         "joint tube); give the gain (feedback: linear or pd)"))
     return out
 
 

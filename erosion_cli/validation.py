@@ -14,7 +14,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -29,6 +29,7 @@ from .cost import CostModel
 from .errors import InputError, OutputExists
 from .models import ClosedLoop
 from .results import Result, load_result, update_file, write_validation_group
+from .tube import sigma_in_metric
 from .validation_data import Validation
 
 #: Paths per chunk: the unit of seeding and of work handed to a worker.
@@ -195,11 +196,11 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
         why = stored.status_reason or "the optimisation did not converge"
         raise InputError(where, f"has status {stored.status!r} ({why}), so the stored plan carries no "
                                     "guarantee; pass --force to validate it anyway")
-    delta = stored.tube.delta
+    delta = stored.delta
     paths, note = choose_paths(delta, options.paths, options.max_paths)
     sim = mc.prepare_simulation(stored.loop, stored.plan, stored.cost, stored.obstacles, stored.workspace,
                                 stored.contraction.metric, stored.tube, options.substeps, stored.rk4_steps,
-                                applied_limits=stored.inputs.applied_limits())
+                                applied_limits=stored.inputs.applied_limits(), agents=stored.agents)
     samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
     chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
     if scheduler is None:
@@ -213,7 +214,7 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
             workers = cluster.worker_count(client)
             start = time.perf_counter()
             with progress_bar(paths, progress) as advance:
-                total = cluster.run_chunks(client, sim, chunks, advance)
+                total = cluster.run_on_cluster(client, sim, chunks, advance)
             wall = time.perf_counter() - start
     return summarise(stored, sim, total, options, paths, note, workers, wall)
 
@@ -225,11 +226,14 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
     ``wall`` is the simulation's wall time (seconds), without starting or
     connecting to a cluster.
     """
-    delta = stored.tube.delta
+    delta = stored.delta
     N = total.paths
     mean_d = total.sum_d / N
     var_d = np.maximum(total.sum_d2 - N * mean_d * mean_d, 0.0) / max(N - 1, 1)
-    bound, c = cost_gap_bound(stored.loop, stored.cost, stored.contraction.metric, stored.tube.sigma,
+    # The bound needs σ_P of the metric it is stated in: the tube's, or for per-agent tubes that of the
+    # block-diagonal metric of the agents' metrics.
+    sigma = stored.tube.sigma if stored.agents is None else sigma_in_metric(stored.loop.noise, stored.contraction.metric)
+    bound, c = cost_gap_bound(stored.loop, stored.cost, stored.contraction.metric, sigma,
                               float(stored.plan.t[-1] - stored.plan.t[0]))
     e_mean = total.terminal_sum / N
     e_cov = (total.terminal_outer - N * np.outer(e_mean, e_mean)) / max(N - 1, 1)
@@ -254,7 +258,7 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
                  else stats.BinomialSummary.of(total.applied_violations, N, delta)),
         applied_lower=sim.applied_lower, applied_upper=sim.applied_upper,
         collision_bridge=total.collision_bridge, tube_exit_bridge=total.tube_exit_bridge,
-        worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall,
+        worker_peak_rss_mib=total.peak_rss_mib, wall_time_s=wall, agents=stored.agents.k if stored.agents else 0,
     )
 
 
@@ -281,8 +285,10 @@ def existing_validation(path: str | Path) -> str | None:
 
 
 def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
-                  progress: bool = False) -> Validation:
+                  progress: bool = False, command_line: str = "python api") -> Validation:
     """Run the validation and write ``/validation`` into the result file.
+
+    ``command_line`` is stored with it (``/validation.command_line``).
 
     Raises
     ------
@@ -294,7 +300,7 @@ def validate_file(path: str | Path, options: ValidationOptions = ValidationOptio
     if held is not None and not options.overwrite:
         raise OutputExists(f"{path}: already holds a validation (/validation, {held}); "
                            "pass --overwrite to replace it")
-    outcome = run_validation(path, options, progress)
+    outcome = replace(run_validation(path, options, progress), command_line=command_line)
     write_validation(path, outcome)
     return outcome
 

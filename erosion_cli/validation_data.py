@@ -98,6 +98,11 @@ class Validation:
         Peak resident memory of the largest simulating process, MiB.
     wall_time_s : float
         Simulation wall time, seconds.
+    command_line : str
+        The command that ran it (``"python api"`` from Python; ``"unknown"`` for a file that does not say).
+    agents : int
+        k for per-agent tubes (a path counts as a tube exit when any agent leaves its own tube);
+        0 for one joint tube.
     """
 
     path: Path | None
@@ -140,6 +145,8 @@ class Validation:
     tube_exit_bridge: float
     worker_peak_rss_mib: float
     wall_time_s: float
+    command_line: str = "python api"
+    agents: int = 0
 
     @property
     def verdict(self) -> str:
@@ -161,6 +168,14 @@ class Validation:
         """What the grid checks do not see, and how it is estimated."""
         what = "collisions, tube exits and applied inputs" if self.applied is not None else "collisions and tube exits"
         return BETWEEN_GRID_NOTE.format(what=what, grid=self.sample_t.size, step=self.step)
+
+    @property
+    def tube_exit_event(self) -> str:
+        """What counts as a tube exit, in words (attribute ``tube_exit_event``)."""
+        if self.agents:
+            return (f"some agent a leaves its own tube, ||X_a - x_a||_(P_a) > r_a(t) at some grid time "
+                    f"(any of {self.agents} per-agent tubes)")
+        return "||X - x||_P > r_P(t) at some grid time"
 
     @property
     def estimate_note(self) -> str:

@@ -36,6 +36,9 @@ SECTIONS = (
     "7. Initial guesses and infeasibility",
     "8. Monte-Carlo validation",
     "9. Sign conventions and labels",
+    "10. What the figures show, and why they are faithful",
+    "11. What `--json` and the file's attributes claim",
+    "12. Per-agent tubes for swarms (`tube.split: agents`)",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.
