@@ -6,8 +6,9 @@ Rows
   the YAML to the written HDF5 file (interpreter start-up, imports, contraction
   rate and tube, planning, transcription, the solver, the dense check, writing),
   for ``double_integrator_3d`` with IPOPT and with FATROP (the same scenario with
-  ``solver.name: fatrop``), ``unicycle`` and ``swarm_20`` (one joint tube for the
-  120 states). Each row is interleaved, repetition by repetition, with runs of
+  ``solver.name: fatrop``), ``unicycle`` and ``swarm_20``, once with one joint
+  tube for the 120 states and once with ``tube.split: agents`` (one tube per
+  agent at δ/k). Each row is interleaved, repetition by repetition, with runs of
   the *baseline*: ``bench/baseline_ipopt.py`` on the paper's double integrator
   (issue #15's straightforward stage-wise CasADi Opti/IPOPT script: the three
   spheres, no box, N = 500, RK4, the same cost), also a subprocess, its spheres
@@ -205,11 +206,11 @@ def record(timed: Timed, run: Finished, report: dict) -> None:
     timed.stages.append(report.get("stages_s", float("nan")))
 
 
-def with_solver(scenario: Path, name: str, folder: Path) -> Path:
-    """A copy of ``scenario`` with ``solver.name: name``."""
+def with_setting(scenario: Path, section: str, key: str, value: str, folder: Path) -> Path:
+    """A copy of ``scenario`` with ``section.key: value`` (e.g. ``solver.name: fatrop``)."""
     data = yaml.safe_load(scenario.read_text())
-    data.setdefault("solver", {})["name"] = name
-    target = folder / f"{scenario.stem}_{name}.yaml"
+    data.setdefault(section, {})[key] = value
+    target = folder / f"{scenario.stem}_{key}_{value}.yaml"
     target.write_text(yaml.safe_dump(data, sort_keys=False))
     return target
 
@@ -221,8 +222,8 @@ def say(line: str) -> None:
 
 @dataclass(frozen=True)
 class Case:
-    """One solve row: the scenario file, the row's label and solver, repetitions, time limit, and whether the
-    baseline script is also run on the row's own scenario."""
+    """One solve row: the scenario's name and file, the solver, repetitions, time limit, whether the
+    baseline script is also run on the row's own scenario, and the tube's split (``tube.split``)."""
 
     name: str
     scenario: Path
@@ -230,12 +231,20 @@ class Case:
     runs: int
     timeout: float | None = None
     own: bool = False
+    split: str = "none"
+
+    @property
+    def label(self) -> str:
+        """The row's scenario cell: the swarms say which tube they have."""
+        if not self.name.startswith("swarm"):
+            return self.name
+        return f"{self.name} ({'joint tube' if self.split == 'none' else 'per-agent tubes'})"
 
 
 def solve_row(case: Case, folder: Path, paper_depths: Path) -> dict:
     """Interleave ``erosion solve`` on the case with the baseline (and the same-problem script if ``case.own``)."""
     ours, base, own = Timed(), Timed(), Timed()
-    result = folder / f"{case.name}_{case.solver}.h5"
+    result = folder / f"{case.scenario.stem}.h5"
     depths = paper_depths if case.name == PAPER else folder / f"{case.name}_depths.txt"
     for rep in range(case.runs):
         say(f"{case.name}: erosion solve ({case.solver}), run {rep + 1} of {case.runs}")
@@ -249,7 +258,8 @@ def solve_row(case: Case, folder: Path, paper_depths: Path) -> dict:
             record(own, *baseline(case.scenario, depths))
         if not (ours.ok and base.ok):  # a failure is not timed again
             break
-    return {"scenario": case.name, "solver": case.solver, "ours": ours, "base": base,
+    return {"scenario": case.name, "label": case.label, "split": case.split, "solver": case.solver,
+            "ours": ours, "base": base,
             "own": own if case.own else None, "result": result}
 
 
@@ -259,14 +269,18 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
     paper = ROOT / "scenarios" / f"{PAPER}.yaml"
     paper_depths = folder / f"{PAPER}_depths.txt"
     cases = [Case(PAPER, paper, "ipopt", runs),
-             Case(PAPER, with_solver(paper, "fatrop", folder), "fatrop", runs, fatrop_timeout),
+             Case(PAPER, with_setting(paper, "solver", "name", "fatrop", folder), "fatrop", runs, fatrop_timeout),
              Case("unicycle", ROOT / "scenarios" / "unicycle.yaml", "ipopt", runs, own=True)]
-    cases += [Case("swarm_20", ROOT / "scenarios" / "swarm_20.yaml", "ipopt", swarm_runs) for k in swarms if k == 20]
+    if 20 in swarms:
+        swarm = ROOT / "scenarios" / "swarm_20.yaml"
+        cases += [Case("swarm_20", swarm, "ipopt", swarm_runs),
+                  Case("swarm_20", with_setting(swarm, "tube", "split", "agents", folder), "ipopt", swarm_runs,
+                       split="agents")]
     rows = [solve_row(case, folder, paper_depths) for case in cases]
     swarm_times: dict[int, Timed] = {}
     for k in swarms:
         if k == 20:
-            swarm_times[k] = next(r["ours"] for r in rows if r["scenario"] == "swarm_20")
+            swarm_times[k] = next(r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == "none")
             continue
         timed = Timed()
         for rep in range(swarm_runs):
@@ -309,14 +323,13 @@ def memory_cell(mib: float) -> str:
 def solve_cells(r: dict) -> list[str]:
     """The cells of one solve row."""
     ours, base, own = r["ours"], r["base"], r["own"]
-    label = r["scenario"] + (" (joint tube)" if r["scenario"].startswith("swarm") else "")
     if ours.ok and base.ok:
         ratio = goal(ours.median / base.median, SOLVE_GOALS[r["scenario"]])
     else:
         ratio = "– (" + (ours.status if not ours.ok else "baseline " + base.status) + ")"
     iterations = f"{ours.iterations} ({ours.calls} call{'s' * (ours.calls != 1)})" if ours.calls else "–"
     same = "" if own is None else f"{own.median:.2f} ({own.iterations} it.{', ' + own.status if not own.ok else ''})"
-    return [label, "solve", r["solver"], iterations, str(len(ours.times)), f"{ours.median:.2f}",
+    return [r["label"], "solve", r["solver"], iterations, str(len(ours.times)), f"{ours.median:.2f}",
             f"{base.median:.2f} ({base.iterations} it.)", ratio, same, "", "", "", memory_cell(max(ours.memory))]
 
 

@@ -23,12 +23,12 @@ def timed(times, status="solved", iterations=20, calls=1, stages=None, memory=30
 
 def example_table() -> list[str]:
     solves = [
-        {"scenario": "double_integrator_3d", "solver": "ipopt", "ours": timed([2.0, 1.0, 3.0], calls=2),
+        {"scenario": "double_integrator_3d", "label": "double_integrator_3d", "solver": "ipopt", "ours": timed([2.0, 1.0, 3.0], calls=2),
          "base": timed([4.0, 5.0, 6.0], status="Solve_Succeeded", iterations=28), "own": None},
-        {"scenario": "double_integrator_3d", "solver": "fatrop",
+        {"scenario": "double_integrator_3d", "label": "double_integrator_3d", "solver": "fatrop",
          "ours": timed([60.5], status="stopped after 60 s", iterations=0, calls=0),
          "base": timed([5.0], status="Solve_Succeeded"), "own": None},
-        {"scenario": "unicycle", "solver": "ipopt", "ours": timed([6.0, 6.0, 6.0]),
+        {"scenario": "unicycle", "label": "unicycle", "solver": "ipopt", "ours": timed([6.0, 6.0, 6.0]),
          "base": timed([4.0, 4.0, 4.0], status="Solve_Succeeded"), "own": timed([2.5, 2.0, 3.0], iterations=31)},
     ]
     validations = [{"case": validate_bench.Case("double_integrator_3d", 100_000), "sampler": "exact OU",
@@ -50,6 +50,12 @@ def test_the_table_parses_back_with_its_header_and_ratios_of_medians():
     assert fatrop["ratio (goal)"] == "– (stopped after 60 s)" and fatrop["iterations"] == "–"
     assert validation["MC ratio (goal)"] == "1.20 (≤ 1.2: met)"
     assert validation["peak memory [MiB]"] == "1500 (ABOVE 1 GiB)" and di["peak memory [MiB]"] == "300 (below 1 GiB)"
+
+
+def test_a_swarm_row_names_its_tube():
+    assert run.Case("swarm_20", Path("s.yaml"), "ipopt", 1, split="agents").label == "swarm_20 (per-agent tubes)"
+    assert run.Case("swarm_20", Path("s.yaml"), "ipopt", 1).label == "swarm_20 (joint tube)"
+    assert run.Case("unicycle", Path("u.yaml"), "ipopt", 1).label == "unicycle"
 
 
 def test_the_swarm_exponent_is_the_power_law_slope():
