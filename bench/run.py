@@ -163,14 +163,17 @@ def erosion_solve(scenario: Path, output: Path, timeout: float | None = None) ->
     """``erosion solve SCENARIO -o OUTPUT`` as a subprocess, and what the file says of it.
 
     Returns the finished process and a dict with ``status`` (``solved``, ``unverified``, ``failed``,
-    or ``stopped after T s`` when ``timeout`` ran out), ``iterations``, ``calls`` and ``stages_s``
+    ``stopped after T s`` when ``timeout`` ran out, or ``exit N: ...`` with the last line of its
+    error output when it exited with another code than 0 or 3), ``iterations``, ``calls`` and ``stages_s``
     (the solve stages' own timings, s).
     """
     run = run_measured([str(EROSION), "solve", str(scenario), "-o", str(output), "--overwrite"], timeout)
     if run.code is None:
         return run, {"status": f"stopped after {timeout:g} s", "iterations": 0, "calls": 0, "stages_s": float("nan")}
-    if run.code not in (0, 3) or not output.exists():
-        raise RuntimeError(f"erosion solve {scenario} exited with {run.code}:\n{run.stderr[-2000:]}")
+    if run.code not in (0, 3) or not output.exists():  # a crash is a row's status, not the end of the benchmark
+        last = (run.stderr.strip().splitlines() or [""])[-1].replace("|", "/")[:100]
+        say(f"erosion solve {scenario} exited with {run.code}:\n{run.stderr[-2000:]}")
+        return run, {"status": f"exit {run.code}: {last}", "iterations": 0, "calls": 0, "stages_s": float("nan")}
     with h5py.File(output, "r") as f:
         solver = f["solver"].attrs
         return run, {"status": str(f.attrs["status"]), "iterations": int(solver["iterations"]),

@@ -109,3 +109,13 @@ def test_run_measured_reads_the_child_peak_memory_and_stops_at_the_timeout():
     assert grow.peak_mib >= 40e6 * 8 / 2 ** 20  # the 305 MiB array was resident
     stopped = run.run_measured([sys.executable, "-c", "import time; time.sleep(60)"], timeout=0.5)
     assert stopped.code is None
+
+
+def test_a_crashed_solve_is_a_status_of_its_row(tmp_path, monkeypatch):
+    fake = tmp_path / "erosion"
+    fake.write_text("#!/bin/sh\necho 'internal error: a | b' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(run, "EROSION", fake)
+    finished, report = run.erosion_solve(tmp_path / "s.yaml", tmp_path / "out.h5")
+    assert finished.code == 1 and report["status"] == "exit 1: internal error: a / b" and report["calls"] == 0
+    assert not timed([finished.wall], status=report["status"]).ok
