@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -24,10 +24,12 @@ from .results import Result, guarantee_text
 from .validation_data import CP_BOUNDS_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
+    from .agents import AgentTubes
     from .check import CheckReport
     from .compare import RuleResult
     from .contraction import Contraction
     from .scenario import Scenario
+    from .tube import TubeRadius
 
 #: What a validation verdict is, next to it in every JSON object.
 VERDICT_KIND = "Monte-Carlo statement at 95 % confidence (one-sided Clopper-Pearson bound against delta), not a proof"
@@ -68,10 +70,26 @@ def contraction_object(c: "Contraction") -> dict:
             "label": describe_method(c), "metric_condition": float(np.linalg.cond(c.metric))}
 
 
-def _erosion_per_set(scales: dict[str, float], radius: np.ndarray) -> dict:
-    """Depth of every set at t = 0 and its largest, in the set's own coordinates."""
-    return {name: {"scale": s, "start": float(radius[0] * s), "max": float(radius.max() * s)}
-            for name, s in scales.items()}
+def _erosion_per_set(depth: Callable[[str, np.ndarray], np.ndarray], scales: dict, t: np.ndarray) -> dict:
+    """Depth of every set at t = 0 and its largest, in the set's own coordinates (``depth(name, t)``), with its
+    depth per unit radius (``scale``: one number for a joint tube, one per agent for per-agent tubes)."""
+    out = {}
+    for name, scale in scales.items():
+        d = np.asarray(depth(name, t), float)
+        out[name] = {"scale": np.asarray(scale, float).tolist(), "start": float(d[0]), "max": float(d.max())}
+    return out
+
+
+def _tube_object(radius: "TubeRadius | None", agents: "AgentTubes | None", t: np.ndarray) -> dict:
+    """The tube's parameters and radius: one joint tube, or one per agent at level δ/k (``tube.split: agents``)."""
+    def one(r: "TubeRadius") -> dict:
+        values = np.asarray(r(t), float)
+        return {"rate": r.c, "sigma": r.sigma, "n": r.n, "delta": r.delta, "epsilon": r.epsilon, "window": r.window,
+                "radius_start": float(values[0]), "radius_final": float(values[-1]), "radius_max": float(values.max())}
+    if agents is None:
+        return {"split": "none", **one(radius), "norm": "P-norm of the contraction metric"}
+    return {"split": "agents", "agents": agents.k, "delta": agents.delta, "per_agent": [one(r) for r in agents.radii],
+            "norm": "agent a's radius in the P_a-norm of its own states, at level delta/k"}
 
 
 # ------------------------------------------------------------------------ check
@@ -84,22 +102,19 @@ def check_object(report: "CheckReport", s: "Scenario") -> dict:
     """
     tube = report.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
-    radius = np.asarray(tube.radius(t), float)
     loop = report.loop
     return {
         "command": "check", "scenario": s.source, "name": s.name, "model": loop.model, "feedback": loop.feedback,
         "states": list(loop.state_names), "inputs": list(loop.input_names),
         "T": s.horizon.T, "intervals": s.horizon.intervals,
         "contraction": contraction_object(tube.contraction),
-        "tube": {"sigma": tube.radius.sigma, "n": tube.radius.n, "delta": tube.radius.delta,
-                 "epsilon": tube.radius.epsilon, "window": tube.radius.window,
-                 "radius_start": float(radius[0]), "radius_final": float(radius[-1]),
+        "tube": {**_tube_object(tube.radius, tube.agents, t),
                  "guarantee_if_solved": guarantee_text(tube.contraction.certified, "solved")},
         "erosion": {"start": float(report.erosion[0]), "max": float(report.erosion.max())},
-        "erosion_per_set": _erosion_per_set(tube.scales, radius),
+        "erosion_per_set": _erosion_per_set(tube.depth, tube.agents.scales if tube.agents else tube.scales, t),
         "gaps": [{"first": g.first, "second": g.second, "face": g.face or None, "width": g.width,
-                  "erosion_of_both_sides": float(radius[-1] * (tube.scales.get(g.first, 0.0)
-                                                              + tube.scales.get(g.second, 0.0)))}
+                  "erosion_of_both_sides": sum(float(tube.depth(name, t[-1])) for name in (g.first, g.second)
+                                               if name in tube.scales)}
                  for g in report.gaps],
         "problems": [{"kind": "blocked gap", "message": b} for b in report.blocked]
         + [{"kind": "warning", "message": w} for w in report.notes],
@@ -110,19 +125,17 @@ def check_object(report: "CheckReport", s: "Scenario") -> dict:
 # ------------------------------------------------------------------------ solve
 def solve_object(result: Result, source: str, output: Path, exit_code: int) -> dict:
     """``erosion solve --json``: status, guarantee, rate and its kind, tube, erosion per set, J_d, solver, timings."""
-    report, dense, tube = result.report, result.dense, result.tube
-    radius = result.radius
+    report, dense = result.report, result.dense
     return {
         "command": "solve", "scenario": source, "output": output, "name": result.name,
         "status": result.status, "status_reason": result.status_reason or None,
         "guarantee": result.guarantee,
         "contraction": contraction_object(result.contraction),
-        "tube": {"sigma": tube.sigma, "n": tube.n, "delta": tube.delta, "epsilon": tube.epsilon,
-                 "window": tube.window, "radius_start": float(radius[0]), "radius_max": float(radius.max()),
-                 "norm": "P-norm of the contraction metric"},
+        "tube": _tube_object(result.tube, result.agents, result.plan.t),
         "erosion": {"start": float(result.erosion[0]), "max": float(result.erosion.max()),
                     "units": "obstacle coordinates"},
-        "erosion_per_set": _erosion_per_set(result.scales, radius),
+        "erosion_per_set": _erosion_per_set(result.depth, result.agents.scales if result.agents else result.scales,
+                                            result.plan.t),
         "applied_inputs": [{"input": name, "max_feedback_deviation": deviation, "share_of_half_range": share}
                            for name, deviation, share in result.applied_shares()],
         "objective": report.objective,

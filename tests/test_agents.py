@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import h5py
 import numpy as np
@@ -204,3 +205,24 @@ def test_coupled_agents_are_refused_with_the_coupling(tmp_path):
     res = CliRunner().invoke(app, ["check", str(path)])
     assert res.exit_code == 2
     assert "coupled" in res.output and "p1" in res.output and "p4" in res.output
+
+
+def test_solve_and_check_json_give_each_agents_tube(tmp_path):
+    """--json on a split scenario: one entry per agent, the depths those of the file (the joint keys would crash)."""
+    path = tmp_path / "split.yaml"
+    path.write_text(yaml.safe_dump(_two_agents()))
+    out = tmp_path / "split.h5"
+    res = CliRunner().invoke(app, ["solve", str(path), "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["tube"]["split"] == "agents" and len(data["tube"]["per_agent"]) == 2
+    stored = load_result(out)
+    for a, entry in enumerate(data["tube"]["per_agent"]):
+        assert entry["delta"] == pytest.approx(stored.delta / 2, rel=1e-12)
+        assert entry["radius_max"] == pytest.approx(stored.radius[a].max(), rel=1e-12)
+    for name, entry in data["erosion_per_set"].items():
+        assert entry["max"] == pytest.approx(stored.depth(name, stored.plan.t).max(), rel=1e-12)
+    check = CliRunner().invoke(app, ["check", str(path), "--json"])
+    assert check.exit_code == 0, check.output
+    checked = json.loads(check.stdout)["tube"]["per_agent"]
+    assert [e["sigma"] for e in checked] == pytest.approx([r.sigma for r in stored.agents.radii], rel=1e-12)
