@@ -13,7 +13,16 @@ report, only errors and the JSON).
 
 from __future__ import annotations
 
-import enum
+import os
+
+# One BLAS/OpenMP thread per process unless the user sets these: MUMPS (inside IPOPT) and numpy
+# gain little from threads on these problems and spin under contention (scenarios/swarm_10.yaml:
+# 15.2 s wall and 27 s of CPU with threads, 12.6 s and 12.6 s without), and validate already runs
+# one process per core. Set here, before numpy or casadi is loaded.
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import enum  # noqa: E402
 import shlex
 import sys
 from dataclasses import dataclass
