@@ -388,10 +388,14 @@ def main(argv: list[str] | None = None) -> None:
                         help="one repetition, 1e4 paths, no swarm_20, FATROP stopped after 60 s")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="validation worker processes")
+    parser.add_argument("--swarm-runs", type=int, default=None,
+                        help="repetitions of the swarm solves (default 3, 1 with --quick; each swarm_20 solve takes "
+                             "minutes)")
     args = parser.parse_args(argv)
     if not EROSION.exists():
         sys.exit(f"{EROSION} not found: run bench/run.py with the virtual environment's python (make bench)")
     runs, swarm_runs, validate_runs = (1, 1, 1) if args.quick else (5, 3, 3)
+    swarm_runs = args.swarm_runs or swarm_runs
     paths = 10_000 if args.quick else 100_000
     swarms = SWARMS[:-1] if args.quick else SWARMS
     with tempfile.TemporaryDirectory() as tmp:
