@@ -319,9 +319,12 @@ def compare_table(results: list[RuleResult], delta: float) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
-        if r.validation is None:
-            lines.append(f"| {r.rule} | {r.max_tightening:.4g} | {r.objective:.5g} | – | – | – | "
-                         f"{r.return_status} | {r.solve_time_s:.2f} | {r.guarantee} |")
+        if r.validation is None:  # not run, or not solved: no number stands for a plan that does not exist
+            tightening = f"{r.max_tightening:.4g}" if np.isfinite(r.max_tightening) else "–"
+            objective = f"{r.objective:.5g}" if np.isfinite(r.objective) else "–"
+            solve_s = f"{r.solve_time_s:.2f}" if r.solve_time_s > 0 else "–"
+            lines.append(f"| {r.rule} | {tightening} | {objective} | – | – | – | "
+                         f"{r.return_status} | {solve_s} | {r.guarantee} |")
             continue
         v = r.validation
         lines.append(
