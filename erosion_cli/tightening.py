@@ -120,8 +120,13 @@ def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
     def radius(tt: np.ndarray) -> np.ndarray:
         return tube_radius(tt, c, sigma, loop.n, b.T, b.delta, b.epsilon, b.window)
 
-    return Tightening("euclidean-shortcut", radius, {name: 1.0 for name in design.scales},
-                      "none: the metric's rate does not hold in the Euclidean norm (docs/theory.md §3.5)")
+    P = design.contraction.metric
+    if "fastest_rate" not in design.contraction.details and np.allclose(P, np.eye(P.shape[0]), rtol=0, atol=1e-12):
+        guarantee = ("as erosion's: the metric is the identity, so the Euclidean formula with this rate is the "
+                     "sound tube itself")
+    else:
+        guarantee = "none: the metric's rate does not hold in the Euclidean norm (docs/theory.md §3.5)"
+    return Tightening("euclidean-shortcut", radius, {name: 1.0 for name in design.scales}, guarantee)
 
 
 def _with_gain(loop: ClosedLoop, feedback: str, K: np.ndarray) -> ClosedLoop:

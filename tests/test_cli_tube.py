@@ -3,10 +3,14 @@
 import json
 
 import matplotlib.image as mpimg
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from erosion_cli.cli import app
+from erosion_cli.scenario import load_scenario
+from erosion_cli.solving import set_up
+from erosion_cli.tightening import euclidean_shortcut
 
 from .conftest import SCENARIOS, scenario_dict, write_scenario
 
@@ -107,3 +111,15 @@ def test_tube_paths_report_says_the_grid_is_checked_only():
     assert result.exit_code == 0, result.output
     assert "exact OU, 2 steps per interval" in result.stdout
     assert "taken at these 401 grid times only" in result.stdout and "validate uses 10 substeps" in result.stdout
+
+
+def test_the_shortcut_is_the_sound_tube_when_the_metric_is_the_identity():
+    """With P = I (the unicycle's certified rate) the Euclidean formula is the erosion itself: same radius, and the
+    guarantee column says so instead of "none"."""
+    setup = set_up(load_scenario(SCENARIOS / "unicycle.yaml"))
+    rule = euclidean_shortcut(setup.loop, setup.tube)
+    t = np.linspace(0.0, 3.0, 31)
+    np.testing.assert_allclose(rule.radius(t), setup.tube.radius(t), rtol=1e-12)
+    assert rule.guarantee.startswith("as erosion's")
+    paper = set_up(load_scenario(SCENARIOS / "double_integrator_3d.yaml"))
+    assert euclidean_shortcut(paper.loop, paper.tube).guarantee.startswith("none")
