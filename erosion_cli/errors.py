@@ -109,12 +109,6 @@ def combine(problems: list[InputError]) -> InputError:
     return ordered[0] if len(ordered) == 1 else InputErrors(ordered)
 
 
-class SolveFailed(ErosionError):
-    """The optimiser did not converge or the problem is infeasible (exit code 3)."""
-
-    exit_code = 3
-
-
 class OutputExists(ErosionError):
     """The output file exists and ``--overwrite`` was not given (exit code 2)."""
 
