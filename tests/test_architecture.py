@@ -81,8 +81,10 @@ def test_the_numerics_never_see_the_schema():
         assert not seen & LAYERS["schema"], f"{module} reaches the schema through {sorted(seen)}"
 
 
-def test_there_is_no_import_cycle():
-    graph, state, cycles = _graph(), {}, []
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import cycles a depth-first walk of ``graph`` meets, each as the chain of modules that closes it."""
+    state: dict[str, str] = {}
+    cycles: list[list[str]] = []
 
     def walk(m: str, stack: list[str]) -> None:
         state[m] = "open"
@@ -98,11 +100,18 @@ def test_there_is_no_import_cycle():
     for m in sorted(graph):
         if m not in state:
             walk(m, [])
+    return cycles
+
+
+def test_there_is_no_import_cycle():
+    cycles = _cycles(_graph())
     assert not cycles, cycles
 
 
 def test_the_checker_sees_a_cycle_and_a_layer_breach():
-    """The rule's checks are not vacuous: a planted edge is caught."""
+    """The rule's checks are not vacuous: a planted cycle, a planted breach and a type-only import are told apart."""
+    assert _cycles({"models": {"scenario"}, "scenario": {"errors", "models"}, "errors": set()}) \
+        == [["models", "scenario", "models"]]
     assert _imports("from . import scenario\nfrom .tube import x\nif TYPE_CHECKING:\n    from .ocp import Plan\n") \
         == {"scenario", "tube"}
     assert _layer("scenario") > _layer("ocp")
