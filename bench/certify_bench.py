@@ -42,7 +42,7 @@ def main(runs: int = 3) -> list[dict]:
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['scenario']} | {r['metric']} | {r['sampled_raw']:.5f} | {r['sampled_refined']:.5f} | "
-              f"{r['certified']:.5f} | {r['cond']:.3g} | {r['boxes']} | {r['seconds']:.2f} | {r['stage_s']:.2f} |")
+              f"{r['certified_bound']:.5f} | {r['cond']:.3g} | {r['boxes']} | {r['seconds']:.2f} | {r['stage_s']:.2f} |")
     return rows
 
 

@@ -708,7 +708,7 @@ class CertifiedRate:
     details : dict
         HDF5-storable facts: samples, seed, tolerance, the region, ``sampled_raw``,
         ``sampled_refined`` and ``best`` (estimates in the stored metric),
-        ``certified``, ``gap`` (certified − best) and ``relative_gap``, ``boxes``,
+        ``certified_bound``, ``gap`` (certified − best) and ``relative_gap``, ``boxes``,
         ``seconds``, ``converged``, ``enclosure``, ``cond``, the best point, and
         for ``metric: search`` the identity metric's figures next to the searched one's.
     """
@@ -776,7 +776,7 @@ def certified_rate(loop: ClosedLoop, region: Region, erosion: Callable[[float, n
     details = {
         "samples": samples, "seed": seed, "tolerance": tolerance, "metric_option": metric,
         **region.details(),
-        "sampled_raw": found.raw, "sampled_refined": found.refined, "best": cert.best, "certified": cert.bound,
+        "sampled_raw": found.raw, "sampled_refined": found.refined, "best": cert.best, "certified_bound": cert.bound,
         "gap": cert.bound - cert.best, "relative_gap": (cert.bound - cert.best) / max(abs(cert.best), scale),
         "boxes": cert.boxes, "seconds": cert.seconds, "converged": cert.converged, "enclosure": cert.enclosure,
         "cond": float(np.linalg.cond(P)), "total_seconds": time.perf_counter() - start,

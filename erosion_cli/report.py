@@ -47,7 +47,7 @@ def rate_detail_lines(c: Contraction) -> list[str]:
         return []
     share = f" = {100 * d['gap'] / abs(d['best']):.1f} %" if abs(d["best"]) > 1e-12 else ""
     lines = [f"                sampled {d['sampled_raw']:+.5f}, refined {d['sampled_refined']:+.5f}, best point "
-             f"{d['best']:+.5f}; certified {d['certified']:+.5f} (gap {d['gap']:.2g}{share}"
+             f"{d['best']:+.5f}; certified {d['certified_bound']:+.5f} (gap {d['gap']:.2g}{share}"
              f"{'' if d['converged'] else ', box budget reached'}) after {d['boxes']} boxes in {d['seconds']:.2f} s; "
              f"cond(P) = {d['cond']:.3g}"]
     if "identity_erosion" in d:

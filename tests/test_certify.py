@@ -260,6 +260,6 @@ def test_certified_rate_keeps_the_metric_with_the_smaller_certified_erosion():
     # A damped pendulum: the Euclidean measure is positive, a metric makes it contract.
     assert d["identity_sampled_refined"] > 2.0 and found.rate < 0
     assert d["metric_chosen"] == "searched" and d["search_erosion"] < 0.5 * d["identity_erosion"]
-    assert found.rate == d["certified"] == d["search_certified"] and d["converged"]
+    assert found.rate == d["certified_bound"] == d["search_certified"] and d["converged"]
     assert found.rate >= independent_supremum(loop, found.metric, region, 3000, 8)
     assert d["cond"] == pytest.approx(np.linalg.cond(found.metric))
