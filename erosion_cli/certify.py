@@ -34,6 +34,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
+from .errors import InternalError
 from .interval import IntervalFunction
 from .models import CasadiOps, ClosedLoop
 from .region import Region
@@ -47,6 +48,9 @@ ROUNDING = 1e-9
 #: Largest number of free entries of the interval matrix for which its vertices are enumerated.
 MAX_VERTEX_ENTRIES = 10
 
+#: Largest number of open switches of one box enumerated at their two values (:func:`switch_parameters`).
+MAX_SWITCH_VERTICES = 5
+
 _EPS = float(np.finfo(float).eps)
 
 
@@ -56,17 +60,29 @@ _EPS = float(np.finfo(float).eps)
 IDENTITIES = {ca.OP_TAN: ca.OP_ATAN, ca.OP_LOG: ca.OP_EXP}
 
 
-def rewritten_jacobian(loop: ClosedLoop) -> ca.Function:
-    """``J(x, u, r) = ∂f/∂x`` (SX) of the drift rebuilt with the :data:`IDENTITIES` applied.
+def _kink_form(op: int, a: ca.SX, b: ca.SX) -> ca.SX:
+    """``fmin(a, b) = (a + b − |a − b|)/2`` and ``fmax(a, b) = (a + b + |a − b|)/2``.
 
-    The rebuilt drift is the same real function as the loop's, so its Jacobian is
-    the same wherever it is defined; only its expression, and hence the tightness
-    of interval enclosures, differs.
+    The same real functions, but CasADi differentiates them to
+    ``(1 ∓ sign(a − b))/2``, which interval arithmetic encloses by [0, 1] at a
+    tie (the Clarke gradient), where CasADi's own derivative of fmin,
+    ``(a ≤ b)/((a ≤ b) + (b ≤ a))``, divides by an enclosure that contains 0.
     """
-    n, p = loop.n, loop.p
-    x, u, r = ca.SX.sym("x", n), ca.SX.sym("u", p), ca.SX.sym("r", n)
-    f = ca.Function("f", [x, u, r], [loop.drift(x, u, r, CasadiOps)])
-    inputs = [x, u, r]
+    spread = ca.fabs(a - b)
+    return 0.5 * (a + b - spread) if op == ca.OP_FMIN else 0.5 * (a + b + spread)
+
+
+#: A rule of :func:`_replay`: ``rule(op, operands, producers)`` gives the expression to use instead of
+#: the operation (with the producer tag it leaves for later rules), or None to keep it.
+Rule = Callable[[int, list, list], "tuple[ca.SX, tuple[int, ca.SX | None]] | None"]
+
+
+def _replay(f: ca.Function, inputs: list[ca.SX], rule: Rule) -> ca.SX:
+    """Output 0 of an SX function rebuilt instruction by instruction on ``inputs``, with ``rule`` applied.
+
+    Every operation is rebuilt as it is unless ``rule`` replaces it. A producer
+    tag ``(op, first operand)`` of each register lets a rule see what made its operands.
+    """
     value: dict[int, ca.SX] = {}
     made_by: dict[int, tuple[int, ca.SX | None]] = {}
     outputs = [ca.SX(0)] * f.nnz_out(0)
@@ -75,18 +91,117 @@ def rewritten_jacobian(loop: ClosedLoop) -> ca.Function:
         if op == ca.OP_INPUT:
             value[out[0]], made_by[out[0]] = inputs[args[0]][args[1]], (op, None)
         elif op == ca.OP_OUTPUT:
-            outputs[out[1]] = value[args[0]]
+            if out[0] == 0:
+                outputs[out[1]] = value[args[0]]
         elif op == ca.OP_CONST:
             value[out[0]], made_by[out[0]] = ca.SX(f.instruction_constant(k)), (op, None)
-        elif op in IDENTITIES and made_by[args[0]][0] == IDENTITIES[op]:
-            value[out[0]], made_by[out[0]] = made_by[args[0]][1], (ca.OP_ASSIGN, None)
         else:
             operands = [value[a] for a in args]
-            expr = ca.SX.unary(op, operands[0]) if len(args) == 1 else ca.SX.binary(op, *operands)
-            value[out[0]], made_by[out[0]] = expr, (op, operands[0])
+            replaced = rule(op, operands, [made_by[a] for a in args])
+            if replaced is None:
+                expr = ca.SX.unary(op, operands[0]) if len(args) == 1 else ca.SX.binary(op, *operands)
+                replaced = expr, (op, operands[0])
+            value[out[0]], made_by[out[0]] = replaced
     sp = f.sparsity_out(0)
-    drift = ca.SX(sp, ca.vertcat(*outputs)) if outputs else ca.SX(sp)
+    return ca.SX(sp, ca.vertcat(*outputs)) if outputs else ca.SX(sp)
+
+
+def _interval_friendly(op: int, operands: list, producers: list):
+    """The :data:`IDENTITIES` and :func:`_kink_form` as a :func:`_replay` rule."""
+    if op in IDENTITIES and producers[0][0] == IDENTITIES[op]:
+        return producers[0][1], (ca.OP_ASSIGN, None)
+    if op in (ca.OP_FMIN, ca.OP_FMAX):
+        return _kink_form(op, *operands), (op, None)
+    return None
+
+
+def rewritten_drift(loop: ClosedLoop) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Symbols ``x`` (n), ``u`` (p), ``r`` (n) and the drift ``f(x, u, r)`` (SX) rebuilt for interval arithmetic.
+
+    The :data:`IDENTITIES` are applied and ``fmin``/``fmax`` are written with
+    ``fabs`` (:func:`_kink_form`). The rebuilt drift is the same real function as
+    the loop's, so its Jacobian is the same wherever it is defined, and its
+    enclosure contains the Clarke gradient where it is not; only the expression,
+    and hence the tightness of interval enclosures, differs.
+    """
+    n, p = loop.n, loop.p
+    x, u, r = ca.SX.sym("x", n), ca.SX.sym("u", p), ca.SX.sym("r", n)
+    f = ca.Function("f", [x, u, r], [loop.drift(x, u, r, CasadiOps)])
+    return x, u, r, _replay(f, [x, u, r], _interval_friendly)
+
+
+def switch_parameters(m: ca.SX, z: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """``m`` with each ``sign(g(z))`` it is affine in replaced by a parameter, (m_s, s, g).
+
+    Where ``g`` keeps one sign over a box, ``s`` takes that value; where it may
+    change sign, ``s`` may take any value in [−1, 1] (the closed enclosure of
+    ``sign``), and since ``m_s`` is affine in each parameter and ``μ_P`` is
+    convex in ``m``, the largest ``μ_P`` over the parameters' box is at one of
+    its vertices ``s ∈ {−1, 1}``. Enumerating the two keeps the entries of the
+    matrix that one switch moves together, which interval arithmetic over
+    ``sign(g) ∈ [−1, 1]`` would decorrelate. A ``sign`` whose argument holds
+    another switch, or in which ``m`` is not provably affine (reaches a
+    non-smooth operation, or CasADi's structure shows a derivative that depends
+    on it), is left in place.
+
+    Returns
+    -------
+    m_s : SX, same shape as m
+    s : SX, shape (q,)
+        The parameters, one per replaced ``sign``.
+    g : SX, shape (q,)
+        Their arguments as functions of z.
+    """
+    params: list[ca.SX] = []
+    arguments: list[ca.SX] = []
+
+    def rule(op: int, operands: list, producers: list):
+        if op != ca.OP_SIGN or (params and ca.depends_on(operands[0], ca.vertcat(*params))):
+            return None
+        params.append(ca.SX.sym(f"s{len(params)}"))
+        arguments.append(operands[0])
+        return params[-1], (op, None)
+
+    m_s = _replay(ca.Function("m", [z], [m]), [z], rule)
+    if not params:
+        return m_s, ca.SX(0, 1), ca.SX(0, 1)
+    s = ca.vertcat(*params)
+    kinked = IntervalFunction(ca.Function("m_s", [z, s], [m_s])).nonsmooth_inputs[z.numel():]
+    keep = [j for j in range(len(params)) if not kinked[j] and not ca.depends_on(ca.jacobian(m_s, params[j]), params[j])]
+    dropped = [j for j in range(len(params)) if j not in keep]
+    if dropped:
+        m_s = ca.substitute(m_s, ca.vertcat(*[params[j] for j in dropped]),
+                            ca.vertcat(*[ca.sign(arguments[j]) for j in dropped]))
+    if not keep:
+        return m_s, ca.SX(0, 1), ca.SX(0, 1)
+    return m_s, ca.vertcat(*[params[j] for j in keep]), ca.vertcat(*[arguments[j] for j in keep])
+
+
+def rewritten_jacobian(loop: ClosedLoop) -> ca.Function:
+    """``J(x, u, r) = ∂f/∂x`` (SX) of the :func:`rewritten_drift`."""
+    x, u, r, drift = rewritten_drift(loop)
     return ca.Function("J", [x, u, r], [ca.jacobian(drift, x)])
+
+
+def drift_discontinuity(loop: ClosedLoop, region: Region) -> tuple[str, ...]:
+    """The operations through which the drift may jump in the state over the region (empty: it cannot).
+
+    A contraction rate is a bound on the Jacobian, and bounds the drift's
+    differences only for a drift that is Lipschitz in the state (docs/theory.md
+    §4.3): a jump (``atan2`` across its cut ``x ≤ 0, y = 0``, or any operation of
+    :data:`erosion_cli.interval.DISCONTINUOUS`) is invisible to the Jacobian.
+    The region's states, inputs and references ``x + e`` are enclosed by one box,
+    so an operation that may jump there is reported even if the actual states
+    never reach its jump.
+    """
+    x, u, r, drift = rewritten_drift(loop)
+    function = IntervalFunction(ca.Function("f", [x, u, r], [drift]))
+    lower = np.concatenate([region.state_lower, region.input_lower, region.state_lower + region.lower[loop.n + loop.p:]])
+    upper = np.concatenate([region.state_upper, region.input_upper, region.state_upper + region.upper[loop.n + loop.p:]])
+    state = np.zeros(function.n_in, bool)
+    state[:loop.n] = True
+    jumps, names = function.may_jump(lower, upper, state)
+    return names if jumps.any() else ()
 
 
 def _triangle(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -168,11 +283,17 @@ class MetricMeasure:
     active : ndarray of bool, shape (2n + p,)
         The coordinates of z that μ_P depends on (only these are split or searched).
     affine : ndarray of bool, shape (2n + p,)
-        Active coordinates in which M is jointly affine (found greedily, exactly
-        by CasADi's structure): μ_P, convex in them, takes its maximum over a box
-        at one of their vertices.
+        Active coordinates in which M is provably jointly affine: they reach no
+        non-smooth operation (:data:`erosion_cli.interval.NONSMOOTH`, whose
+        CasADi derivatives are structural zeros at kinks and jumps), and CasADi's
+        structure shows M's derivative in them independent of them (found
+        greedily). μ_P, convex in them, takes its maximum over a box at one of
+        their vertices.
+    switches : int
+        Number of ``sign`` terms of M enumerated at their two values where they may switch
+        (:func:`switch_parameters`).
     continuous : bool
-        Whether the mean-value form is used (no operation that jumps).
+        Whether the mean-value form is used: with the switches fixed, no operation of M jumps.
     """
 
     def __init__(self, loop: ClosedLoop, P: np.ndarray) -> None:
@@ -187,15 +308,20 @@ class MetricMeasure:
         M = 0.5 * (A + A.T)
         i, j = _triangle(n)
         m = ca.densify(ca.vertcat(*[M[a, b] for a, b in zip(i, j)]))  # structural zeros kept as entries
-        self._values = IntervalFunction(ca.Function("m", [z], [m]))
-        self.active = self._values.depends_on(0)
+        plain = IntervalFunction(ca.Function("m", [z], [m]))
+        self.active = plain.depends_on(0)
         self.affine = np.zeros(self.size, bool)
-        for k in np.flatnonzero(self.active):
+        for k in np.flatnonzero(self.active & ~plain.nonsmooth_inputs):
             trial = ca.vertcat(*[z[int(i)] for i in [*np.flatnonzero(self.affine), k]])
             if not ca.depends_on(ca.jacobian(m, trial), trial):
                 self.affine[k] = True
+        m_s, s, g = switch_parameters(m, z)
+        self.switches = int(s.numel())
+        self._values = IntervalFunction(ca.Function("m", [z, s], [m_s]))
+        self._arguments = IntervalFunction(ca.Function("g", [z], [g])) if self.switches else None
+        self._switch_depends = self._arguments.depends if self.switches else np.zeros((0, self.size), bool)
         self.continuous = self._values.continuous
-        self._slopes = IntervalFunction(ca.Function("dm", [z], [ca.densify(ca.jacobian(m, z))])) \
+        self._slopes = IntervalFunction(ca.Function("dm", [z, s], [ca.densify(ca.jacobian(m_s, z))])) \
             if self.continuous else None
         self._point = ca.Function("M", [z], [ca.densify(M), ca.densify(ca.jacobian(ca.vec(M), z))])
         self._matrix = ca.Function("M", [z], [ca.vec(ca.densify(M))])
@@ -321,23 +447,94 @@ class MetricMeasure:
             (``max_j |∂m_j/∂z_i| · radius_i``, or the relative width without the
             mean-value form); zero for coordinates μ_P does not depend on.
         """
-        lo, hi = self._values(lower, upper)
+        k = lower.shape[0]
         centre = np.clip(0.5 * lower + 0.5 * upper, lower, upper)
-        c_lo, c_hi = self._values(centre, centre)
-        radius = np.nextafter(np.maximum(centre - lower, upper - centre), np.inf)
+        rows, s_lo, s_hi, open_ = self._switch_rows(lower, upper)
+        bound_r, score_r = self._fixed_switch_bounds(np.hstack([lower[rows], s_lo]), np.hstack([upper[rows], s_hi]),
+                                                     centre[rows], above)
+        bound = np.full(k, -np.inf)
+        np.maximum.at(bound, rows, bound_r)
+        score = np.zeros((k, self.size))
+        np.maximum.at(score, rows, score_r)
+        if self.switches:  # the coordinates that decide an open switch compete for the split too
+            width = np.where(self.active, upper - lower, 0.0)
+            relative = width / np.maximum(width.max(axis=0, keepdims=True), np.finfo(float).tiny)
+            deciding = (open_.astype(float) @ self._switch_depends.astype(float)) > 0
+            peak = np.max(np.where(np.isfinite(score), score, 0.0), axis=1, keepdims=True)
+            score = np.maximum(score / np.maximum(peak, np.finfo(float).tiny), np.where(deciding, relative, 0.0))
+            score = np.where(np.isfinite(score), score, 1e300)
+        s_centre = np.sign(self._arguments(centre, centre)[0]) if self.switches else np.zeros((k, 0))
+        c_lo, c_hi = self._values(np.hstack([centre, s_centre]), np.hstack([centre, s_centre]))
+        defined = np.all(np.isfinite(c_lo) & np.isfinite(c_hi), axis=1)
+        value = np.full(k, -np.inf)  # no value where μ_P may be undefined at the centre
+        value[defined] = _top_eigenvalue(_symmetric(0.5 * c_lo[defined] + 0.5 * c_hi[defined], self.n))
+        return bound + allowance, value, score
+
+    def _switch_rows(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The boxes with their switches fixed: one row per box and vertex of its open switches.
+
+        Returns
+        -------
+        rows : ndarray of int, shape (R,)
+            The box of each row.
+        s_lo, s_hi : ndarray, shape (R, switches)
+            The switches' range in each row: the sign of an argument that keeps
+            one over the box; ±1 for the first :data:`MAX_SWITCH_VERTICES` open
+            switches of the box, in every combination; [−1, 1] for the others.
+            An argument that may be undefined or unbounded on the box leaves
+            every switch of the row at [−1, 1] and its bound infinite.
+        open_ : ndarray of bool, shape (k, switches)
+            Whether each switch may change sign over each box.
+        """
+        k = lower.shape[0]
+        if not self.switches:
+            return np.arange(k), np.zeros((k, 0)), np.zeros((k, 0)), np.zeros((k, 0), bool)
+        a_lo, a_hi = self._arguments(lower, upper)
+        positive, negative = a_lo > 0, a_hi < 0
+        open_ = ~(positive | negative)
+        base_lo, base_hi = np.where(positive, 1.0, -1.0), np.where(negative, -1.0, 1.0)
+        undefined = ~np.all(np.isfinite(a_lo) & np.isfinite(a_hi), axis=1)
+        count = np.where(undefined, 0, np.minimum(open_.sum(axis=1), MAX_SWITCH_VERTICES))
+        order = np.argsort(~open_, axis=1, kind="stable")  # the open switches first
+        rows, lows, highs = [], [], []
+        for u in np.unique(count):
+            boxes = np.flatnonzero(count == u)
+            bits = ((np.arange(1 << u)[:, None] >> np.arange(u)[None, :]) & 1) * 2.0 - 1.0  # (2^u, u)
+            lo = np.repeat(base_lo[boxes], 1 << u, axis=0)
+            hi = np.repeat(base_hi[boxes], 1 << u, axis=0)
+            which = np.repeat(order[boxes, :u], 1 << u, axis=0)
+            vertex = np.tile(bits, (boxes.size, 1))
+            np.put_along_axis(lo, which, vertex, axis=1)
+            np.put_along_axis(hi, which, vertex, axis=1)
+            rows.append(np.repeat(boxes, 1 << u))
+            lows.append(lo)
+            highs.append(hi)
+        rows, s_lo, s_hi = np.concatenate(rows), np.vstack(lows), np.vstack(highs)
+        s_hi = np.where(undefined[rows][:, None], np.inf, s_hi)  # no claim where an argument may be undefined
+        return rows, s_lo, s_hi, open_
+
+    def _fixed_switch_bounds(self, lower: np.ndarray, upper: np.ndarray, centre: np.ndarray,
+                             above: float) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of μ_P and split scores over boxes of ``(z, s)`` (R, 2n + p + switches), without the allowance."""
+        size = self.size
+        lo, hi = self._values(lower, upper)
+        # M at the box's centre z_c over the switches' range: M(z, s) ∈ M(z_c, s) + ∂M/∂z (B) (z − z_c).
+        c_lo, c_hi = self._values(np.hstack([centre, lower[:, size:]]), np.hstack([centre, upper[:, size:]]))
+        z_lower, z_upper = lower[:, :size], upper[:, :size]
+        radius = np.nextafter(np.maximum(centre - z_lower, z_upper - centre), np.inf)
         if self._slopes is not None:
             g_lo, g_hi = self._slopes(lower, upper)
             q = lo.shape[1]
-            g_lo, g_hi = g_lo.reshape(-1, self.size, q), g_hi.reshape(-1, self.size, q)  # column-major (z, m)
-            size = np.maximum(np.abs(g_lo), np.abs(g_hi))
+            g_lo, g_hi = g_lo.reshape(-1, size, q), g_hi.reshape(-1, size, q)  # column-major (z, m)
+            slope = np.maximum(np.abs(g_lo), np.abs(g_hi))
             with np.errstate(invalid="ignore"):
-                terms = np.where(radius[:, :, None] > 0, size * radius[:, :, None], 0.0)
-            excess = np.nextafter(terms.sum(axis=1) * (1 + 4 * self.size * _EPS), np.inf)  # (k, q)
+                terms = np.where(radius[:, :, None] > 0, slope * radius[:, :, None], 0.0)
+            excess = np.nextafter(terms.sum(axis=1) * (1 + 4 * size * _EPS), np.inf)  # (k, q)
             lo = np.maximum(lo, np.nextafter(c_lo - excess, -np.inf))
             hi = np.minimum(hi, np.nextafter(c_hi + excess, np.inf))
             score = terms.max(axis=2)
         else:
-            width = np.where(self.active, upper - lower, 0.0)
+            width = np.where(self.active, z_upper - z_lower, 0.0)
             score = width / np.maximum(width.max(axis=0, keepdims=True), np.finfo(float).tiny)
         score = np.where(np.isfinite(score), score, np.where(self.active, 1e300, 0.0))
         # The cheap bound first; the eigenbasis bound and the vertices only where it is above ``above``.
@@ -349,11 +546,7 @@ class MetricMeasure:
             todo = todo[bound[todo] > above]
         if todo.size:
             bound[todo] = np.minimum(bound[todo], interval_lambda_max(lo[todo], hi[todo], self.n, above))
-        bound = bound + allowance
-        defined = np.all(np.isfinite(c_lo) & np.isfinite(c_hi), axis=1)
-        value = np.full(bound.shape, -np.inf)  # no value where μ_P may be undefined at the centre
-        value[defined] = _top_eigenvalue(_symmetric(0.5 * c_lo[defined] + 0.5 * c_hi[defined], self.n))
-        return bound, value, score
+        return bound, score
 
     def _eigenbasis_bound(self, c_lo: np.ndarray, c_hi: np.ndarray, g_lo: np.ndarray, g_hi: np.ndarray,
                           radius: np.ndarray, above: float) -> np.ndarray:
@@ -545,6 +738,11 @@ def branch_and_bound(measure: MetricMeasure, region: Region, best: float, best_p
         lower, upper = np.vstack([lower[rest], new_lower]), np.vstack([upper[rest], new_upper])
         bound, score = np.concatenate([bound[rest], new_bound]), np.vstack([score[rest], new_score])
     final = max(closed, float(bound.max()) if bound.size else -np.inf)
+    if not final >= best:
+        raise InternalError(
+            f"the certified bound {final:+.6g} 1/s of the contraction rate is below the value {best:+.6g} 1/s "
+            f"found at a point of the region (z = {np.array2string(best_point, precision=4)}): the interval "
+            f"enclosure is wrong for this model; no rate is certified (please report it with the scenario)")
     enclosure = ("interval arithmetic intersected with the mean-value form" if measure.continuous
                  else "interval arithmetic") + "; lambda_max by Weyl's inequality, the matrix box's vertices" + \
         (" and the mean-value form in the centre's eigenbasis" if measure.continuous else "")

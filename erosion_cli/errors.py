@@ -109,6 +109,17 @@ def combine(problems: list[InputError]) -> InputError:
     return ordered[0] if len(ordered) == 1 else InputErrors(ordered)
 
 
+class InternalError(ErosionError):
+    """A check of the tool's own reasoning failed, e.g. a certified bound below a value attained (exit code 1).
+
+    Nothing is certified then; the message says what disagreed and asks for a report.
+    """
+
+    def messages(self) -> list[str]:
+        """The report, marked as an internal error."""
+        return [f"internal error: {self}"]
+
+
 class OutputExists(ErosionError):
     """The output file exists and ``--overwrite`` was not given (exit code 2)."""
 

@@ -13,6 +13,19 @@ Rounding
   computed bound one ulp outwards (``np.nextafter``) encloses the exact result.
 * ``neg``, ``twice``, ``fabs``, ``fmin``, ``fmax``, ``sign``, ``floor``,
   ``ceil``, comparisons and constants are exact.
+
+Closed enclosures of the operations that jump
+---------------------------------------------
+``sign``, the comparisons, ``floor``, ``ceil`` and the truth value of a
+register (``not``, ``and``, ``or``, ``if_else``) are enclosed over the *closure*
+of their graph: every value the operation takes at points of the box, and every
+limit of its values at points converging to a point of the box, from anywhere.
+So ``sign`` over ``[0, 1]`` is ``[−1, 1]``, and ``x < y`` is undecided where the
+two touch. Every register then encloses the limits of its values as well, which
+is what a derivative needs: the derivative of a piecewise smooth function
+(``sign`` is the derivative of ``fabs``) enclosed this way contains its Clarke
+generalised gradient at every point of the box, boundary points included
+(docs/theory.md §4.3). For values alone the enclosure is only wider.
 * The library functions (``exp``, ``log``, ``sin``, ``cos``, ``tan``, ``asin``,
   ``acos``, ``atan``, ``atan2``, ``sinh``, ``cosh``, ``tanh``, ``pow``) are not
   correctly rounded; their bounds are moved out by the relative tolerance
@@ -53,6 +66,11 @@ _PI_UP = float(np.nextafter(np.pi, np.inf))
 #: Operations whose value jumps somewhere: a function using any of them may be discontinuous.
 DISCONTINUOUS = frozenset({ca.OP_SIGN, ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND,
                            ca.OP_OR, ca.OP_IF_ELSE_ZERO, ca.OP_FLOOR, ca.OP_CEIL, ca.OP_ATAN2})
+
+#: Operations that are not differentiable everywhere: the discontinuous ones and the kinks of ``fabs``,
+#: ``fmin`` and ``fmax``. CasADi's derivative of a jump is a structural zero, so a function's
+#: derivative proves nothing about how it depends on an input that reaches one of these.
+NONSMOOTH = DISCONTINUOUS | frozenset({ca.OP_FABS, ca.OP_FMIN, ca.OP_FMAX})
 
 
 def _down(a: np.ndarray) -> np.ndarray:
@@ -183,22 +201,23 @@ def _atan2(y: _Register, x: _Register) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _truth(r: _Register) -> tuple[np.ndarray, np.ndarray]:
-    """Interval of ``r != 0`` as 0/1."""
+    """Closed 0/1 interval of ``r != 0``: undecided wherever r may be 0 (1 is a limit there)."""
     surely = (r.lo > 0) | (r.hi < 0)
-    never = (r.lo == 0) & (r.hi == 0)
-    return np.where(surely, 1.0, 0.0), np.where(never, 0.0, 1.0)
+    return np.where(surely, 1.0, 0.0), np.ones_like(r.lo)
 
 
 def _comparison(op: int, a: _Register, b: _Register) -> tuple[np.ndarray, np.ndarray]:
-    """0/1 interval of ``a < b``, ``a <= b``, ``a == b`` or ``a != b`` over the box."""
-    if op == ca.OP_LT:
-        yes, no = a.hi < b.lo, a.lo >= b.hi
-    elif op == ca.OP_LE:
-        yes, no = a.hi <= b.lo, a.lo > b.hi
+    """Closed 0/1 interval of ``a < b``, ``a <= b``, ``a == b`` or ``a != b`` over the box.
+
+    Decided only where the two are strictly apart; where they may touch, both
+    values are limits of the comparison.
+    """
+    below, above = a.hi < b.lo, a.lo > b.hi
+    if op in (ca.OP_LT, ca.OP_LE):
+        yes, no = below, above
     else:
-        equal = (a.lo == a.hi) & (b.lo == b.hi) & (a.lo == b.lo)
-        apart = (a.hi < b.lo) | (b.hi < a.lo)
-        yes, no = (equal, apart) if op == ca.OP_EQ else (apart, equal)
+        apart = below | above
+        yes, no = (np.zeros_like(apart), apart) if op == ca.OP_EQ else (apart, np.zeros_like(apart))
     return np.where(yes, 1.0, 0.0), np.where(no, 0.0, 1.0)
 
 
@@ -253,12 +272,12 @@ def _unary(op: int, r: _Register) -> _Register:
     elif op == ca.OP_FABS:
         lo = np.where(r.lo >= 0, r.lo, np.where(r.hi <= 0, -r.hi, 0.0))
         hi = np.maximum(np.abs(r.lo), np.abs(r.hi))
-    elif op == ca.OP_SIGN:
-        lo, hi = np.sign(r.lo), np.sign(r.hi)
-    elif op == ca.OP_FLOOR:
-        lo, hi = np.floor(r.lo), np.floor(r.hi)
-    elif op == ca.OP_CEIL:
-        lo, hi = np.ceil(r.lo), np.ceil(r.hi)
+    elif op == ca.OP_SIGN:  # closed: −1 and 1 are limits of sign at 0
+        lo, hi = np.where(r.lo > 0, 1.0, -1.0), np.where(r.hi < 0, -1.0, 1.0)
+    elif op == ca.OP_FLOOR:  # closed: floor(k) − 1 is a limit of floor at an integer k
+        lo, hi = np.ceil(r.lo) - 1.0, np.floor(r.hi)
+    elif op == ca.OP_CEIL:  # closed: ceil(k) + 1 is a limit of ceil at an integer k
+        lo, hi = np.ceil(r.lo), np.floor(r.hi) + 1.0
     elif op == ca.OP_NOT:
         t_lo, t_hi = _truth(r)
         lo, hi = 1.0 - t_hi, 1.0 - t_lo
@@ -316,6 +335,24 @@ def _binary(op: int, a: _Register, b: _Register) -> _Register:
     return _Register(lo, hi, ok)
 
 
+def _may_jump(op: int, args: list[_Register]) -> np.ndarray:
+    """Whether a discontinuous operation may take two different values over each box (k,), from its arguments."""
+    varies = np.zeros_like(args[0].ok)
+    for a in args:
+        varies |= a.lo < a.hi
+    if op == ca.OP_ATAN2:
+        y, x = args
+        return varies & (x.lo <= 0) & (y.lo <= 0) & (y.hi >= 0)
+    if op == ca.OP_IF_ELSE_ZERO:
+        t_lo, _ = _truth(args[0])
+        return (args[0].lo < args[0].hi) & (t_lo == 0)
+    if op in _UNARY:
+        r = _unary(op, args[0])
+    else:
+        r = _binary(op, *args)
+    return varies & (r.lo < r.hi)
+
+
 class IntervalFunction:
     """Interval extension of a CasADi Function, evaluated over many boxes at once.
 
@@ -335,6 +372,10 @@ class IntervalFunction:
         False when an operation that can jump (sign, comparisons, ``if_else``,
         ``floor``, ``ceil``, ``atan2``'s cut) is used: then a derivative of the
         function does not bound its differences (no mean-value form).
+    nonsmooth_inputs : ndarray of bool, shape (n_in,)
+        Input nonzeros that reach an argument of a :data:`NONSMOOTH` operation:
+        the function may have a kink or a jump along them, so CasADi's
+        structural derivative says nothing about how it depends on them.
 
     Raises
     ------
@@ -354,6 +395,9 @@ class IntervalFunction:
         deps: dict[int, int] = {}
         constant: dict[int, float] = {}  # registers holding a constant, by value
         depends = np.zeros((self.n_out, self.n_in), bool)
+        nonsmooth = 0  # inputs reaching a non-smooth operation, as a bit mask
+        #: Position in the program, operation and input mask of every operation that can jump.
+        self._jumps: list[tuple[int, int, int]] = []
         used: set[int] = set()
         for k in range(function.n_instructions()):
             op = function.instruction_id(k)
@@ -386,12 +430,17 @@ class IntervalFunction:
                 for a in args:
                     mask |= deps[a]
                 deps[out[0]] = mask
+                if op in NONSMOOTH:
+                    nonsmooth |= mask
+                if op in DISCONTINUOUS:
+                    self._jumps.append((len(self._program) - 1, op, mask))
             if op == ca.OP_CONST:
                 constant[out[0]] = float(function.instruction_constant(k))
             elif op != ca.OP_OUTPUT:
                 constant.pop(out[0], None)
         self.depends = depends
         self.continuous = not (used & DISCONTINUOUS)
+        self.nonsmooth_inputs = np.array([(nonsmooth >> i) & 1 == 1 for i in range(self.n_in)], bool)
 
     def __call__(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Enclosure of the outputs over boxes.
@@ -408,8 +457,47 @@ class IntervalFunction:
             an operation may be undefined on the box.
         """
         lower = np.asarray(lower, float)
-        upper = np.asarray(upper, float)
         single = lower.ndim == 1
+        lo_out, hi_out, _ = self._evaluate(lower, upper)
+        if single:
+            return lo_out[0], hi_out[0]
+        return lo_out, hi_out
+
+    def may_jump(self, lower: np.ndarray, upper: np.ndarray,
+                 inputs: np.ndarray | None = None) -> tuple[np.ndarray, tuple[str, ...]]:
+        """Where an operation that can jump may jump inside a box.
+
+        Parameters
+        ----------
+        lower, upper : ndarray, shape (k, n_in) or (n_in,)
+            Corners of k boxes.
+        inputs : ndarray of bool, shape (n_in,), optional
+            Only operations whose arguments depend on one of these inputs count (default: all).
+
+        Returns
+        -------
+        jumps : ndarray of bool, shape (k,)
+            False only where every such operation is provably constant on the box
+            (``sign``, comparisons, ``floor``, ``ceil``, truth values: its closed
+            enclosure is a single value, or its arguments are; ``if_else``: the
+            condition is decided; ``atan2(y, x)``: the box stays off its cut
+            ``x ≤ 0, y = 0``). True where one may jump.
+        names : tuple of str
+            The operations that may jump in some box, e.g. ``('atan2',)``.
+        """
+        watch = np.ones(self.n_in, bool) if inputs is None else np.asarray(inputs, bool)
+        mask = sum(1 << i for i in np.flatnonzero(watch))
+        _, _, jumps = self._evaluate(np.asarray(lower, float), upper, [j for j in self._jumps if j[2] & mask])
+        names = tuple(sorted({_NAMES.get(op, str(op)) for op, jumped in jumps.items() if jumped.any()}))
+        total = np.zeros(np.atleast_2d(lower).shape[0], bool)
+        for jumped in jumps.values():
+            total |= jumped
+        return total, names
+
+    def _evaluate(self, lower: np.ndarray, upper: np.ndarray,
+                  watch: list[tuple[int, int, int]] = ()) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """Output bounds (k, n_out) twice, and per watched operation where it may jump (k,)."""
+        upper = np.asarray(upper, float)
         lower, upper = np.atleast_2d(lower), np.atleast_2d(upper)
         if lower.shape != upper.shape or lower.shape[1] != self.n_in:
             raise ValueError(f"expected lower and upper of shape (k, {self.n_in}), found {lower.shape} and {upper.shape}")
@@ -419,9 +507,13 @@ class IntervalFunction:
         true = np.ones(k, bool)
         lo_out = np.full((k, self.n_out), -_INF)
         hi_out = np.full((k, self.n_out), _INF)
+        watched = {position: op for position, op, _ in watch}
+        jumps = {op: np.zeros(k, bool) for op in watched.values()}
         w: dict[int, _Register] = {}
         with np.errstate(all="ignore"):
-            for op, args, out, value in self._program:
+            for position, (op, args, out, value) in enumerate(self._program):
+                if position in watched:
+                    jumps[op] |= _may_jump(op, [w[a] for a in args])
                 if op == ca.OP_INPUT:
                     w[out] = _Register(lower[:, args[0]], upper[:, args[0]], true)
                 elif op == ca.OP_CONST:
@@ -442,9 +534,7 @@ class IntervalFunction:
                     r.lo = np.fmax(np.minimum(r.lo, _MAX), -_INF)
                     r.hi = np.fmin(np.maximum(r.hi, -_MAX), _INF)
                     w[out] = r
-        if single:
-            return lo_out[0], hi_out[0]
-        return lo_out, hi_out
+        return lo_out, hi_out, jumps
 
     def dense(self, values: np.ndarray, output: int = 0) -> np.ndarray:
         """Nonzeros of output ``output`` (k, n_out) scattered into dense matrices (k, rows, cols).

@@ -15,7 +15,7 @@ import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
 from .clearance import region_acceleration, region_bounds
-from .certify import certified_rate
+from .certify import certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
 from .diagnose import region_problems, relaxed_causes, violations
@@ -71,6 +71,13 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
     if isinstance(spec, SampledRate):
         return sampled_contraction(loop, region, spec.samples, spec.seed)
     if isinstance(spec, IntervalRate):
+        jumps = drift_discontinuity(loop, region)
+        if jumps:
+            raise error_at(s, ("tube", "rate", "method"), (
+                f"interval: the closed-loop drift may jump in the state over tube.rate.region (through "
+                f"{', '.join(jumps)}; atan2(y, x) jumps across x <= 0, y = 0), and a rate from the Jacobian bounds "
+                f"only a drift that is Lipschitz in the state: expected a region that keeps every such operation "
+                f"away from its jump, or a model without one"))
         found = certified_rate(loop, region, objective.max_erosion, objective.selectors, objective.T,
                                samples=spec.samples, seed=spec.seed, tolerance=spec.tolerance, metric=spec.metric,
                                max_boxes=spec.max_boxes)

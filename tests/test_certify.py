@@ -175,10 +175,10 @@ def test_linear_loop_is_certified_at_its_metric_measure():
     assert metric_measure(A, P) <= cert.bound <= metric_measure(A, P) + 2 * ROUNDING
 
 
-def test_discontinuous_jacobian_uses_the_natural_enclosure_and_stays_sound():
+def test_a_jacobian_with_a_switch_enumerates_it_and_stays_sound():
     loop = expression_loop({"a": "-a + 0.8 * abs(b)", "b": "-b + 0.3 * a + w"})
     measure = MetricMeasure(loop, np.eye(2))
-    assert not measure.continuous  # J holds sign(b)
+    assert measure.switches == 1 and measure.continuous  # J holds sign(b), fixed at ±1 per box
     region = box_region([-1.0, -1.0], [1.0, 1.0])
     found = sampled_supremum(measure, region, 5000, 0)
     cert = branch_and_bound(measure, region, found.refined, found.point, 0.02, 1.0, 50_000)
