@@ -36,7 +36,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .geometry import ConstraintSet
-from .integrate import replay_closed_loop
+from .integrate import coupled_components, replay_closed_loop
 from .models import CasadiOps, ClosedLoop
 from .region import Region
 
@@ -78,16 +78,23 @@ def linear_curvature(A: np.ndarray, C: np.ndarray, h: float) -> tuple[float, tup
     for _ in range(n - 1):
         reach = (reach.astype(int) @ pattern) > 0
         used |= reach.any(axis=0)
+    # A is block-diagonal over its components, so C A e^{As} lives on the components C reads
+    # (exactly: its other columns are zero) and ‖A‖₂ is the largest of the blocks' norms.
+    components = coupled_components(A)
+    read = np.flatnonzero(np.any(C != 0, axis=0))
+    S = np.concatenate([b for b in components if np.isin(b, read).any()] + [np.zeros(0, int)])
+    A_S, C_S = A[np.ix_(S, S)], C[:, S]
+    norm_A = max((float(np.linalg.norm(A[np.ix_(b, b)], 2)) for b in components), default=0.0)
     s = np.linspace(0.0, h, CURVATURE_SAMPLES)
-    step = expm(A * (s[1] - s[0]))
-    E = np.eye(n)
+    step = expm(A_S * (s[1] - s[0]))
+    E = np.eye(S.size)
     best = 0.0
-    CA = C @ A
+    CA = C_S @ A_S
     for _ in s:
-        best = max(best, float(np.linalg.norm(CA @ E, 2)))
+        best = max(best, float(np.linalg.norm(CA @ E, 2)) if S.size else 0.0)
         E = E @ step
     spacing = s[1] - s[0]
-    remainder = np.linalg.norm(CA @ A, 2) * np.exp(np.linalg.norm(A, 2) * h) * spacing / 2.0
+    remainder = (np.linalg.norm(CA @ A_S, 2) if S.size else 0.0) * np.exp(norm_A * h) * spacing / 2.0
     return best + float(remainder), tuple(int(j) for j in np.flatnonzero(used))
 
 

@@ -163,6 +163,43 @@ def replay_closed_loop(loop, x0: np.ndarray, u: np.ndarray, r: np.ndarray, h: fl
     return replay(loop.f_numpy, x0, u, r, h, steps)
 
 
+def coupled_components(M: np.ndarray) -> list[np.ndarray]:
+    """Index sets of the connected components of the pattern of a square matrix M (m, m).
+
+    ``i`` and ``j`` are in one component when a chain of nonzeros ``M[a, b]`` or
+    ``M[b, a]`` links them. Permuted to these components M is block-diagonal,
+    and so is every power of M and its exponential.
+
+    Returns
+    -------
+    list of ndarray of int
+        Increasing indices of each component, in order of their first index.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    count, labels = connected_components(csr_matrix(M != 0), directed=True, connection="weak")
+    order = np.argsort(labels, kind="stable")
+    starts = np.searchsorted(labels[order], np.arange(count + 1))
+    blocks = [order[a:b] for a, b in zip(starts[:-1], starts[1:])]
+    return sorted(blocks, key=lambda b: int(b[0]))
+
+
+def block_expm(M: np.ndarray) -> np.ndarray:
+    """``e^M`` (m, m) from the exponentials of the decoupled blocks of M (:func:`coupled_components`).
+
+    Exact, not an approximation: ``e^M`` is block-diagonal over the components, and each
+    block is the exponential of M's block. k decoupled agents cost k small exponentials
+    instead of one of size k times theirs.
+    """
+    from scipy.linalg import expm  # here: the Monte-Carlo workers import this module but never discretise
+
+    E = np.zeros_like(M, dtype=float)
+    for b in coupled_components(M):
+        E[np.ix_(b, b)] = expm(M[np.ix_(b, b)])
+    return E
+
+
 def exact_step(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation of ``ẋ = A x + B w`` over a step h.
 
@@ -179,15 +216,13 @@ def exact_step(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.n
     (Phi, Gamma) : ndarray, shapes (n, n) and (n, q)
         ``x(t + h) = Phi x(t) + Gamma w`` with w constant on the step:
         ``Phi = e^{A h}``, ``Gamma = ∫_0^h e^{A s} ds B``, from one matrix
-        exponential of the augmented matrix ``[[A, B], [0, 0]]``.
+        exponential of the augmented matrix ``[[A, B], [0, 0]]`` (:func:`block_expm`).
     """
-    from scipy.linalg import expm  # here: the Monte-Carlo workers import this module but never discretise
-
     n, q = B.shape
     M = np.zeros((n + q, n + q))
     M[:n, :n] = A
     M[:n, n:] = B
-    E = expm(M * h)
+    E = block_expm(M * h)
     return E[:n, :n], E[:n, n:]
 
 
@@ -236,6 +271,11 @@ def linear_interval_cost(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_
                          slope: np.ndarray, h: float) -> IntervalCost:
     """The exact quadratic form of :class:`IntervalCost` for ``ẋ = A x + B_u u + B_r r``.
 
+    The weights are diagonal, so the form splits over the components of ``z = (x, u, r)``
+    that the dynamics and the reference term ``x_i − r_i`` couple (:func:`coupled_components`):
+    each component's part is computed from its own small exponentials, and the parts are
+    placed in H, G0 and G1, which are zero between components.
+
     Parameters
     ----------
     A, B_u, B_r : ndarray, shapes (n, n), (n, p), (n, n)
@@ -249,16 +289,55 @@ def linear_interval_cost(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_
         Interval, seconds.
     """
     n, p = B_u.shape
-    nodes, weights = np.polynomial.legendre.leggauss(_COST_NODES)
-    s_all = 0.5 * h * (nodes + 1.0)
-    w_all = 0.5 * h * weights
     size = 2 * n + p
+    pattern = np.zeros((size, size), bool)
+    pattern[:n, :n] = A != 0
+    pattern[:n, n:n + p] = B_u != 0
+    pattern[:n, n + p:] = B_r != 0
+    if uses_reference:
+        pattern[np.arange(n), n + p + np.arange(n)] = True
     H = np.zeros((size, size))
     G0 = np.zeros((size, n))
     G1 = np.zeros((size, n))
-    pick_r = np.zeros((n, size))
-    pick_r[:, n + p:] = np.eye(n)
-    for s, w in zip(s_all, w_all):
+    for b in coupled_components(pattern):
+        bx, bu, br = b[b < n], b[(b >= n) & (b < n + p)] - n, b[b >= n + p] - n - p
+        if bx.size == 0:  # inputs or references that reach no state: only the input term below
+            continue
+        Hb, G0b, G1b = _interval_cost_terms(A[np.ix_(bx, bx)], B_u[np.ix_(bx, bu)], B_r[np.ix_(bx, br)],
+                                            guess_w[bx], reference_w[bx], uses_reference, br, bx, h)
+        H[np.ix_(b, b)] = Hb
+        G0[np.ix_(b, bx)] = G0b
+        G1[np.ix_(b, bx)] = G1b
+    H[n:n + p, n:n + p] += h * np.diag(input_w)
+    return IntervalCost(0.5 * (H + H.T), G0, G1, np.asarray(guess_w, float), np.asarray(slope, float), h)
+
+
+def _interval_cost_terms(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_w: np.ndarray,
+                         reference_w: np.ndarray, uses_reference: bool, refs: np.ndarray, states: np.ndarray,
+                         h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The guess and reference terms of H, G0, G1 for one component, by Gauss–Legendre quadrature.
+
+    Parameters
+    ----------
+    A, B_u, B_r : ndarray, shapes (nb, nb), (nb, pb), (nb, qb)
+        The component's blocks; its z is ``(x_b, u_b, r_b)``.
+    guess_w, reference_w : ndarray, shape (nb,)
+    uses_reference : bool
+    refs, states : ndarray of int, shapes (qb,), (nb,)
+        Global state indices of the component's references and states: reference ``refs[j]``
+        enters the term of state ``refs[j]``.
+    h : float
+    """
+    nb, pb = B_u.shape
+    nodes, weights = np.polynomial.legendre.leggauss(_COST_NODES)
+    size = nb + pb + refs.size
+    H = np.zeros((size, size))
+    G0 = np.zeros((size, nb))
+    G1 = np.zeros((size, nb))
+    pick_r = np.zeros((nb, size))
+    if uses_reference:  # then every reference shares the component of its state
+        pick_r[np.searchsorted(states, refs), nb + pb + np.arange(refs.size)] = 1.0
+    for s, w in zip(0.5 * h * (nodes + 1.0), 0.5 * h * weights):
         Phi, Gamma = exact_step(A, np.hstack([B_u, B_r]), s)
         M = np.hstack([Phi, Gamma])  # x(s) = M z
         H += w * M.T @ (guess_w[:, None] * M)
@@ -267,5 +346,4 @@ def linear_interval_cost(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_
         if uses_reference:
             D = M - pick_r
             H += w * D.T @ (reference_w[:, None] * D)
-    H[n:n + p, n:n + p] += h * np.diag(input_w)
-    return IntervalCost(0.5 * (H + H.T), G0, G1, np.asarray(guess_w, float), np.asarray(slope, float), h)
+    return H, G0, G1

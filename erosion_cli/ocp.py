@@ -24,7 +24,13 @@ from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, sele
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem
-from .transcription import Nlp, parameter_vector, transcribe
+from . import screening
+from .transcription import SMOOTHING, Nlp, Transcription, parameter_vector
+
+#: IPOPT options of a re-solve from a converged plan and its multipliers (screened pairs added).
+WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-6,
+              "warm_start_bound_frac": 1e-6, "warm_start_slack_bound_push": 1e-6,
+              "warm_start_slack_bound_frac": 1e-6, "warm_start_mult_bound_push": 1e-6}
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
@@ -203,6 +209,8 @@ class Attempt:
     iterations: int
     seconds: float
     objective: float
+    calls: int = 1
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class OcpSolver:
@@ -219,6 +227,11 @@ class OcpSolver:
     settings : SolverSettings
     length_scale : float
         Length of the scene, for the smoothing of the margins.
+
+    With IPOPT the pairwise separations are screened (:mod:`erosion_cli.screening`): their rows
+    are in the NLP only at the (pair, node) items near activity, and :meth:`run` adds items and
+    solves again until every pair meets its node rule at every node. FATROP, which needs every
+    row in its stage, gets every pair at every node.
     """
 
     def __init__(self, problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
@@ -226,13 +239,46 @@ class OcpSolver:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
         axes_groups = state_groups(list(problem.sets))
-        group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()] for st in problem.sets]
+        self.group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()]
+                             for st in problem.sets]
         self.groups = groups
-        self.nlp = transcribe(problem, loop, groups, group_of_set, applied_groups, settings.rk4_steps, length_scale)
-        plugin, options = _solver_options(settings, self.nlp)
+        self.eta = SMOOTHING * length_scale
+        self.screened = screening.screened_sets(list(problem.sets)) if settings.name == "ipopt" else ()
+        self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
+                                           settings.rk4_steps, length_scale, self.screened)
+        self.items = np.zeros((0, 2), np.int64)
+        self.warm = False
+        self._build(self.items)
+        self.build_s = time.perf_counter() - started
+
+    def _build(self, items: np.ndarray, warm: bool = False) -> None:
+        """The NLP and its solver with the screened sets' rows at ``items`` (P, 2).
+
+        ``warm``: IPOPT starts from the given multipliers with a small barrier parameter
+        (:data:`WARM_START`), for a re-solve from a converged plan.
+        """
+        self.items = items
+        self.nlp = self.transcription.nlp(items)
+        plugin, options = _solver_options(self.settings, self.nlp)
+        if warm and plugin == "ipopt":
+            options["ipopt"].update(WARM_START)
         nlp = self.nlp.nlp
         self.solver = ca.nlpsol("eroded_ocp", plugin, {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, options)
-        self.build_s = time.perf_counter() - started
+
+    @property
+    def pair_count(self) -> tuple[int, int]:
+        """Screened (set, node) items with rows in the NLP, and all of them."""
+        return int(self.items.shape[0]), len(self.screened) * (self.problem.N + 1)
+
+    def screen(self, erosion: Erosion, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node slack of every screened set (len screened, N+1) at a variable vector, and the items near activity."""
+        plan = self.plan(v)
+        margins = screening.node_margins(self.loop, self.groups, self.problem.h, self.eta, plan.x, plan.u,
+                                         plan.x_ref)
+        sets = list(self.problem.sets)
+        slack = screening.node_slack(sets, self.screened, self.group_of_set, plan.x, erosion.sets, margins)
+        required = screening.required_clearance(sets, self.screened, self.group_of_set, erosion.sets, margins)
+        return slack, screening.near_items(self.screened, slack, required)
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
         """The NLP variables for an initial guess of states, inputs and references."""
@@ -267,12 +313,70 @@ class OcpSolver:
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
     def run(self, erosion: Erosion, v0: np.ndarray, label: str) -> Attempt:
-        """One solver call from ``v0`` with the given erosion."""
+        """Solve from ``v0`` with the given erosion; with screened pairs, until every pair meets its node rule.
+
+        The rows near activity on ``v0`` are added first. After a converged call, a violated
+        (pair, node) adds the rows near activity on the new plan and the solve repeats from it,
+        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times; a converged plan that still
+        violates a screened pair is returned as not converged (``Screened_Pair_Violated``).
+        """
+        if not self.screened:
+            return self._call(erosion, v0, label)
+        _, near = self.screen(erosion, v0)
+        calls: list[Attempt] = []
+        v, multipliers = v0, None
+        for _ in range(screening.MAX_ROUNDS + 1):
+            items = screening.merge(self.items, near)
+            if items.shape[0] != self.items.shape[0] or (multipliers is not None) != self.warm:
+                started = time.perf_counter()
+                previous = self.nlp
+                self._build(items, warm=multipliers is not None)
+                self.warm = multipliers is not None
+                if multipliers is not None:
+                    multipliers = (multipliers[0], self._moved_rows(previous, multipliers[1]))
+                self.build_s += time.perf_counter() - started
+            elif calls:  # a violated pair whose rows are in already: no new rows, no progress
+                break
+            calls.append(self._call(erosion, v, label, multipliers))
+            a = calls[-1]
+            if not a.success:
+                break
+            slack, near = self.screen(erosion, a.v)
+            if slack.min(initial=np.inf) >= 0.0:
+                break
+            v, multipliers = a.v, a.multipliers
+        a = calls[-1]
+        status, success = a.status, a.success
+        if success and self.screen(erosion, a.v)[0].min(initial=np.inf) < 0.0:
+            status, success = "Screened_Pair_Violated", False
+        rows, total = self.pair_count
+        note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
+        return Attempt(label + note, a.v, status, success, sum(c.iterations for c in calls),
+                       sum(c.seconds for c in calls), a.objective, len(calls))
+
+    def _moved_rows(self, previous: Nlp, lam_g: np.ndarray) -> np.ndarray:
+        """Constraint multipliers of ``previous`` placed on the current NLP's rows (0 on new rows).
+
+        The stages' rows keep their places; a screened item's rows move with the item.
+        """
+        base = self.transcription.lbg.size
+        out = np.zeros(self.nlp.lbg.size)
+        out[:base] = lam_g[:base]
+        if previous.items.size:
+            rows = {tuple(item): base + i for i, item in enumerate(self.nlp.items.tolist())}
+            for i, item in enumerate(previous.items.tolist()):
+                out[rows[tuple(item)]] = lam_g[base + i]
+        return out
+
+    def _call(self, erosion: Erosion, v0: np.ndarray, label: str,
+              multipliers: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
+        """One solver call from ``v0`` with the given erosion, and the multipliers ``(lam_x, lam_g)`` to start from."""
         nlp = self.nlp
         start = time.perf_counter()
+        warm = {} if multipliers is None else {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
         with interrupts_recorded() as interrupt:
             result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=nlp.lbx, ubx=nlp.ubx,
-                                 lbg=nlp.lbg, ubg=nlp.ubg)
+                                 lbg=nlp.lbg, ubg=nlp.ubg, **warm)
         if interrupt["hit"]:
             raise KeyboardInterrupt
         seconds = time.perf_counter() - start
@@ -281,7 +385,8 @@ class OcpSolver:
         success = bool(stats.get("success", False))
         iterations = int(stats.get("iter_count", 0) or 0)
         return Attempt(label, np.asarray(result["x"], float).ravel(), status, success, iterations, seconds,
-                       float(result["f"]))
+                       float(result["f"]), 1, (np.asarray(result["lam_x"], float).ravel(),
+                                               np.asarray(result["lam_g"], float).ravel()))
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""
@@ -414,7 +519,8 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
         status, reason = "failed", f"the solver did not converge ({best.status})"
     report = SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
-        solve_time_s=sum(a.seconds for a in attempts), objective=best.objective, solves=len(attempts),
+        solve_time_s=sum(a.seconds for a in attempts), objective=best.objective,
+        solves=sum(a.calls for a in attempts),
         variables=solver.nlp.size, constraints=int(solver.nlp.lbg.size), transcription_s=solver.build_s,
         solver=solver.settings.name,
         attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts))

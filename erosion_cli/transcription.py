@@ -40,7 +40,7 @@ from .cost import CostModel
 from .integrate import IntervalCost, exact_step, linear_interval_cost, rk4_interval
 from .models import CasadiOps, ClosedLoop
 from .ocp_problem import Erosion, OcpProblem
-from .stagewise import StagewiseNlp, assemble
+from .stagewise import NodeFamily, StagewiseNlp, assemble
 
 #: Relative smoothing of the norms in the between-node margin (times the scene's length scale).
 SMOOTHING = 1e-4
@@ -92,6 +92,9 @@ class Nlp:
     N : int
     dual_sets : list of int
         Index (into the problem's sets) of the set of each dual block.
+    items : ndarray of int, shape (P, 2)
+        ``(set index, node)`` of every row of a screened set (:class:`Transcription`), after the
+        stages' rows in this order.
     """
 
     nlp: StagewiseNlp
@@ -103,6 +106,7 @@ class Nlp:
     layout: Layout
     N: int
     dual_sets: list[int]
+    items: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
     @property
     def size(self) -> int:
@@ -176,10 +180,11 @@ class _Stages:
 
     def __init__(self, problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
                  group_of_set: list[list[tuple[int, float]]], applied_groups: list[MotionGroup], rk4_steps: int,
-                 length_scale: float) -> None:
+                 length_scale: float, screened: tuple[int, ...] = ()) -> None:
         self.problem, self.loop, self.groups, self.group_of_set = problem, loop, groups, group_of_set
         self.applied_groups = applied_groups
         self.sets = list(problem.sets)
+        self.screened = frozenset(screened)
         self.layout = Layout(loop.n, len(groups), loop.p, loop.uses_reference,
                              [st.dual_size() for st in self.sets if st.dual_size()])
         self.eta = SMOOTHING * length_scale
@@ -196,6 +201,8 @@ class _Stages:
         """``distance(C x) ≥ depth + Σ weight · M`` for every set at one node."""
         dual_iter = iter(duals)
         for i, st in enumerate(self.sets):
+            if i in self.screened:
+                continue
             margin = depth[i] + SAFETY + sum((w * M[gi] for gi, w in self.group_of_set[i]), ca.SX(0))
             lam = next(dual_iter) if st.dual_size() else None
             for expr, lo, hi in st.constraints(x[list(st.axes)], margin, lam):
@@ -261,6 +268,20 @@ class _Stages:
         data = ca.vertcat(depth, pad, pad_next, dev, lin, const, t0)
         return ca.Function("stage", [ca.vertcat(v, v_next), data], [rows.expression(), q]), rows
 
+    def node_rows(self, index: int) -> tuple[ca.Function, _Rows]:
+        """``rows(w, depth)`` of set ``index`` at one node, ``w = (z, M of its margin groups)``.
+
+        The same rows as :meth:`_node_sets` gives the set inside a stage.
+        """
+        st = self.sets[index]
+        weights = [w for _, w in self.group_of_set[index]]
+        z, M, depth = ca.SX.sym("z", len(st.axes)), ca.SX.sym("M", len(weights)), ca.SX.sym("depth")
+        margin = depth + SAFETY + sum((w * M[j] for j, w in enumerate(weights)), ca.SX(0))
+        rows = _Rows()
+        for expr, lo, hi in st.constraints(z, margin, None):
+            rows.add(expr, lo, hi)
+        return ca.Function(f"node_rows_{index}", [ca.vertcat(z, M), depth], [rows.expression()]), rows
+
     def first(self) -> tuple[ca.Function, _Rows]:
         """The first node's rows: ``x_0 = start`` and ``s_0 = 0``."""
         g = self.layout.groups
@@ -288,10 +309,88 @@ class _Stages:
                            [rows.expression(), problem.cost.terminal_cost(x)]), rows
 
 
+class Transcription:
+    """The eroded OCP's stage functions, built once, and the NLP for any choice of screened rows.
+
+    Sets listed in ``screened`` (dual-free sets, the pairwise separations) have no rows in
+    the stages: :meth:`nlp` places their rows at the ``(set, node)`` items it is given, as
+    node families (:class:`~erosion_cli.stagewise.NodeFamily`). Re-assembling with other
+    items differentiates nothing again.
+
+    Parameters are those of :func:`transcribe`, and ``screened``: indices into ``problem.sets``.
+    """
+
+    def __init__(self, problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
+                 group_of_set: list[list[tuple[int, float]]], applied_groups: list[MotionGroup],
+                 rk4_steps: int, length_scale: float, screened: tuple[int, ...] = ()) -> None:
+        if any(problem.sets[i].dual_size() for i in screened):
+            raise ValueError("a screened set must have no auxiliary variables")
+        n, p, N = loop.n, loop.p, problem.N
+        self.problem, self.N, self.screened = problem, N, tuple(screened)
+        self.group_of_set = group_of_set
+        self.stages = _Stages(problem, loop, groups, group_of_set, applied_groups, rk4_steps, length_scale, screened)
+        self.layout = self.stages.layout
+        (self.stage_fn, stage_rows), (self.first_fn, first_rows), (self.last_fn, last_rows) = \
+            self.stages.stage(), self.stages.first(), self.stages.last()
+        self.node_fns = {i: self.stages.node_rows(i) for i in screened}
+        P_sets = ca.MX.sym("P_sets", len(problem.sets), N + 1)
+        P_states = ca.MX.sym("P_states", n, N + 1)
+        P_applied = ca.MX.sym("P_applied", problem.applied_bounded.size, N)
+        self.P_sets = P_sets
+        self.params = ca.vertcat(ca.vec(P_sets), ca.vec(P_states), ca.vec(P_applied))
+        lin_data, const_data = _cost_data(problem, self.stages.interval_cost, n, p)
+        self.stage_data = ca.vertcat(P_sets[:, :N], P_states[:, :N], P_states[:, 1:], P_applied, lin_data,
+                                     const_data, ca.DM(problem.t[:N]).T)
+        self.last_data = ca.vertcat(P_sets[:, N], P_states[:, N])
+        (slo, shi, seq), (flo, fhi, feq), (llo, lhi, leq) = stage_rows.bounds(), first_rows.bounds(), \
+            last_rows.bounds()
+        self.lbg = np.concatenate([slo, flo, np.tile(slo, N - 1), llo])
+        self.ubg = np.concatenate([shi, fhi, np.tile(shi, N - 1), lhi])
+        self.equality = seq + feq + seq * (N - 1) + leq
+        self.lbx, self.ubx = _variable_bounds(problem, self.layout, N)
+        self.dual_sets = [i for i, st in enumerate(problem.sets) if st.dual_size()]
+        self.cache: dict = {}
+
+    def item_index(self, index: int, nodes: np.ndarray) -> np.ndarray:
+        """Global variable indices (P, q) of set ``index``'s ``w = (z, M of its groups)`` at ``nodes`` (P,)."""
+        L, N = self.layout, self.N
+        axes = np.asarray(self.problem.sets[index].axes, np.int64)
+        groups = np.asarray([g for g, _ in self.group_of_set[index]], np.int64)
+        nodes = np.asarray(nodes, np.int64)[:, None]
+        stage_x = nodes * L.stage_size + L.blocks["x"].start + axes[None, :]
+        stage_m = nodes * L.stage_size + L.blocks["M"].start + groups[None, :]
+        last_x = N * L.stage_size + L.last["x"].start + axes[None, :]
+        last_m = N * L.stage_size + L.last["M"].start + groups[None, :]
+        return np.hstack([np.where(nodes < N, stage_x, last_x), np.where(nodes < N, stage_m, last_m)])
+
+    def nlp(self, items: np.ndarray | None = None) -> Nlp:
+        """The NLP with the screened sets' rows at ``items`` ((P, 2) of (set index, node); none by default)."""
+        items = np.zeros((0, 2), np.int64) if items is None else np.asarray(items, np.int64).reshape(-1, 2)
+        families, lo, hi, ordered = [], [], [], []
+        for index in self.screened:
+            nodes = np.sort(items[items[:, 0] == index, 1])
+            if nodes.size == 0:
+                continue
+            fn, rows = self.node_fns[index]
+            rlo, rhi, _ = rows.bounds()
+            data = ca.vec(self.P_sets)[(nodes * len(self.problem.sets) + index).tolist()].T
+            families.append(NodeFamily(fn, self.item_index(index, nodes), data, rlo, rhi))
+            lo.append(np.tile(rlo, nodes.size))
+            hi.append(np.tile(rhi, nodes.size))
+            ordered.append(np.column_stack([np.full(nodes.size, index), nodes]))
+        L, N = self.layout, self.N
+        nlp = assemble(self.stage_fn, self.first_fn, self.last_fn, N, L.n + L.groups, self.stage_data,
+                       self.last_data, self.params, L.stage_size, L.last_size, tuple(families), self.cache)
+        extra = sum(a.size for a in lo)
+        return Nlp(nlp, self.lbx, self.ubx, np.concatenate([self.lbg, *lo]), np.concatenate([self.ubg, *hi]),
+                   self.equality + [False] * extra, L, N, self.dual_sets,
+                   np.vstack(ordered) if ordered else np.zeros((0, 2), np.int64))
+
+
 def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
                group_of_set: list[list[tuple[int, float]]], applied_groups: list[MotionGroup],
                rk4_steps: int, length_scale: float) -> Nlp:
-    """Build the NLP of the eroded OCP.
+    """Build the NLP of the eroded OCP, every set's rows in every stage.
 
     Parameters
     ----------
@@ -315,26 +414,7 @@ def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
         Parameters ``p`` are the erosion, flattened as
         ``[vec(sets) ; vec(states) ; vec(applied)]`` (column-major), see :func:`parameter_vector`.
     """
-    n, p, N = loop.n, loop.p, problem.N
-    stages = _Stages(problem, loop, groups, group_of_set, applied_groups, rk4_steps, length_scale)
-    L = stages.layout
-    (stage_fn, stage_rows), (first_fn, first_rows), (last_fn, last_rows) = stages.stage(), stages.first(), \
-        stages.last()
-    P_sets = ca.MX.sym("P_sets", len(problem.sets), N + 1)
-    P_states = ca.MX.sym("P_states", n, N + 1)
-    P_applied = ca.MX.sym("P_applied", problem.applied_bounded.size, N)
-    params = ca.vertcat(ca.vec(P_sets), ca.vec(P_states), ca.vec(P_applied))
-    lin_data, const_data = _cost_data(problem, stages.interval_cost, n, p)
-    stage_data = ca.vertcat(P_sets[:, :N], P_states[:, :N], P_states[:, 1:], P_applied, lin_data, const_data,
-                            ca.DM(problem.t[:N]).T)
-    nlp = assemble(stage_fn, first_fn, last_fn, N, n + L.groups, stage_data,
-                   ca.vertcat(P_sets[:, N], P_states[:, N]), params, L.stage_size, L.last_size)
-    (slo, shi, seq), (flo, fhi, feq), (llo, lhi, leq) = stage_rows.bounds(), first_rows.bounds(), last_rows.bounds()
-    lbg = np.concatenate([slo, flo, np.tile(slo, N - 1), llo])
-    ubg = np.concatenate([shi, fhi, np.tile(shi, N - 1), lhi])
-    lbx, ubx = _variable_bounds(problem, L, N)
-    dual_sets = [i for i, st in enumerate(problem.sets) if st.dual_size()]
-    return Nlp(nlp, lbx, ubx, lbg, ubg, seq + feq + seq * (N - 1) + leq, L, N, dual_sets)
+    return Transcription(problem, loop, groups, group_of_set, applied_groups, rk4_steps, length_scale).nlp()
 
 
 def _cost_data(problem: OcpProblem, ic: IntervalCost | None, n: int, p: int) -> tuple[ca.DM, ca.DM]:
