@@ -116,6 +116,12 @@ class SolverReport:
     solver : str
     attempts : tuple of str
         One line per attempt: initial guess, erosion factor, status, iterations.
+    pair_items, pair_rows : int
+        Screened (pair, node) items (pairs × (N+1)), and those with rows in the last NLP
+        (:mod:`erosion_cli.screening`); 0 and 0 without screened pairs.
+    pair_min_slack : float
+        Least node slack of every screened pair on the returned plan, rows or not
+        (:attr:`erosion_cli.screening.PairCheck.min_slack`); ``inf`` without screened pairs.
     """
 
     return_status: str
@@ -129,6 +135,9 @@ class SolverReport:
     transcription_s: float
     solver: str = "ipopt"
     attempts: tuple[str, ...] = ()
+    pair_items: int = 0
+    pair_rows: int = 0
+    pair_min_slack: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -141,8 +150,9 @@ class OcpSolution:
     report : SolverReport
     dense : DenseCheck
     status : {'solved', 'unverified', 'failed'}
-        ``solved``: converged and clear on the dense replay; ``unverified``: converged
-        but the replay enters an inflated set (no guarantee); ``failed``: not converged.
+        ``solved``: converged, every screened pair meets its node rule at every node, and
+        clear on the dense replay; ``unverified``: converged but a screened pair breaks its
+        node rule or the replay enters an inflated set (no guarantee); ``failed``: not converged.
     reason : str
         Why the status is not ``solved`` (empty otherwise).
     """
@@ -270,6 +280,17 @@ class OcpSolver:
         """Screened (set, node) items with rows in the NLP, and all of them."""
         return int(self.items.shape[0]), len(self.screened) * (self.problem.N + 1)
 
+    def pair_check(self, erosion: Erosion, v: np.ndarray) -> screening.PairCheck:
+        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan.
+
+        The margins are the motion bounds of the plan itself (:func:`~erosion_cli.screening.node_margins`),
+        not the NLP's margin variables, so the check holds whatever rows the solver had.
+        """
+        if not self.screened:
+            return screening.pair_check([], (), np.zeros((0, 0)), 0)
+        slack, _ = self.screen(erosion, v)
+        return screening.pair_check(list(self.problem.sets), self.screened, slack, self.pair_count[0])
+
     def screen(self, erosion: Erosion, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Node slack of every screened set (len screened, N+1) at a variable vector, and the items near activity."""
         plan = self.plan(v)
@@ -317,8 +338,9 @@ class OcpSolver:
 
         The rows near activity on ``v0`` are added first. After a converged call, a violated
         (pair, node) adds the rows near activity on the new plan and the solve repeats from it,
-        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times; a converged plan that still
-        violates a screened pair is returned as not converged (``Screened_Pair_Violated``).
+        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times. The attempt says whether the
+        last call converged; whether its plan meets every pair's node rule is decided by
+        :func:`solve`, which re-checks it (:meth:`pair_check`) before accepting it.
         """
         if not self.screened:
             return self._call(erosion, v0, label)
@@ -346,12 +368,9 @@ class OcpSolver:
                 break
             v, multipliers = a.v, a.multipliers
         a = calls[-1]
-        status, success = a.status, a.success
-        if success and self.screen(erosion, a.v)[0].min(initial=np.inf) < 0.0:
-            status, success = "Screened_Pair_Violated", False
         rows, total = self.pair_count
         note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
-        return Attempt(label + note, a.v, status, success, sum(c.iterations for c in calls),
+        return Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
                        sum(c.seconds for c in calls), a.objective, len(calls))
 
     def _moved_rows(self, previous: Nlp, lam_g: np.ndarray) -> np.ndarray:
@@ -493,9 +512,11 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
             return False
         dense = check(a)
         converged.append((a, dense))
-        if dense.clear:
+        # The acceptance re-checks every screened pair on this plan, whatever rows it was solved with.
+        clear = dense.clear and solver.pair_check(erosion, a.v).clear
+        if clear:
             accepted = (a, dense)
-        return dense.clear
+        return clear
 
     for guess in guesses:
         if consider(solver.run(erosion, solver.initial_vector(guess), guess.label)):
@@ -511,19 +532,27 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
     elif converged:
         best, dense = min(converged, key=lambda item: -item[1].min_clearance)
         status = "unverified"
-        reason = (f"the solver converged but the plan replayed on a grid {dense.substeps} times finer enters the "
-                  f"inflated set {dense.worst!r} by {-dense.min_clearance:.3g} at t = {dense.worst_time:.3f} s")
+        pairs = solver.pair_check(erosion, best.v)
+        if not pairs.clear:
+            reason = (f"the solver converged but the pair {pairs.worst!r} breaks its node rule at node "
+                      f"{pairs.worst_node} by {-pairs.min_slack:.3g} (its rows were screened out)")
+        else:
+            reason = (f"the solver converged but the plan replayed on a grid {dense.substeps} times finer enters "
+                      f"the inflated set {dense.worst!r} by {-dense.min_clearance:.3g} at t = "
+                      f"{dense.worst_time:.3f} s")
     else:
         best = attempts[-1]
         dense = check(best)
         status, reason = "failed", f"the solver did not converge ({best.status})"
+    pairs = solver.pair_check(erosion, best.v)
     report = SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
         solve_time_s=sum(a.seconds for a in attempts), objective=best.objective,
         solves=sum(a.calls for a in attempts),
         variables=solver.nlp.size, constraints=int(solver.nlp.lbg.size), transcription_s=solver.build_s,
         solver=solver.settings.name,
-        attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts))
+        attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts),
+        pair_items=pairs.items, pair_rows=pairs.rows, pair_min_slack=pairs.min_slack)
     return OcpSolution(solver.plan(best.v), report, dense, status, reason)
 
 

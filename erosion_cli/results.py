@@ -418,6 +418,8 @@ def write_result(group: h5py.File, r: Result) -> None:
                     "variables": report.variables, "constraints": report.constraints,
                     "transcription_s": report.transcription_s, "solver": report.solver,
                     "attempts": list(report.attempts) or None, "rk4_steps": r.rk4_steps,
+                    "pair_items": report.pair_items, "pair_rows": report.pair_rows,
+                    "pair_min_slack": report.pair_min_slack,
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
                     "diagnosis": list(r.diagnosis) or None,
@@ -751,7 +753,10 @@ def _read(path: Path, f: h5py.File) -> Result:
                           # NLP size, transcription time, solver and attempts were added within layout 1: optional.
                           int(sv.attrs.get("variables", -1)), int(sv.attrs.get("constraints", -1)),
                           float(sv.attrs.get("transcription_s", np.nan)), _scalar(sv.attrs.get("solver", "ipopt")),
-                          _strings(sv.attrs["attempts"]) if "attempts" in sv.attrs else ())
+                          _strings(sv.attrs["attempts"]) if "attempts" in sv.attrs else (),
+                          # The screened pairs' counts were added within layout 1: optional.
+                          int(sv.attrs.get("pair_items", 0)), int(sv.attrs.get("pair_rows", 0)),
+                          float(sv.attrs.get("pair_min_slack", np.inf)))
     dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
                        _scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
     return Result(

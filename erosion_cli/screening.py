@@ -24,6 +24,8 @@ are added and the solve is repeated from the plan (:func:`more_items`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .clearance import MotionGroup
@@ -38,6 +40,47 @@ SCREEN_WINDOW = 3
 
 #: Re-solves with more rows before a plan that still violates a screened pair is given up.
 MAX_ROUNDS = 8
+
+
+@dataclass(frozen=True)
+class PairCheck:
+    """Every screened pair's node rule on one plan, whether or not its rows were in the NLP.
+
+    Attributes
+    ----------
+    items : int
+        (pair, node) items: screened pairs times N+1 nodes.
+    rows : int
+        Items whose rows were in the NLP of the last solve.
+    min_slack : float
+        ``min over pairs and nodes of distance(C x_k) − depth_k − Σ weight · M_k``, in the
+        pair's coordinates ((‖p_i − p_j‖ − D)/√2, metres/√2 for a 3-D scene); ≥ 0 means every
+        node rule holds, so (clearance lemma, docs/theory.md §5.2) every pair is clear for all t.
+        ``inf`` without screened pairs.
+    worst : str
+        The pair of the minimum ("none" without screened pairs).
+    worst_node : int
+        Its node index (-1 without screened pairs).
+    """
+
+    items: int
+    rows: int
+    min_slack: float
+    worst: str
+    worst_node: int
+
+    @property
+    def clear(self) -> bool:
+        """True when every screened pair meets its node rule at every node."""
+        return self.min_slack >= 0.0
+
+
+def pair_check(sets: list, indices: tuple[int, ...], slack: np.ndarray, rows: int) -> PairCheck:
+    """The :class:`PairCheck` of a node slack array (len indices, N+1) (:func:`node_slack`)."""
+    if not indices:
+        return PairCheck(0, rows, float("inf"), "none", -1)
+    row, node = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    return PairCheck(int(slack.size), rows, float(slack[row, node]), sets[indices[row]].name, int(node))
 
 
 def screened_sets(sets: list) -> tuple[int, ...]:
