@@ -57,8 +57,20 @@ alone (``/solver`` attributes ``time_setup_s`` + ``time_ocp_s``: from the
 scenario to the plan, without start-up and writing) and for the end-to-end wall
 time; the load average.
 
-Run: ``python bench/run.py [--quick] [--markdown FILE]``; ``--quick``: one
-repetition, 1e4 paths, no swarm_20, FATROP stopped after 60 s (120 s otherwise).
+Then the swarm scaling table (issue #21), k = 2, 5, 10, 20, 50 (joint tube):
+states, NLP variables and constraints, the pair-node items with separation rows
+in the last NLP against all of them (``/solver`` ``pair_rows``, ``pair_items``),
+iterations and calls, the median wall time of ``erosion solve`` with its ratio to
+k = 2's median in the same run, the solve stages, the peak memory and the
+status; swarm_50 is solved :data:`LARGE_RUNS` time(s). Then the validation of
+swarm_50 with 1e4 paths: ``erosion validate --workers 1`` as a subprocess (one
+process, so its peak resident set is the whole validation's), its wall time,
+peak memory against 4 GiB, collisions (obstacles and separations together, at
+the grid times) and tube exits.
+
+Run: ``python bench/run.py [--quick] [--markdown FILE] [--swarm-sizes 2,5,10]``;
+``--quick``: one repetition, 1e4 paths, no swarm_20 or swarm_50, FATROP stopped
+after 60 s (120 s otherwise).
 """
 
 from __future__ import annotations
@@ -93,7 +105,15 @@ PAPER = "double_integrator_3d"
 SOLVE_GOALS = {"double_integrator_3d": 1 / 2, "unicycle": 1.0, "swarm_20": 8.0}
 #: Issue 15's goal for the growth exponent of the swarm solve time in k.
 EXPONENT_GOAL = 1.3
-SWARMS = (2, 5, 10, 20)
+SWARMS = (2, 5, 10, 20, 50)
+#: The sizes the growth exponent is fitted to (issues 15 and 21).
+EXPONENT_SIZES = (2, 5, 10, 20)
+#: Swarms of at least this many agents are solved LARGE_RUNS time(s) (each takes many minutes).
+LARGE = 50
+LARGE_RUNS = 1
+#: Paths of the swarm_50 validation, and issue 21's memory goal for it (MiB).
+SWARM_PATHS = 10_000
+SWARM_MEMORY_GOAL_MIB = 4096.0
 #: The ``/solver`` attributes that together time the solve from the scenario to the plan, s.
 STAGES = ("time_setup_s", "time_ocp_s")
 MIB = 1024.0  # ru_maxrss is in KiB on Linux
@@ -109,6 +129,10 @@ class Timed:
     calls: int = 0
     status: str = ""
     stages: list[float] = field(default_factory=list)
+    variables: int = 0
+    constraints: int = 0
+    pair_rows: int = 0
+    pair_items: int = 0
 
     @property
     def median(self) -> float:
@@ -164,8 +188,9 @@ def erosion_solve(scenario: Path, output: Path, timeout: float | None = None) ->
 
     Returns the finished process and a dict with ``status`` (``solved``, ``unverified``, ``failed``,
     ``stopped after T s`` when ``timeout`` ran out, or ``exit N: ...`` with the last line of its
-    error output when it exited with another code than 0 or 3), ``iterations``, ``calls`` and ``stages_s``
-    (the solve stages' own timings, s).
+    error output when it exited with another code than 0 or 3), ``iterations``, ``calls``, ``stages_s``
+    (the solve stages' own timings, s), and from a written file the NLP's ``variables`` and
+    ``constraints`` and the screened ``pair_rows`` and ``pair_items``.
     """
     run = run_measured([str(EROSION), "solve", str(scenario), "-o", str(output), "--overwrite"], timeout)
     if run.code is None:
@@ -177,7 +202,8 @@ def erosion_solve(scenario: Path, output: Path, timeout: float | None = None) ->
     with h5py.File(output, "r") as f:
         solver = f["solver"].attrs
         return run, {"status": str(f.attrs["status"]), "iterations": int(solver["iterations"]),
-                     "calls": int(solver["solves"]), "stages_s": sum(float(solver[k]) for k in STAGES)}
+                     "calls": int(solver["solves"]), "stages_s": sum(float(solver[k]) for k in STAGES),
+                     **{k: int(solver.get(k, 0)) for k in ("variables", "constraints", "pair_rows", "pair_items")}}
 
 
 def baseline_depths(result: Path, target: Path) -> None:
@@ -207,6 +233,8 @@ def record(timed: Timed, run: Finished, report: dict) -> None:
     timed.iterations = report["iterations"]
     timed.calls = report.get("calls", 1)
     timed.stages.append(report.get("stages_s", float("nan")))
+    for key in ("variables", "constraints", "pair_rows", "pair_items"):
+        setattr(timed, key, report.get(key, 0))
 
 
 def with_setting(scenario: Path, section: str, key: str, value: str, folder: Path) -> Path:
@@ -286,11 +314,32 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
             swarm_times[k] = next(r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == "none")
             continue
         timed = Timed()
-        for rep in range(swarm_runs):
-            say(f"swarm_{k}: erosion solve, run {rep + 1} of {swarm_runs}")
+        repetitions = min(swarm_runs, LARGE_RUNS) if k >= LARGE else swarm_runs
+        for rep in range(repetitions):
+            say(f"swarm_{k}: erosion solve, run {rep + 1} of {repetitions}")
             record(timed, *erosion_solve(ROOT / "scenarios" / f"swarm_{k}.yaml", folder / f"swarm_{k}.h5"))
+            if not timed.ok:  # a failure is not timed again
+                break
         swarm_times[k] = timed
     return rows, swarm_times
+
+
+def swarm_validation(result: Path, paths: int = SWARM_PATHS) -> dict:
+    """``erosion validate RESULT --paths PATHS --workers 1`` as a subprocess: time, peak memory and counts.
+
+    One worker, so the chunks are simulated in the process itself and its peak resident set
+    (``ru_maxrss``) is the peak of the whole validation.
+    """
+    run = run_measured([str(EROSION), "validate", str(result), "--paths", str(paths), "--workers", "1",
+                        "--overwrite", "--quiet"])
+    row = {"paths": paths, "wall": run.wall, "peak_mib": run.peak_mib, "code": run.code}
+    if run.code in (0, 4):
+        with h5py.File(result, "r") as f:
+            v = f["validation"].attrs
+            row.update(collisions=int(v["collisions"]), tube_exits=int(v["tube_exits"]), verdict=str(v["verdict"]))
+    else:
+        say(f"erosion validate {result} exited with {run.code}:\n{run.stderr[-2000:]}")
+    return row
 
 
 def validate_rows(paths: int, runs: int, workers: int, solves: list[dict]) -> list[dict]:
@@ -351,14 +400,17 @@ def table(solves: list[dict], validations: list[dict], swarm_times: dict[int, Ti
     lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
     lines += ["| " + " | ".join(cells) + " |" for cells in rows]
     ks = sorted(swarm_times)
-    stages = [statistics.median(swarm_times[k].stages) for k in ks]
-    walls = [swarm_times[k].median for k in ks]
+    if len(ks) >= 2:
+        stages = [statistics.median(swarm_times[k].stages) for k in ks]
+        walls = [swarm_times[k].median for k in ks]
+        lines += [
+            "",
+            f"Swarm solve time against k = {', '.join(map(str, ks))} (joint tube): growth exponent "
+            f"{goal(exponent(ks, stages), EXPONENT_GOAL)} for the solve stages "
+            f"({', '.join(f'{t:.1f}' for t in stages)} s), {exponent(ks, walls):.2f} end to end "
+            f"({', '.join(f'{t:.1f}' for t in walls)} s)" + (" (--quick: without swarm_20)" if quick else "") + ".",
+        ]
     lines += [
-        "",
-        f"Swarm solve time against k = {', '.join(map(str, ks))} (joint tube): growth exponent "
-        f"{goal(exponent(ks, stages), EXPONENT_GOAL)} for the solve stages "
-        f"({', '.join(f'{t:.1f}' for t in stages)} s), {exponent(ks, walls):.2f} end to end "
-        f"({', '.join(f'{t:.1f}' for t in walls)} s)" + (" (--quick: without swarm_20)" if quick else "") + ".",
         "",
         "Solve: `erosion solve` as a subprocess, YAML to HDF5. Baseline: `bench/baseline_ipopt.py` on the paper's double "
         "integrator (stage-wise CasADi Opti, RK4, IPOPT; the three spheres inflated by the same tube's erosion at each "
@@ -369,6 +421,47 @@ def table(solves: list[dict], validations: list[dict], swarm_times: dict[int, Ti
         f"on {os.cpu_count()} cores shared with other work; {platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()}.",
     ]
+    return lines
+
+
+SCALING_HEADER = ("k", "states", "NLP variables", "constraints", "pair-node rows (of all)", "iterations", "runs",
+                  "time [s]", "ratio to k = 2", "solve stages [s]", "peak memory [MiB]", "status")
+
+
+def scaling_table(swarm_times: dict[int, Timed], validation: dict | None) -> list[str]:
+    """The swarm scaling table (issue #21) and the swarm_50 validation line (markdown lines).
+
+    ``ratio to k = 2``: each size's median wall time over swarm_2's median in the same run.
+    """
+    ks = sorted(swarm_times)
+    base = swarm_times[ks[0]].median if ks and ks[0] == 2 and swarm_times[2].ok else float("nan")
+    lines = ["| " + " | ".join(SCALING_HEADER) + " |", "|" + "---|" * len(SCALING_HEADER)]
+    for k in ks:
+        t = swarm_times[k]
+        share = f"{t.pair_rows} of {t.pair_items} ({t.pair_rows / t.pair_items:.0%})" if t.pair_items else "–"
+        ratio = f"{t.median / base:.1f}" if t.ok and np.isfinite(base) else "–"
+        lines.append(f"| {k} | {6 * k} | {t.variables} | {t.constraints} | {share} | {t.iterations} ({t.calls} calls) "
+                     f"| {len(t.times)} | {t.median:.1f} | {ratio} | {statistics.median(t.stages):.1f} "
+                     f"| {max(t.memory):.0f} | {t.status} |")
+    solved = [k for k in ks if swarm_times[k].ok]
+    fitted = [k for k in solved if k in EXPONENT_SIZES]
+    if len(fitted) >= 2:
+        note = (f"Growth exponent of the median wall time over k = {', '.join(map(str, fitted))}: "
+                f"{goal(exponent(fitted, [swarm_times[k].median for k in fitted]), EXPONENT_GOAL)}")
+        if len(solved) > len(fitted):
+            note += f"; over k = {', '.join(map(str, solved))}: " \
+                    f"{exponent(solved, [swarm_times[k].median for k in solved]):.2f}"
+        lines += ["", note + "."]
+    if validation is not None:
+        v = validation
+        if "collisions" in v:
+            memory = (f"{v['peak_mib']:.0f} MiB ({'within' if v['peak_mib'] <= SWARM_MEMORY_GOAL_MIB else 'ABOVE'} "
+                      f"4 GiB)")
+            lines += ["", f"swarm_{LARGE} validation: {v['paths']} paths in {v['wall']:.1f} s on one worker, peak "
+                          f"memory {memory}, {v['collisions']} collision(s) (obstacles and separations, at the grid "
+                          f"times), {v['tube_exits']} tube exit(s), verdict {v['verdict']}."]
+        else:
+            lines += ["", f"swarm_{LARGE} validation: `erosion validate` exited with {v['code']}."]
     return lines
 
 
@@ -385,7 +478,10 @@ def main(argv: list[str] | None = None) -> None:
     """Run the benchmark, print the table, and write it to ``--markdown`` if given."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="one repetition, 1e4 paths, no swarm_20, FATROP stopped after 60 s")
+                        help="one repetition, 1e4 paths, no swarm_20 or swarm_50, FATROP stopped after 60 s")
+    parser.add_argument("--swarm-sizes", type=lambda text: tuple(int(k) for k in text.split(",")), default=None,
+                        help=f"swarm sizes of the scaling table, from {','.join(map(str, SWARMS))} "
+                             "(default: all; --quick: 2,5,10)")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="validation worker processes")
     parser.add_argument("--swarm-runs", type=int, default=None,
@@ -397,12 +493,22 @@ def main(argv: list[str] | None = None) -> None:
     runs, swarm_runs, validate_runs = (1, 1, 1) if args.quick else (5, 3, 3)
     swarm_runs = args.swarm_runs or swarm_runs
     paths = 10_000 if args.quick else 100_000
-    swarms = SWARMS[:-1] if args.quick else SWARMS
+    swarms = args.swarm_sizes or (SWARMS[:3] if args.quick else SWARMS)
+    unknown = sorted(set(swarms) - set(SWARMS))
+    if unknown:
+        sys.exit(f"--swarm-sizes: no scenario for k = {unknown}; expected sizes from {SWARMS}")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
         validations = validate_rows(paths, validate_runs, args.workers, solves)
-    lines = table(solves, validations, swarm_times, args.quick, args.workers)
+        large = folder / f"swarm_{LARGE}.h5"
+        swarm_check = None
+        if LARGE in swarm_times and swarm_times[LARGE].ok:
+            say(f"swarm_{LARGE}: validate {SWARM_PATHS} paths on one worker")
+            swarm_check = swarm_validation(large)
+    exponent_times = {k: t for k, t in swarm_times.items() if k in EXPONENT_SIZES}
+    lines = table(solves, validations, exponent_times, args.quick, args.workers)
+    lines += ["", "## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check)
     print("\n".join(lines))
     if args.markdown is not None:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)

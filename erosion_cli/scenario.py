@@ -58,7 +58,7 @@ class DoubleIntegratorModel(Strict):
     """``k`` decoupled double integrators: positions then velocities, ``v̇ = u / m``."""
 
     type: Literal["double_integrator"]
-    axes: Annotated[int, Field(ge=1, le=64)] = 3
+    axes: Annotated[int, Field(ge=1, le=300)] = 3
     mass: PositiveFloat = 1.0
 
 

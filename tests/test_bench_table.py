@@ -119,3 +119,37 @@ def test_a_crashed_solve_is_a_status_of_its_row(tmp_path, monkeypatch):
     finished, report = run.erosion_solve(tmp_path / "s.yaml", tmp_path / "out.h5")
     assert finished.code == 1 and report["status"] == "exit 1: internal error: a / b" and report["calls"] == 0
     assert not timed([finished.wall], status=report["status"]).ok
+
+
+def swarm_timed(k: int, wall: float, runs: int = 3, status: str = "solved") -> run.Timed:
+    t = timed([wall] * runs, status=status, iterations=10 * k, calls=2, memory=100.0 * k)
+    t.variables, t.constraints, t.pair_items = 2728 * k, 1000 * k, 161 * k * (k - 1) // 2
+    t.pair_rows = t.pair_items // 4
+    return t
+
+
+def test_the_scaling_table_gives_ratios_to_k2_and_the_exponent_over_2_to_20():
+    walls = {2: 4.0, 5: 10.0, 10: 20.0, 20: 40.0, 50: 400.0}  # linear up to 20, then a jump
+    swarms = {k: swarm_timed(k, w, runs=1 if k == 50 else 3) for k, w in walls.items()}
+    validation = {"paths": 10_000, "wall": 90.0, "peak_mib": 1500.0, "code": 0, "collisions": 0, "tube_exits": 0,
+                  "verdict": "consistent"}
+    lines = run.scaling_table(swarms, validation)
+    rows = run.parse_table("\n".join(lines))
+    assert [r["k"] for r in rows] == ["2", "5", "10", "20", "50"]
+    assert [r["ratio to k = 2"] for r in rows] == ["1.0", "2.5", "5.0", "10.0", "100.0"]
+    assert rows[3]["pair-node rows (of all)"] == "7647 of 30590 (25%)" and rows[4]["runs"] == "1"
+    assert rows[1]["iterations"] == "50 (2 calls)" and rows[4]["peak memory [MiB]"] == "5000"
+    note = next(line for line in lines if line.startswith("Growth exponent"))
+    assert "over k = 2, 5, 10, 20: 1.00 (≤ 1.3: met)" in note
+    assert f"over k = 2, 5, 10, 20, 50: {run.exponent(list(walls), list(walls.values())):.2f}" in note
+    check = next(line for line in lines if line.startswith("swarm_50 validation"))
+    assert "1500 MiB (within 4 GiB)" in check and "0 collision(s)" in check
+
+
+def test_a_failed_swarm_has_no_ratio_and_is_left_out_of_the_exponent():
+    swarms = {2: swarm_timed(2, 4.0), 5: swarm_timed(5, 10.0), 10: swarm_timed(10, 30.0, status="failed")}
+    lines = run.scaling_table(swarms, None)
+    rows = run.parse_table("\n".join(lines))
+    assert rows[2]["ratio to k = 2"] == "–" and rows[2]["status"] == "failed"
+    note = next(line for line in lines if line.startswith("Growth exponent"))
+    assert "over k = 2, 5:" in note and not any(line.startswith("swarm_50") for line in lines)
