@@ -321,7 +321,11 @@ def set_up(s: Scenario) -> Setup:
     region = build_region(s, loop)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
-    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
+    try:
+        bounds = region_bounds(loop, region) if region is not None else None
+    except ValueError as exc:
+        raise error_at(s, ("tube", "rate", "region"), str(exc)) from None
+    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, bounds)
     note = unstable_note(loop)
     return Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
                  waypoint_guess(s, problem, loop), (note,) if note else ())
