@@ -60,6 +60,31 @@ def test_the_saturating_scenario_is_certified_at_plus_one(tmp_path):
     assert c.details["gap"] >= 0
 
 
+SCENARIO_DRIFTS = {  # the py dynamics of SATURATING_SCENARIO, other kinks of the same kind
+    "dead zone": "vy + a * (py - (abs(py + 0.3) - abs(py - 0.3)) / 2)",
+    "hat": "vy + a * max(0, 1 - abs(py))",
+    "leaky switch": "vy + max(a * py, 0.2 * py)",
+    "oblique kink": "vy + 0.8 * abs(py - px)",
+}
+
+
+@pytest.mark.parametrize("drift", SCENARIO_DRIFTS.values(), ids=SCENARIO_DRIFTS.keys())
+def test_kinked_scenarios_are_certified_at_least_at_their_sampled_supremum(tmp_path, drift):
+    from erosion_cli.scenario import load_scenario
+    from erosion_cli.solving import build_closed_loop, build_region, set_up
+
+    path = tmp_path / "kinked.yaml"
+    path.write_text(SATURATING_SCENARIO.replace("vy + a * (abs(py + 1) - abs(py - 1)) / 2", drift))
+    s = load_scenario(path)
+    c = set_up(s).tube.contraction
+    loop = build_closed_loop(s)
+    region = build_region(s, loop)
+    z = region.lower + (region.upper - region.lower) * np.random.default_rng(7).random((20_000, region.lower.size))
+    sampled = measures_at(loop, np.eye(2), z).max()
+    assert c.certified and c.details["gap"] >= 0
+    assert sampled - 1e-9 <= c.rate <= sampled + 0.02 * max(abs(sampled), 1.0) + 1e-6
+
+
 def test_a_bound_below_a_value_found_is_refused_as_an_internal_error(monkeypatch):
     loop = saturating_loop(SATURATION_ABS)
     region = box_region([-1.0, -1.5], [1.0, 1.5])
