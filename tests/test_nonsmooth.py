@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from erosion_cli.certify import (MetricMeasure, branch_and_bound, certified_rate, drift_discontinuity,
+from erosion_cli.certify import (MetricMeasure, branch_and_bound, drift_discontinuity,
                                  rewritten_jacobian, sampled_supremum)
 from erosion_cli.errors import InputError, InternalError
 from erosion_cli.interval import IntervalFunction
