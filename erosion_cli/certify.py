@@ -457,8 +457,8 @@ class MetricMeasure:
         score = np.zeros((k, self.size))
         np.maximum.at(score, rows, score_r)
         if self.switches:  # the coordinates that decide an open switch compete for the split too
-            width = np.where(self.active, upper - lower, 0.0)
-            relative = width / np.maximum(width.max(axis=0, keepdims=True), np.finfo(float).tiny)
+            width = np.where(self.active, upper - lower, 0.0)  # each box's widths relative to its widest
+            relative = width / np.maximum(width.max(axis=1, keepdims=True), np.finfo(float).tiny)
             deciding = (open_.astype(float) @ self._switch_depends.astype(float)) > 0
             peak = np.max(np.where(np.isfinite(score), score, 0.0), axis=1, keepdims=True)
             score = np.maximum(score / np.maximum(peak, np.finfo(float).tiny), np.where(deciding, relative, 0.0))

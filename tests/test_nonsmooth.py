@@ -251,7 +251,7 @@ def test_fuzz_the_certificate_is_never_below_the_sampled_maximum():
     region = box_region([-2.0, -2.0], [2.0, 2.0])
     region = type(region)(region.lower.copy(), region.upper.copy(), region.n, region.p, region.has_error)
     region.lower[2], region.upper[2] = -1.0, 1.0  # the input w
-    below, unbounded = [], 0
+    below, unbounded, converged = [], 0, 0
     for k in range(FUZZ_MODELS):
         loop = expression_loop(random_model(rng))
         if k % 2:
@@ -259,14 +259,20 @@ def test_fuzz_the_certificate_is_never_below_the_sampled_maximum():
             P = A @ A.T + 0.5 * np.eye(2)
         else:
             P = np.eye(2)
-        _, found, cert = certify(loop, region, P, tolerance=0.05, max_boxes=1000, samples=300,
-                                seed=k, starts=3)
+        measure = MetricMeasure(loop, P)
+        z = region.sample(rng, 300)  # the search's starting value: the best of a few samples, no ascent
+        mu = measure.values(z)
+        cert = branch_and_bound(measure, region, float(mu.max()), z[int(np.argmax(mu))], 0.05, 1.0, 1000)
         reference = independent_maximum(loop, P, region, rng)
-        if not cert.bound >= max(reference, found.refined):
+        if not cert.bound >= reference:
             below.append((k, cert.bound, reference))
         unbounded += not np.isfinite(cert.bound)
+        converged += cert.converged
     assert not below, f"certified bounds below the sampled maximum: {below}"
     assert unbounded == 0
+    # Not only sound but useful: within 1000 boxes nearly every bound is within 5 % of the best value found
+    # (before the split score compared a box's widths with each other, only a quarter were).
+    assert converged >= 0.9 * FUZZ_MODELS
 
 
 SATURATING_SCENARIO = """\
