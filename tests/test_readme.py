@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import re
+import subprocess
+import sys
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -42,8 +45,12 @@ def test_the_readme_python_block_runs(tmp_path, capsys, monkeypatch):
 def test_the_api_is_listed_and_loads_lazily():
     assert {"load_scenario", "solve", "load_result", "validate", "plot"} <= set(erosion_cli.__all__)
     assert set(erosion_cli.__all__) <= set(dir(erosion_cli))
-    for name in erosion_cli.__all__:
-        assert getattr(erosion_cli, name) is not None
+    for name, module in erosion_cli._EXPORTS.items():  # each name is its defining module's object
+        assert getattr(erosion_cli, name) is getattr(importlib.import_module(f"erosion_cli.{module}"), name)
+    # ``import erosion_cli`` alone loads neither CasADi nor matplotlib (a fresh interpreter).
+    probe = "import sys, erosion_cli; print(sorted({'casadi', 'matplotlib', 'h5py'} & set(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert done.stdout.strip() == "[]"
 
 
 def test_a_scenario_from_a_dict_text_or_file_is_the_same():
