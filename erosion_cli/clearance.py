@@ -171,6 +171,21 @@ class DenseCheck:
         return self.min_clearance >= 0.0
 
 
+def witness_path(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, x_ref: np.ndarray, substeps: int,
+                 rk4_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The plan replayed from ``x0`` on the witness's grid: times (N·substeps + 1,) and states (N·substeps + 1, n).
+
+    Exact for a linear closed loop; ``rk4_steps`` RK4 steps per fine step otherwise. Parameters as
+    :func:`dense_check`.
+    """
+    h = float(t[1] - t[0])
+    if loop.is_linear:  # exact at the substeps
+        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps)
+    else:
+        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps * rk4_steps)[::rk4_steps]
+    return np.linspace(t[0], t[-1], x.shape[0]), x
+
+
 def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, x_ref: np.ndarray,
                 sets: list[ConstraintSet], depth: Callable[[str, np.ndarray], np.ndarray], substeps: int,
                 rk4_steps: int) -> DenseCheck:
@@ -192,12 +207,7 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
         Fine steps per interval: exact for a linear closed loop, each of ``rk4_steps`` RK4 steps otherwise.
     rk4_steps : int
     """
-    h = float(t[1] - t[0])
-    if loop.is_linear:  # exact at the substeps
-        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps)
-    else:
-        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps * rk4_steps)[::rk4_steps]
-    times = np.linspace(t[0], t[-1], x.shape[0])
+    times, x = witness_path(loop, t, x0, u, x_ref, substeps, rk4_steps)
     worst, worst_name, worst_time = np.inf, "none", 0.0
     for s in sets:
         clearance = s.distance(x[:, list(s.axes)].T) - depth(s.name, times)

@@ -146,7 +146,9 @@ def solve(
     """Contraction rate, tube, eroded OCP; write everything to an HDF5 result file.
 
     Exit code 3 when no verified plan was found: the file is written with status 'failed' (no
-    convergence) or 'unverified' (the dense replay enters an inflated set) and no guarantee.
+    convergence) or 'unverified' (the dense replay enters an inflated set, or a premise re-checked on
+    the plan fails: region, input bounds, applied limits, terminal equality, integration error) and no
+    guarantee.
     """
     out = Output(as_json, quiet)
 

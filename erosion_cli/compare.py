@@ -83,7 +83,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             row = replace(setup, loop=row_loop, tube=row_tube)
             start = time.perf_counter()
             row_solver = solver if tg.loop is None else build_solver(row)
-            sol = ocp_solve(row_solver, row.erosion(tg.radius, tg.scales), guesses, row.depth(tg.radius, tg.scales))
+            sol = ocp_solve(row_solver, row.erosion(tg.radius, tg.scales), guesses, row.bounds(tg.radius, tg.scales))
             elapsed = time.perf_counter() - start
             validation = None
             if sol.status == "solved":

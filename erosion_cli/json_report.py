@@ -146,9 +146,20 @@ def solve_object(result: Result, source: str, output: Path, exit_code: int) -> d
         "timings_s": dict(result.timings),
         "dense_check": {"min_clearance": dense.min_clearance, "worst": dense.worst,
                         "worst_time_s": dense.worst_time, "substeps": dense.substeps},
+        "premises": _premises_object(result.premises),
         "diagnosis": list(result.diagnosis),
         "exit_code": exit_code,
     }
+
+
+def _premises_object(p) -> dict | None:
+    """The premises re-checked after the solve (None when no solver ran)."""
+    if p is None:
+        return None
+    return {"passed": p.passed, "substeps": p.substeps, "node_error": p.node_error, "replay_error": p.replay_error,
+            "reference": p.reference,
+            "checks": [{"premise": c.key, "passed": c.passed, "margin": c.margin, "where": c.where,
+                        "time_s": c.time, "estimate": c.estimate} for c in p.checks]}
 
 
 # --------------------------------------------------------------------- validate

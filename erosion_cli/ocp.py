@@ -4,8 +4,16 @@ The NLP is built once (:mod:`erosion_cli.transcription`); its erosion is a
 parameter, so retries (another initial guess, a homotopy from zero erosion) and
 other tightening rules reuse the built solver. A plan is accepted only when the
 solver converged *and* the independent dense replay
-(:func:`erosion_cli.clearance.dense_check`) keeps it outside every inflated set;
-a converged plan that fails the replay is ``unverified``, never certified.
+(:func:`erosion_cli.clearance.dense_check`) keeps it outside every inflated set
+*and* every other premise of the guarantee holds on it
+(:func:`erosion_cli.premises.check_premises`); a converged plan that fails
+either is ``unverified``, never certified.
+
+Converged means the solver met its own tolerance (:data:`CONVERGED`), not
+CasADi's ``success``, which is also true at IPOPT's acceptable level
+(:data:`ACCEPTABLE`: a constraint violation up to 10⁻²). An acceptable-level
+plan is accepted only when the re-checks pass with their full margins, and
+its status reason says so.
 """
 
 from __future__ import annotations
@@ -23,11 +31,25 @@ import numpy as np
 from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
-from .ocp_problem import Erosion, OcpProblem
+from .ocp_problem import Erosion, OcpProblem, TubeBounds
+from .premises import Premises, check_premises
 from .transcription import Nlp, parameter_vector, transcribe
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
+
+#: Return statuses that mean the solver met its own tolerance. FATROP reports a number, 0 when it
+#: stops at its tolerance (or on a vanishing search direction at the smallest barrier parameter); its
+#: acceptable-level exit, which also returns 0, is switched off (``acceptable_iter`` above ``max_iter``).
+CONVERGED = {"ipopt": ("Solve_Succeeded",), "fatrop": ("0",)}
+
+#: Return statuses of a solution at the solver's looser acceptable level: accepted only if every
+#: premise re-checked on the plan holds with its full margin.
+ACCEPTABLE = {"ipopt": ("Solved_To_Acceptable_Level",), "fatrop": ()}
+
+#: FATROP relaxes the variable bounds by this factor (relative to ``max(1, |bound|)``) and returns the
+#: relaxed point; the bounds it is given are shrunk by twice that so the returned inputs keep the true ones.
+FATROP_BOUND_RELAX = 1e-8
 
 #: Above this many NLP variables IPOPT's MUMPS uses METIS ordering (5), below it MUMPS's own choice (7).
 METIS_ABOVE = 20_000
@@ -135,10 +157,14 @@ class OcpSolution:
     report : SolverReport
     dense : DenseCheck
     status : {'solved', 'unverified', 'failed'}
-        ``solved``: converged and clear on the dense replay; ``unverified``: converged
-        but the replay enters an inflated set (no guarantee); ``failed``: not converged.
+        ``solved``: converged, clear on the dense replay and every premise holds; ``unverified``:
+        converged (or at the acceptable level) but the replay enters an inflated set or a premise
+        fails (no guarantee); ``failed``: not converged.
     reason : str
-        Why the status is not ``solved`` (empty otherwise).
+        Why the status is not ``solved``; for a plan accepted at the solver's acceptable level, that
+        it was (empty otherwise).
+    premises : Premises or None
+        The premises re-checked on the plan (None for a plan shown infeasible before any solve).
     """
 
     plan: Plan
@@ -146,6 +172,7 @@ class OcpSolution:
     dense: DenseCheck
     status: str
     reason: str = ""
+    premises: Premises | None = None
 
 
 @contextlib.contextmanager
@@ -182,19 +209,24 @@ def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
     if settings.name == "fatrop":
         return "fatrop", {**common, "expand": True, "structure_detection": "auto", "equality": nlp.equality,
                           "fatrop": {"max_iter": settings.max_iter, "tol": settings.tol,
+                                     "acceptable_iter": settings.max_iter + 1,
                                      "print_level": settings.print_level}}
     order = settings.mumps_pivot_order
     if order is None:
         order = 5 if nlp.size > METIS_ABOVE else 7
     return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
                      "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
-                               "print_level": settings.print_level, "sb": "yes",
+                               "print_level": settings.print_level, "sb": "yes", "honor_original_bounds": "yes",
                                "mu_strategy": "adaptive", "mumps_pivot_order": order}}
 
 
 @dataclass
 class Attempt:
-    """One solver call."""
+    """One solver call.
+
+    ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
+    its acceptable level (:data:`ACCEPTABLE`) instead.
+    """
 
     label: str
     v: np.ndarray
@@ -203,6 +235,23 @@ class Attempt:
     iterations: int
     seconds: float
     objective: float
+    acceptable: bool = False
+
+
+def classify(solver: str, status: str) -> tuple[bool, bool]:
+    """``(converged, acceptable)`` of a return status of ``solver`` ('ipopt' or 'fatrop')."""
+    return status in CONVERGED[solver], status in ACCEPTABLE[solver]
+
+
+def _shrunk(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Variable bounds moved inwards by ``2·FATROP_BOUND_RELAX·max(1, |bound|)`` where the box has room."""
+    lo, hi = lower.copy(), upper.copy()
+    room_lo = np.where(np.isfinite(lo), 2 * FATROP_BOUND_RELAX * np.maximum(1.0, np.abs(lo)), 0.0)
+    room_hi = np.where(np.isfinite(hi), 2 * FATROP_BOUND_RELAX * np.maximum(1.0, np.abs(hi)), 0.0)
+    wide = lo + room_lo < hi - room_hi
+    lo[wide] += room_lo[wide]
+    hi[wide] -= room_hi[wide]
+    return lo, hi
 
 
 class OcpSolver:
@@ -232,6 +281,9 @@ class OcpSolver:
         plugin, options = _solver_options(settings, self.nlp)
         nlp = self.nlp.nlp
         self.solver = ca.nlpsol("eroded_ocp", plugin, {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, options)
+        # IPOPT projects its result onto the original bounds (honor_original_bounds); FATROP does not.
+        self.lbx, self.ubx = _shrunk(self.nlp.lbx, self.nlp.ubx) if settings.name == "fatrop" else \
+            (self.nlp.lbx, self.nlp.ubx)
         self.build_s = time.perf_counter() - started
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
@@ -271,17 +323,24 @@ class OcpSolver:
         nlp = self.nlp
         start = time.perf_counter()
         with interrupts_recorded() as interrupt:
-            result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=nlp.lbx, ubx=nlp.ubx,
+            result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=self.lbx, ubx=self.ubx,
                                  lbg=nlp.lbg, ubg=nlp.ubg)
         if interrupt["hit"]:
             raise KeyboardInterrupt
         seconds = time.perf_counter() - start
         stats = self.solver.stats()
+        return self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]))
+
+    def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float) -> Attempt:
+        """The record of a solver call from its variables and the solver's ``stats()``.
+
+        The verdict is read from the return status alone (:func:`classify`), never from CasADi's
+        ``success``, which is also true at IPOPT's acceptable level.
+        """
         status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False))
+        converged, acceptable = classify(self.settings.name, status)
         iterations = int(stats.get("iter_count", 0) or 0)
-        return Attempt(label, np.asarray(result["x"], float).ravel(), status, success, iterations, seconds,
-                       float(result["f"]))
+        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable)
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""
@@ -329,9 +388,7 @@ def _gain(loop: ClosedLoop) -> np.ndarray:
     return np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
 
 
-def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndarray],
-                 states: Callable[[np.ndarray], np.ndarray],
-                 applied: Callable[[np.ndarray], np.ndarray]) -> Erosion:
+def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
     """The erosion of every set, state and bounded applied input at the nodes.
 
     Every depth is non-decreasing in time: a non-negative combination of tube
@@ -343,14 +400,11 @@ def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndar
     Parameters
     ----------
     problem : OcpProblem
-    depth : callable
-        ``depth(name, t)``: the depth of a set at an array of times, (len t,).
-    states : callable
-        ``states(t)``: the extent of the tube along each state at times t, (n, len t).
-    applied : callable
-        ``applied(t)``: the deviation of each applied input at times t, (p, len t).
+    bounds : TubeBounds
+        The depth of every set, the tube's extent along every state and the deviation of every
+        applied input, at any times.
     """
-    t = problem.t
+    t, depth, states, applied = problem.t, bounds.depth, bounds.states, bounds.applied
 
     def node_max(v: np.ndarray) -> np.ndarray:
         padded = np.concatenate([v[:, :1], v, v[:, -1:]], axis=1)
@@ -361,36 +415,50 @@ def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndar
     return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 
 
-def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
-          depth: Callable[[str, np.ndarray], np.ndarray]) -> OcpSolution:
-    """Solve from each initial guess in turn until a plan converges and passes the witness.
+def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], bounds: TubeBounds) -> OcpSolution:
+    """Solve from each initial guess in turn until a plan converges, passes the witness and keeps every premise.
 
-    When no guess converges, a homotopy from zero erosion is tried from the
-    first guess (solve without erosion, then with it, warm-started). The first
-    plan that converges and is clear on the dense replay is returned; otherwise
-    the converged plan that comes closest to clear (``unverified``) or the last
-    iterate (``failed``).
+    When no guess gives such a plan, a homotopy from zero erosion is tried from
+    the first guess (solve without erosion, then with it, warm-started). The
+    first plan that converged (or stopped at the acceptable level), is clear on
+    the dense replay and keeps every premise (:func:`erosion_cli.premises.check_premises`)
+    is returned; otherwise the converged plan that comes closest to clear
+    (``unverified``, the reason naming what failed) or the last iterate (``failed``).
+
+    Parameters
+    ----------
+    solver : OcpSolver
+    erosion : Erosion
+        The erosion at the nodes (the NLP's parameters).
+    guesses : list of InitialGuess
+    bounds : TubeBounds
+        The tube's depth, state extent and applied deviation at any times, for the re-checks.
     """
     attempts: list[Attempt] = []
-    accepted: tuple[Attempt, DenseCheck] | None = None
-    converged: list[tuple[Attempt, DenseCheck]] = []
+    accepted: tuple[Attempt, DenseCheck, Premises] | None = None
+    converged: list[tuple[Attempt, DenseCheck, Premises]] = []
+    s = solver.settings
 
-    def check(a: Attempt) -> DenseCheck:
+    def witness(a: Attempt) -> DenseCheck:
         plan = solver.plan(a.v)
-        s = solver.settings
-        return dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets), depth,
-                           s.dense_substeps, s.rk4_steps)
+        return dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets),
+                           bounds.depth, s.dense_substeps, s.rk4_steps)
+
+    def check(a: Attempt) -> tuple[DenseCheck, Premises]:
+        plan = solver.plan(a.v)
+        return witness(a), check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds,
+                                          s.dense_substeps, s.rk4_steps)
 
     def consider(a: Attempt) -> bool:
         nonlocal accepted
         attempts.append(a)
-        if not a.success:
+        if not (a.success or a.acceptable):
             return False
-        dense = check(a)
-        converged.append((a, dense))
-        if dense.clear:
-            accepted = (a, dense)
-        return dense.clear
+        dense, premises = check(a)
+        converged.append((a, dense, premises))
+        if dense.clear and premises.passed:
+            accepted = (a, dense, premises)
+        return accepted is not None
 
     for guess in guesses:
         if consider(solver.run(erosion, solver.initial_vector(guess), guess.label)):
@@ -401,16 +469,17 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
         attempts.append(relaxed)
         consider(solver.run(erosion, relaxed.v, f"{guesses[0].label}, homotopy from zero erosion"))
     if accepted is not None:
-        best, dense = accepted
-        status, reason = "solved", ""
+        best, dense, premises = accepted
+        status = "solved"
+        reason = "" if best.success else (
+            f"the solver stopped at its acceptable level ({best.status}), not at its tolerance; every premise "
+            f"re-checked on the plan holds with its full margin (see /solver premise_*)")
     elif converged:
-        best, dense = min(converged, key=lambda item: -item[1].min_clearance)
-        status = "unverified"
-        reason = (f"the solver converged but the plan replayed on a grid {dense.substeps} times finer enters the "
-                  f"inflated set {dense.worst!r} by {-dense.min_clearance:.3g} at t = {dense.worst_time:.3f} s")
+        best, dense, premises = min(converged, key=lambda item: (not item[2].passed, -item[1].min_clearance))
+        status, reason = "unverified", unverified_reason(best, dense, premises)
     else:
-        best = attempts[-1]
-        dense = check(best)
+        best, premises = attempts[-1], None
+        dense = witness(best)
         status, reason = "failed", f"the solver did not converge ({best.status})"
     report = SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
@@ -418,15 +487,27 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
         variables=solver.nlp.size, constraints=int(solver.nlp.lbg.size), transcription_s=solver.build_s,
         solver=solver.settings.name,
         attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts))
-    return OcpSolution(solver.plan(best.v), report, dense, status, reason)
+    return OcpSolution(solver.plan(best.v), report, dense, status, reason, premises)
 
 
-def not_solved(solver: OcpSolver, guess: InitialGuess, depth: Callable[[str, np.ndarray], np.ndarray],
-               reason: str) -> OcpSolution:
+def unverified_reason(a: Attempt, dense: DenseCheck, premises: Premises) -> str:
+    """Why a plan the solver returned is not verified: the witness's entry into a set, the failed premises."""
+    how = "the solver converged" if a.success else \
+        f"the solver stopped at its acceptable level ({a.status}), not at its tolerance,"
+    parts = []
+    if not dense.clear:
+        parts.append(f"the plan replayed on a grid {dense.substeps} times finer enters the inflated set "
+                     f"{dense.worst!r} by {-dense.min_clearance:.3g} at t = {dense.worst_time:.3f} s")
+    if not premises.passed:
+        parts.append(f"re-checked on that grid, a premise of the guarantee fails: {premises.reason()}")
+    return f"{how} but " + "; and ".join(parts)
+
+
+def not_solved(solver: OcpSolver, guess: InitialGuess, bounds: TubeBounds, reason: str) -> OcpSolution:
     """The outcome of a problem shown infeasible before any solve: the guess as the plan, status ``failed``."""
     plan = Plan(solver.problem.t, guess.x, guess.u, guess.x_ref)
     s = solver.settings
-    dense = dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets), depth,
+    dense = dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets), bounds.depth,
                         s.dense_substeps, s.rk4_steps)
     report = SolverReport("Not_Solved", False, 0, 0.0, float("nan"), 0, solver.nlp.size, int(solver.nlp.lbg.size),
                           solver.build_s, s.name, ())

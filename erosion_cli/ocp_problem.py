@@ -8,6 +8,7 @@ Built from a scenario by :mod:`erosion_cli.problem`; read by
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -89,3 +90,22 @@ class Erosion:
     def scaled(self, factor: float) -> "Erosion":
         """The same erosion times ``factor`` (a homotopy step)."""
         return Erosion(self.sets * factor, self.states * factor, self.applied * factor)
+
+
+@dataclass(frozen=True)
+class TubeBounds:
+    """How far the stochastic closed loop may be from the plan at any time, on the tube event.
+
+    Attributes
+    ----------
+    depth : callable
+        ``depth(name, t)``: the erosion depth of a set at an array of times, (len t,).
+    states : callable
+        ``states(t)``: the extent of the tube along each state at times t, (n, len t).
+    applied : callable
+        ``applied(t)``: the deviation of each applied input at times t, (p, len t) (NaN for a nonlinear law).
+    """
+
+    depth: Callable[[str, np.ndarray], np.ndarray]
+    states: Callable[[np.ndarray], np.ndarray]
+    applied: Callable[[np.ndarray], np.ndarray]

@@ -145,10 +145,24 @@ def solve_summary(result: Result) -> list[str]:
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
         f"{dense.substeps} substeps per interval; clear between nodes by construction, this is the witness)",
+        *premise_lines(result),
         f"status          {result.status}" + (f": {result.status_reason}" if result.status_reason else ""),
     ]
     if report.solves > 1:
         lines += [f"attempt         {a}" for a in report.attempts]
+    return lines
+
+
+def premise_lines(result: Result) -> list[str]:
+    """The premises re-checked on the plan after the solve, with their worst margins (none before any solve)."""
+    p = result.premises
+    if p is None:
+        return []
+    lines = [f"premise         {c.key:<18} worst margin {c.margin:+.3g} ({c.where} at t = {c.time:.3f} s)"
+             + (", an ESTIMATE" if c.estimate else "") + ("" if c.passed else ": FAILS") for c in p.checks]
+    if not result.loop.is_linear:
+        lines.append(f"integration     nodes within {p.node_error:.2g} and the replay within {p.replay_error:.2g} of "
+                     f"the reference ({p.reference})")
     return lines
 
 

@@ -33,6 +33,7 @@ from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
+from .premises import PremiseCheck, Premises
 from .agents import AgentTubes
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
@@ -182,7 +183,8 @@ class Result:
         ``solved``: converged and clear on the dense replay; ``unverified``: converged but
         the replay enters an inflated set; ``failed``: no convergence, or shown infeasible.
     status_reason : str
-        Why the status is not ``solved`` (empty otherwise).
+        Why the status is not ``solved``; for a plan accepted at the solver's acceptable level, that it
+        was (empty otherwise).
     loop : ClosedLoop
     plan : Plan
         Node times (s), states, held inputs and references.
@@ -216,6 +218,9 @@ class Result:
         The command that solved it (``"python api"`` from Python; ``"unknown"`` for a file that does not say).
     agents : AgentTubes or None
         One tube per agent (``tube.split: agents``); None for one joint tube.
+    premises : Premises or None
+        The premises of the guarantee re-checked on the plan after the solve (None when no solver ran,
+        or for a file written before they were).
     """
 
     name: str
@@ -241,6 +246,7 @@ class Result:
     path: Path | None = None
     command_line: str = "python api"
     agents: AgentTubes | None = None
+    premises: Premises | None = None
 
     @property
     def radius(self) -> np.ndarray:
@@ -421,8 +427,38 @@ def write_result(group: h5py.File, r: Result) -> None:
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
                     "diagnosis": list(r.diagnosis) or None,
+                    **_premise_attrs(r.premises),
                     **{f"time_{k}": v for k, v in r.timings.items()}})
     annotate(group)
+
+
+def _premise_attrs(premises: Premises | None) -> dict:
+    """``/solver`` attributes of the re-checked premises: one entry per premise in each ``premise_*`` list."""
+    if premises is None:
+        return {}
+    checks = premises.checks
+    return {"premise_reference": premises.reference, "premise_substeps": premises.substeps,
+            "premise_node_error": premises.node_error, "premise_replay_error": premises.replay_error,
+            "premises_passed": premises.passed,
+            "premise_names": [c.key for c in checks] or None,
+            "premise_margins": np.array([c.margin for c in checks], float) if checks else None,
+            "premise_passed": np.array([c.passed for c in checks], bool) if checks else None,
+            "premise_where": [c.where for c in checks] or None,
+            "premise_times": np.array([c.time for c in checks], float) if checks else None,
+            "premise_estimate": np.array([c.estimate for c in checks], bool) if checks else None}
+
+
+def _read_premises(sv: h5py.Group) -> Premises | None:
+    """The premises stored in ``/solver`` (None for a file without them)."""
+    if "premise_reference" not in sv.attrs:
+        return None
+    a = sv.attrs
+    names = _strings(a["premise_names"]) if "premise_names" in a else ()
+    checks = tuple(PremiseCheck(key, float(m), where, float(t), bool(e)) for key, m, where, t, e in
+                   zip(names, a.get("premise_margins", []), _strings(a.get("premise_where", [])),
+                       a.get("premise_times", []), a.get("premise_estimate", [])))
+    return Premises(checks, int(a["premise_substeps"]), float(a["premise_node_error"]),
+                    float(a["premise_replay_error"]), _scalar(a["premise_reference"]))
 
 
 def _write_plan(group: h5py.File, r: Result) -> None:
@@ -766,6 +802,7 @@ def _read(path: Path, f: h5py.File) -> Result:
         validation=(read_validation_group(path, f["validation"], _scalar(f.attrs.get("name", "")), loop.p)
                     if "validation" in f else None),
         path=path, command_line=str(_scalar(f.attrs.get("command_line", "unknown"))), agents=agents,
+        premises=_read_premises(sv),
     )
 
 

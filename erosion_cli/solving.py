@@ -33,7 +33,7 @@ from .region import Region
 from .results import InputBounds, Result, load_result
 from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
-from .ocp_problem import Erosion, OcpProblem
+from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
                    sigma_in_metric)
 
@@ -260,26 +260,29 @@ class Setup:
         """Extent of the unit tube along each state component, ``sqrt(diag P⁻¹)`` (n,)."""
         return np.sqrt(np.diag(np.linalg.inv(self.tube.contraction.metric)))
 
-    def erosion(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
-                scales: dict[str, float] | None = None) -> Erosion:
-        """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
+    def bounds(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
+               scales: dict[str, float] | None = None) -> TubeBounds:
+        """The tube's depth per set, extent per state and applied deviation at any times (or those of another
+        rule's radius and scales, with the tube's metric)."""
         K = _gain_matrix(self.loop)
         if radius is None and scales is None:
             tube = self.tube
-            return node_erosion(self.problem, tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
+            return TubeBounds(tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
         radius, scales = radius or self.tube.radius, scales or self.tube.scales
         applied = applied_input_scales(K, self.tube.contraction.metric)
-        return node_erosion(self.problem, self.depth(radius, scales),
-                            lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
-                            lambda t: np.outer(applied, np.asarray(radius(t), float)))
+        return TubeBounds(lambda name, times: scales[name] * np.asarray(radius(times), float),
+                          lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
+                          lambda t: np.outer(applied, np.asarray(radius(t), float)))
+
+    def erosion(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
+                scales: dict[str, float] | None = None) -> Erosion:
+        """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
+        return node_erosion(self.problem, self.bounds(radius, scales))
 
     def depth(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
               scales: dict[str, float] | None = None) -> Callable[[str, np.ndarray], np.ndarray]:
         """``depth(name, times)`` of every set, for the dense check."""
-        if radius is None and scales is None:
-            return self.tube.depth
-        radius, scales = radius or self.tube.radius, scales or self.tube.scales
-        return lambda name, times: scales[name] * np.asarray(radius(times), float)
+        return self.bounds(radius, scales).depth
 
 
 def _gain_matrix(loop: ClosedLoop) -> np.ndarray:
@@ -399,9 +402,9 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     if not causes:
         say(f"solving the eroded OCP ({solver.nlp.size} variables, {solver.settings.name}) ...")
     if causes:
-        ocp = not_solved(solver, guesses[-1], setup.depth(), "no plan exists: " + "; ".join(causes))
+        ocp = not_solved(solver, guesses[-1], setup.bounds(), "no plan exists: " + "; ".join(causes))
     else:
-        ocp = ocp_solve(solver, setup.erosion(), guesses, setup.depth())
+        ocp = ocp_solve(solver, setup.erosion(), guesses, setup.bounds())
     timings["ocp_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
     return make_result(s, setup, ocp, timings, diagnosis)
@@ -418,7 +421,7 @@ def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | Non
                   workspace=setup.workspace, cost=setup.cost,
                   inputs=InputBounds(p.input_lower, p.input_upper, p.applied_lower, p.applied_upper),
                   report=ocp.report, dense=ocp.dense, rk4_steps=setup.settings.rk4_steps, timings=dict(timings or {}),
-                  diagnosis=tuple(diagnosis), agents=setup.tube.agents)
+                  diagnosis=tuple(diagnosis), agents=setup.tube.agents, premises=ocp.premises)
 
 
 def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
@@ -441,7 +444,8 @@ def _converges(setup: Setup, relaxed: OcpProblem) -> bool:
     except ValueError:  # the relaxation cannot be posed: it tells nothing
         return True
     line = straight(relaxed.t, relaxed.start, relaxed.goal, setup.loop.p)
-    return solver.run(candidate.erosion(), solver.initial_vector(line), "relaxation").success
+    attempt = solver.run(candidate.erosion(), solver.initial_vector(line), "relaxation")
+    return attempt.success or attempt.acceptable
 
 
 def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:

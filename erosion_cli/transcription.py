@@ -47,7 +47,15 @@ SMOOTHING = 1e-4
 
 #: A margin added to every clearance constraint, in the sets' coordinates, so that the
 #: solver's tolerance cannot turn a constraint met at 1e-9 into a negative dense clearance.
+#: The region's and the applied-input limits' rows keep ``SAFETY · max(1, |bound|)`` (:func:`_room`)
+#: inside their bounds, so that the post-check (:mod:`erosion_cli.premises`) can demand them exactly.
 SAFETY = 1e-7
+
+
+def _room(bound: np.ndarray) -> np.ndarray:
+    """``SAFETY · max(1, |bound|)``: how far inside a bound a row keeps (0 for an infinite bound)."""
+    bound = np.asarray(bound, float)
+    return np.where(np.isfinite(bound), SAFETY * np.maximum(1.0, np.abs(bound)), 0.0)
 
 
 @dataclass
@@ -205,8 +213,8 @@ class _Stages:
         """The tube inside the region's state box, with the motion to the nearer node."""
         reg = self.problem.region
         half = reg.speed * self.problem.h / 2
-        rows.add(x - pad, reg.state_lower + half, np.inf)
-        rows.add(x + pad, -np.inf, reg.state_upper - half)
+        rows.add(x - pad, reg.state_lower + half + _room(reg.state_lower), np.inf)
+        rows.add(x + pad, -np.inf, reg.state_upper - half - _room(reg.state_upper))
 
     def _applied_rows(self, rows: _Rows, x, x_next, u, r, xdot, dev) -> None:
         """Applied-input limits at both ends of the interval, shrunk by the tube's deviation and the bow.
@@ -220,17 +228,18 @@ class _Stages:
         w_end = loop.applied(x_next, u, r, CasadiOps)[bounded]
         for j, i in enumerate(bounded):
             mw = self._bow(self.applied_groups[j], xdot) + dev[j]
+            lo, hi = problem.applied_lower[i], problem.applied_upper[i]
             for w in (w_start[j], w_end[j]):
-                rows.add(w - mw, problem.applied_lower[i], np.inf)
-                rows.add(w + mw, -np.inf, problem.applied_upper[i])
+                rows.add(w - mw, lo + _room(lo), np.inf)
+                rows.add(w + mw, -np.inf, hi - _room(hi))
 
     def _error_rows(self, rows: _Rows, x, x_next, r, pad, pad_next) -> None:
         """The tracking error ``x_ref − x`` with the tube inside the region's error box, at both ends plus the bow."""
         reg = self.problem.region
         bow = reg.acceleration * self.problem.h ** 2 / 8
         for xe, pe in ((x, pad), (x_next, pad_next)):
-            rows.add(r - xe - pe, reg.error_lower + bow, np.inf)
-            rows.add(r - xe + pe, -np.inf, reg.error_upper - bow)
+            rows.add(r - xe - pe, reg.error_lower + bow + _room(reg.error_lower), np.inf)
+            rows.add(r - xe + pe, -np.inf, reg.error_upper - bow - _room(reg.error_upper))
 
     def stage(self) -> tuple[ca.Function, _Rows]:
         """``stage([v_k; v_{k+1}[:n+g]], data) -> (rows, q_k)`` and its rows' bounds."""

@@ -11,7 +11,7 @@ PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
+                 "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
                  "stats", "validation_data", "outlines", "agents"},
     "files": {"file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},

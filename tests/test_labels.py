@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import h5py
 import numpy as np
 from typer.testing import CliRunner
@@ -23,9 +25,9 @@ def test_a_plan_the_witness_rejects_is_unverified_and_carries_no_guarantee(tmp_p
     setup = set_up(s)
     solver = build_solver(setup)
     guesses, _ = initial_guesses(setup)
-    depth = setup.depth()
+    bounds = setup.bounds()
     # A witness that demands 5 cm more than the optimiser was given: the converged plan fails it.
-    stricter = lambda name, t: depth(name, t) + 0.05  # noqa: E731
+    stricter = replace(bounds, depth=lambda name, t: bounds.depth(name, t) + 0.05)
     ocp = ocp_solve(solver, setup.erosion(), guesses, stricter)
     assert ocp.report.success and ocp.status == "unverified"
     assert ocp.dense.min_clearance < 0 and "enters the inflated set" in ocp.reason
