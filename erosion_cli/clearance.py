@@ -208,6 +208,22 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
     rk4_steps : int
     """
     times, x = witness_path(loop, t, x0, u, x_ref, substeps, rk4_steps)
+    return witness_clearance(times, x, sets, depth, substeps)
+
+
+def witness_clearance(times: np.ndarray, x: np.ndarray, sets: list[ConstraintSet],
+                      depth: Callable[[str, np.ndarray], np.ndarray], substeps: int) -> DenseCheck:
+    """The witness's clearance of a replayed path (:func:`witness_path`) to the inflated sets.
+
+    Parameters
+    ----------
+    times : ndarray, shape (M,)
+        Fine times, seconds.
+    x : ndarray, shape (M, n)
+        The replayed states there.
+    sets, depth, substeps
+        As :func:`dense_check`.
+    """
     worst, worst_name, worst_time = np.inf, "none", 0.0
     for s in sets:
         clearance = s.distance(x[:, list(s.axes)].T) - depth(s.name, times)

@@ -28,7 +28,8 @@ from typing import Callable, Iterator
 import casadi as ca
 import numpy as np
 
-from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
+from .clearance import (DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups,
+                        witness_clearance, witness_path)
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
@@ -446,8 +447,9 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
 
     def check(a: Attempt) -> tuple[DenseCheck, Premises]:
         plan = solver.plan(a.v)
-        return witness(a), check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds,
-                                          s.dense_substeps, s.rk4_steps)
+        times, x = witness_path(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, s.dense_substeps, s.rk4_steps)
+        dense = witness_clearance(times, x, list(solver.problem.sets), bounds.depth, s.dense_substeps)
+        return dense, check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds, times, x)
 
     def consider(a: Attempt) -> bool:
         nonlocal accepted

@@ -4,7 +4,7 @@ The solver's word (its return status, its constraint values) is not evidence:
 an acceptable-level exit of IPOPT allows a constraint violation of 10⁻², and
 the optimal control problem's constraints are evaluated on RK4 nodes. After a
 solve the plan (``x_0``, the held u and ``x_ref``) is replayed on the witness's
-fine grid (:func:`erosion_cli.clearance.witness_path`) and each premise the
+fine grid (:func:`erosion_cli.clearance.witness_path`, the same replay) and each premise the
 tube's statement rests on is measured there, from the tube's own extent:
 
 * **region** (when the rate holds over a region): the tube ``x(t) ± extent(t)``
@@ -13,13 +13,16 @@ tube's statement rests on is measured there, from the tube's own extent:
 * **input bounds**: the held input within ``inputs.lower``/``inputs.upper``;
 * **applied limits**: the nominal applied input ``law(x(t), u, x_ref)`` ± the
   tube's deviation of it within ``inputs.applied``;
-* **terminal equality**: ``|x_N − goal|`` within :data:`TERMINAL_TOLERANCE`
-  (relative to ``max(1, |goal|)``) in the components imposed by equality;
-* **integration error** (nonlinear loops, whose nodes are RK4 values): the
-  witness's clearance to every inflated set minus an estimate of the
-  integration error, from DOP853 at rtol :data:`REFERENCE_RTOL`, atol
-  :data:`REFERENCE_ATOL` per interval (:func:`reference_path`). It is an
-  estimate: the reference is an accurate integration, not a bound.
+* **terminal equality**: ``|x(T) − goal|`` of the replayed path within
+  :data:`TERMINAL_TOLERANCE` (relative to ``max(1, |goal|)``) in the components
+  imposed by equality;
+* **integration error**: the witness's clearance to every inflated set minus
+  the error of the nodes and of the replay against a reference path. For a
+  linear loop the replay is exact and the nodes' error is how far the solver
+  left them from it (its equality gaps). For a nonlinear loop, whose nodes and
+  replay are RK4 values, the reference is DOP853 at rtol :data:`REFERENCE_RTOL`,
+  atol :data:`REFERENCE_ATOL` per interval (:func:`reference_path`): an
+  estimate, an accurate integration and not a bound.
 
 Every margin is ``≥ 0`` exactly when its premise holds; no tolerance is allowed
 except for the terminal equality (an equality cannot be met with a margin).
@@ -31,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clearance import witness_path
 from .geometry import ConstraintSet
 from .models import ClosedLoop
 from .ocp_problem import OcpProblem, TubeBounds
@@ -51,7 +53,7 @@ LABELS = {
     "input_bounds": "the held input within the input bounds",
     "applied_limits": "the applied input with the tube's deviation within the applied-input limits",
     "terminal_equality": "the terminal equality",
-    "integration_error": "the clearance to the inflated sets after subtracting the integration error (estimate)",
+    "integration_error": "the clearance to the inflated sets after subtracting the nodes' and the replay's error",
 }
 
 
@@ -101,10 +103,10 @@ class Premises:
     substeps : int
         Fine points per interval at which they were measured (the witness's grid).
     node_error : float
-        Largest ``‖x_ref(t_k) − x_k‖₂`` over the nodes: the nodes' integration error against the
-        reference (0 for a linear loop, discretised exactly); an estimate.
+        Largest ``‖x̂(t_k) − x_k‖₂`` over the nodes, x̂ the reference path: for a linear loop (x̂ the exact
+        replay) the solver's gaps, for a nonlinear one also RK4's error, an estimate.
     replay_error : float
-        Largest ``‖x_ref(t) − x_witness(t)‖₂`` over the fine grid (0 for a linear loop); an estimate.
+        Largest ``‖x̂(t) − x_witness(t)‖₂`` over the fine grid (0 for a linear loop); an estimate.
     reference : str
         How the reference path was obtained.
     """
@@ -182,8 +184,8 @@ def _per_interval(values: np.ndarray, N: int, substeps: int) -> np.ndarray:
 
 
 def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, plan_x: np.ndarray,
-                   plan_u: np.ndarray, plan_x_ref: np.ndarray, bounds: TubeBounds, substeps: int,
-                   rk4_steps: int) -> Premises:
+                   plan_u: np.ndarray, plan_x_ref: np.ndarray, bounds: TubeBounds, times: np.ndarray,
+                   x: np.ndarray) -> Premises:
     """Measure every premise that applies to the problem on the plan (see the module docstring).
 
     Parameters
@@ -192,18 +194,18 @@ def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, pl
     loop : ClosedLoop
     plan_t : ndarray, shape (N+1,)
     plan_x : ndarray, shape (N+1, n)
-        The plan's nodes (only ``x_0`` and, for the terminal equality and the node error, the nodes are read).
+        The plan's nodes: the replay starts from ``x_0``; the others enter the nodes' error only.
     plan_u : ndarray, shape (N, p)
     plan_x_ref : ndarray, shape (N, n)
     bounds : TubeBounds
         The tube's depth per set, extent per state and applied deviation per input, at any times.
-    substeps : int
-        Fine points per interval (the witness's).
-    rk4_steps : int
-        RK4 steps per fine step of the witness's replay (nonlinear loops).
+    times : ndarray, shape (N·s + 1,)
+        The witness's fine times (s points per interval), seconds.
+    x : ndarray, shape (N·s + 1, n)
+        The plan replayed from ``x_0`` there (:func:`erosion_cli.clearance.witness_path`).
     """
     N, n = plan_u.shape[0], loop.n
-    times, x = witness_path(loop, plan_t, plan_x[0], plan_u, plan_x_ref, substeps, rk4_steps)
+    substeps = (times.size - 1) // N
     checks: list[PremiseCheck] = []
     tx = _per_interval(times, N, substeps)                       # (N, s+1)
     xs = _per_interval(x, N, substeps)                           # (N, s+1, n)
@@ -235,29 +237,30 @@ def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, pl
         checks.append(PremiseCheck("applied_limits", *_worst(slack, flat_t, [names_u[i] for i in bounded])))
     if problem.fixed:
         fixed = list(problem.fixed)
-        miss = np.abs(plan_x[-1, fixed] - problem.goal[fixed]) / np.maximum(1.0, np.abs(problem.goal[fixed]))
+        miss = np.abs(x[-1, fixed] - problem.goal[fixed]) / np.maximum(1.0, np.abs(problem.goal[fixed]))
         i = int(np.argmax(miss))
         checks.append(PremiseCheck("terminal_equality",
                                    float(TERMINAL_TOLERANCE - miss[i]) * max(1.0, abs(float(problem.goal[fixed[i]]))),
                                    names_x[fixed[i]], float(plan_t[-1])))
-    if loop.is_linear:
-        node_error = replay_error = 0.0
-        reference = "exact discretisation (linear closed loop): the nodes and the replay are the exact solution"
+    if loop.is_linear:  # the replay is exact: the nodes' error is their distance to it (the solver's gaps)
+        accurate = x
+        reference = "the exact replay (linear closed loop, matrix exponentials)"
     else:
         try:
             accurate = reference_path(loop, plan_t, plan_x[0], plan_u, plan_x_ref, substeps)
         except ArithmeticError as exc:  # no reference, no estimate: the premise is not shown
             checks.append(PremiseCheck("integration_error", float("-inf"), str(exc), float(plan_t[0]), True))
             return Premises(tuple(checks), substeps, float("inf"), float("inf"), "none: " + str(exc))
-        at_nodes = accurate[::substeps] - plan_x                             # (N+1, n)
-        along = accurate - x                                                 # (M, n)
-        node_error = float(np.linalg.norm(at_nodes, axis=1).max())
-        replay_error = float(np.linalg.norm(along, axis=1).max())
         reference = (f"scipy DOP853 at rtol {REFERENCE_RTOL:g}, atol {REFERENCE_ATOL:g}, interval by interval from "
                      f"x_0 with the held inputs (an estimate)")
+    at_nodes = accurate[::substeps] - plan_x                                 # (N+1, n)
+    along = accurate - x                                                     # (M, n)
+    node_error = float(np.linalg.norm(at_nodes, axis=1).max())
+    replay_error = float(np.linalg.norm(along, axis=1).max())
+    if problem.sets:
         checks.append(PremiseCheck("integration_error",
                                    *_integration_margin(list(problem.sets), bounds, times, x, along, at_nodes,
-                                                        N, substeps), estimate=True))
+                                                        N, substeps), estimate=not loop.is_linear))
     return Premises(tuple(checks), substeps, node_error, replay_error, reference)
 
 
@@ -269,8 +272,6 @@ def _integration_margin(sets: list[ConstraintSet], bounds: TubeBounds, times: np
     there and the nodes' error at both ends of the interval, in the set's coordinates (a distance
     is 1-Lipschitz in them).
     """
-    if not sets:
-        return float("inf"), "none", 0.0
     worst, name, when = np.inf, "none", 0.0
     interval = np.minimum(np.arange(times.size) // substeps, N - 1)
     for s in sets:
