@@ -89,6 +89,37 @@ def test_good_plans_keep_every_premise(unicycle, applied):
                                                 "integration_error"}
 
 
+def test_the_region_and_applied_margins_agree_with_a_computation_by_hand(unicycle, applied):
+    # Unicycle: the tracking error x_ref,k - x(t) +- r_P(t) sqrt(diag P^-1) against the error box, interval by interval.
+    _, setup, solver, sol = unicycle
+    plan, region, s = sol.plan, setup.problem.region, solver.settings.dense_substeps
+    N, h = plan.u.shape[0], float(plan.t[1] - plan.t[0])
+    x = replay(setup.loop.f_numpy, plan.x[0], plan.u, plan.x_ref, h, s)
+    times = np.linspace(0.0, plan.t[-1], N * s + 1)
+    extent = np.sqrt(np.diag(np.linalg.inv(setup.tube.contraction.metric)))
+    lo, hi = region.error_lower, region.error_upper
+    worst = min(min(np.min(plan.x_ref[k] - x[j] - extent * setup.tube.radius(times[j]) - lo),
+                    np.min(hi - (plan.x_ref[k] - x[j]) - extent * setup.tube.radius(times[j])))
+                for k in range(N) for j in range(k * s, (k + 1) * s + 1))
+    assert by_key(sol.premises)["region_error"].margin == pytest.approx(worst, rel=1e-9, abs=1e-12)
+    # ... and the tube x(t) +- r_P(t) sqrt(diag P^-1) against the state box.
+    lo, hi = region.state_lower, region.state_upper
+    worst = min(min(np.min(x[j] - extent * setup.tube.radius(times[j]) - lo),
+                    np.min(hi - x[j] - extent * setup.tube.radius(times[j]))) for j in range(times.size))
+    assert by_key(sol.premises)["region_state"].margin == pytest.approx(worst, rel=1e-9, abs=1e-12)
+    # Double integrator: the applied input u_k + K (x(t) - x_ref,k) +- r_P(t) sqrt(diag K P^-1 K') against +-10.
+    _, setup, solver, sol = applied
+    plan, loop = sol.plan, setup.loop
+    N, h = plan.u.shape[0], float(plan.t[1] - plan.t[0])
+    x = replay(loop.f_numpy, plan.x[0], plan.u, plan.x_ref, h, s)  # RK4 on a fine grid: close to the exact replay
+    times = np.linspace(0.0, plan.t[-1], N * s + 1)
+    K, P = loop.parameters["K"], setup.tube.contraction.metric
+    share = np.sqrt(np.diag(K @ np.linalg.solve(P, K.T)))
+    worst = min(float(np.min(10.0 - np.abs(plan.u[k] + K @ (x[j] - plan.x_ref[k])) - share * setup.tube.radius(times[j])))
+                for k in range(N) for j in range(k * s, (k + 1) * s + 1))
+    assert by_key(sol.premises)["applied_limits"].margin == pytest.approx(worst, abs=1e-6)
+
+
 def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_and_validate_refuses_it(
         tmp_path, monkeypatch):
     # IPOPT stopped at the first iterate whose constraint violation is below 1e-2 (its acceptable level,
@@ -169,6 +200,31 @@ def test_perturbed_plans_are_caught_by_the_named_premise(applied, unicycle):
     u[10, 0] = setup_u.problem.region.input_upper[0] + 1e-3
     found = by_key(recheck(setup_u, solver_u, replace(sol_u.plan, u=u)))
     assert found["region_input"].margin == pytest.approx(-1e-3, rel=1e-6) and found["region_input"].where == "v"
+    # Region state box of the unicycle: both faces moved inwards by the plan's worst slack plus 0.01.
+    region, n = setup_u.problem.region, setup_u.loop.n
+    inwards = by_key(sol_u.premises)["region_state"].margin + 0.01
+    lower, upper = region.lower.copy(), region.upper.copy()
+    lower[:n] += inwards
+    upper[:n] -= inwards
+    found = by_key(recheck(setup_u, solver_u, sol_u.plan, region=replace(region, lower=lower, upper=upper)))
+    assert found["region_state"].margin == pytest.approx(-0.01, rel=1e-6)
+    assert found["region_input"].passed and found["region_error"].passed
+
+
+def test_a_node_off_the_replay_is_caught_by_the_integration_error(applied):
+    # The node nearest the worst clearance moved off the (exact) replay by the worst margin plus 0.01,
+    # in the coordinates of that set: the witness's path is unchanged, its allowance grows by the move.
+    _, setup, solver, sol = applied
+    plan, base = sol.plan, by_key(sol.premises)["integration_error"]
+    k = int(round(base.time / float(plan.t[1] - plan.t[0])))
+    assert 0 < k < plan.u.shape[0]  # not x_0 (the replay's start) and not the terminal node
+    axes = list(next(s for s in setup.problem.sets if s.name == base.where).axes)
+    x = plan.x.copy()
+    x[k, axes] += (base.margin + 0.01) / np.sqrt(len(axes))
+    found = by_key(recheck(setup, solver, replace(plan, x=x)))
+    assert found["integration_error"].margin == pytest.approx(-0.01, abs=1e-6)
+    assert found["integration_error"].where == base.where
+    assert found["terminal_equality"].passed and found["applied_limits"].passed
 
 
 def test_the_node_error_estimate_agrees_with_an_independent_fine_integration(unicycle, applied):
