@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli import ocp
+from erosion_cli import ocp, solving
 from erosion_cli.cli import app
 from erosion_cli.clearance import witness_path
 from erosion_cli.initial_guess import from_plan
@@ -255,3 +255,34 @@ def test_the_premises_are_stored_and_read_back(applied, tmp_path):
         assert list(a["premise_names"]) == [c.key for c in sol.premises.checks]
         assert np.array_equal(a["premise_margins"], [c.margin for c in sol.premises.checks])
         assert bool(a["premises_passed"]) and a["premise_substeps"] == 10
+
+
+def test_solve_exits_3_on_a_plan_whose_tube_leaves_its_region_and_validate_refuses_it(tmp_path, monkeypatch):
+    # The NLP is built with the scenario's region; the post-check is handed an error box narrower by 0.05
+    # on each side. The tube's extent reaches within 0.0063 of the scenario's box (0.5937 of 0.6), so no
+    # plan the solver may return keeps the narrower one: the post-check alone must catch it.
+    plain = solving.build_solver
+
+    def narrower_check(setup):
+        solver = plain(setup)
+        region = solver.problem.region
+        lower, upper, start = region.lower.copy(), region.upper.copy(), region.n + region.p
+        lower[start:] += 0.05
+        upper[start:] -= 0.05
+        solver.problem = replace(solver.problem, region=replace(region, lower=lower, upper=upper))
+        return solver
+
+    monkeypatch.setattr(solving, "build_solver", narrower_check)
+    scenario, out = tmp_path / "unicycle.yaml", tmp_path / "region.h5"
+    scenario.write_text(coarse("unicycle.yaml", 60))
+    done = runner.invoke(app, ["solve", str(scenario), "-o", str(out)])
+    assert done.exit_code == 3, done.output
+    stored = load_result(out)
+    assert stored.status == "unverified" and stored.report.return_status == "Solve_Succeeded"
+    assert "the tracking error with the tube inside the region's error box fails by" in stored.status_reason
+    failed = {c.key for c in stored.premises.checks if not c.passed}
+    assert failed == {"region_error"}
+    with h5py.File(out, "r") as f:
+        assert f["tube"].attrs["guarantee"].startswith("none") and not f["solver"].attrs["premises_passed"]
+    refused = runner.invoke(app, ["validate", str(out), "-n", "100"])
+    assert refused.exit_code == 2 and "'unverified'" in refused.stderr and "--force" in refused.stderr
