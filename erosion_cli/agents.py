@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_contraction, metric_measure, \
+from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_bound, lmi_contraction, \
     spectral_abscissa
 from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric
 
@@ -276,8 +276,8 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     -------
     (contraction, tubes, seconds)
         The joint contraction (the block-diagonal metric of the agents' metrics, its rate
-        ``μ_P(A)`` recomputed from it, the largest agent rate), the agents' tubes, and the
-        time of the agents' LMIs.
+        recomputed from it by :func:`~erosion_cli.contraction.lmi_bound`, the largest agent rate), the agents'
+        tubes, and the time of the agents' LMIs.
 
     Raises
     ------
@@ -323,5 +323,7 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         "max_erosion": max((float(np.max(tubes.depth(name, T))) for name in selectors), default=0.0),
         "split": "agents",
     }
-    joint = Contraction(rate=metric_measure(A, P), method="lmi", metric=P, certified=True, details=details)
+    bound = lmi_bound(A, P)
+    details.update(bound.details())
+    joint = Contraction(rate=bound.rate, method="lmi", metric=P, certified=True, details=details)
     return joint, tubes, time.perf_counter() - start

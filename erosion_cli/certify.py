@@ -154,6 +154,39 @@ def interval_lambda_max(lo: np.ndarray, hi: np.ndarray, n: int, above: float = -
     return out
 
 
+def metric_factor(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The factor ``Θ`` of ``P = ΘᵀΘ``, its computed inverse ``W ≈ Θ⁻¹`` and the error of μ_P they carry.
+
+    ``μ_P(J) = λmax(sym(Θ J Θ⁻¹))`` is evaluated as ``λmax(sym(Θ J W))``: with
+    ``ρ ≥ ‖I − ΘW‖`` the two differ by at most ``‖Θ‖‖W‖‖J‖ρ/(1 − ρ)``; and the
+    stored P differs from ``ΘᵀΘ`` by a relative ``n·ε``, which moves μ by at most
+    ``n·ε·cond(P)·‖J‖``. Used by :meth:`MetricMeasure.rounding_allowance` and by the
+    LMI rate (:func:`erosion_cli.contraction.lmi_bound`).
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        Symmetric positive definite metric.
+
+    Returns
+    -------
+    theta : ndarray, shape (n, n)
+        Upper triangular (the transposed Cholesky factor).
+    inverse : ndarray, shape (n, n)
+        ``W``, by triangular solve.
+    relative : float
+        The sum of both errors per unit ``‖J‖`` (1/s per 1/s): a bound of ``|μ_P(J) − λmax(sym(Θ J W))|``
+        and of the stored-metric error is ``relative · ‖J‖_F``.
+    """
+    n = P.shape[0]
+    theta = np.linalg.cholesky(P).T  # P = Θᵀ Θ, Θ upper triangular
+    inverse = solve_triangular(theta, np.eye(n), lower=False)
+    residual = np.linalg.norm(np.eye(n) - theta @ inverse, 2) + n * _EPS * np.linalg.norm(
+        np.abs(theta) @ np.abs(inverse))
+    factor = float(np.linalg.norm(theta, 2) * np.linalg.norm(inverse, 2) * residual / (1 - residual))
+    return theta, inverse, factor + float(n * _EPS * np.linalg.cond(P))
+
+
 class MetricMeasure:
     """``μ_P(J(x, u, x + e))`` of a closed loop as a function of ``z = (x, u, e)``, for one metric P.
 
@@ -178,8 +211,7 @@ class MetricMeasure:
     def __init__(self, loop: ClosedLoop, P: np.ndarray) -> None:
         n, p = loop.n, loop.p
         self.n, self.p, self.P = n, p, np.asarray(P, float)
-        theta = np.linalg.cholesky(self.P).T  # P = Θᵀ Θ, Θ upper triangular
-        inverse = solve_triangular(theta, np.eye(n), lower=False)
+        theta, inverse, self._relative_error = metric_factor(self.P)
         z = ca.SX.sym("z", 2 * n + p)
         x, u, e = z[:n], z[n:n + p], z[n + p:]
         J = rewritten_jacobian(loop)(x, u, x + e)
@@ -200,13 +232,6 @@ class MetricMeasure:
         self._point = ca.Function("M", [z], [ca.densify(M), ca.densify(ca.jacobian(ca.vec(M), z))])
         self._matrix = ca.Function("M", [z], [ca.vec(ca.densify(M))])
         self._jacobian = ca.Function("J", [z], [ca.densify(J)])
-        # Floating-point steps outside the interval arithmetic: Θ⁻¹ is computed, so the bound is of
-        # λmax(sym(Θ J W)) with W ≈ Θ⁻¹; |μ_Θ(J) − that| ≤ ‖Θ‖‖W‖‖J‖ρ/(1 − ρ), ρ ≥ ‖I − ΘW‖.
-        residual = np.linalg.norm(np.eye(n) - theta @ inverse, 2) + n * _EPS * np.linalg.norm(
-            np.abs(theta) @ np.abs(inverse))
-        self._factor_error = float(np.linalg.norm(theta, 2) * np.linalg.norm(inverse, 2) * residual / (1 - residual))
-        # ... and the stored P versus ΘᵀΘ: relative n·ε, a change of μ by at most n·ε·cond(P)·‖J‖.
-        self._metric_error = float(n * _EPS * np.linalg.cond(self.P))
 
     @property
     def size(self) -> int:
@@ -217,12 +242,12 @@ class MetricMeasure:
         """What is added to every bound over ``region`` for the steps outside the interval arithmetic (1/s).
 
         ``max(ROUNDING, 10 × estimate)``, the estimate being the metric-factor and
-        stored-metric errors of ``__init__`` times a bound of ``‖J‖_F`` over the
+        stored-metric errors (:func:`metric_factor`) times a bound of ``‖J‖_F`` over the
         region (interval arithmetic); infinite when J is unbounded there.
         """
         lo, hi = IntervalFunction(self._jacobian)(region.lower, region.upper)
         size = float(np.sqrt(np.sum(np.maximum(np.abs(lo), np.abs(hi)) ** 2)))
-        return max(ROUNDING, 10 * (self._factor_error + self._metric_error) * size)
+        return max(ROUNDING, 10 * self._relative_error * size)
 
     # ------------------------------------------------------------------ points
     def values(self, z: np.ndarray) -> np.ndarray:

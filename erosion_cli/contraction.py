@@ -6,8 +6,9 @@ Three ways to obtain ``c`` with ``μ_P(D_x f) ≤ c``:
   ``A_clᵀ P + P A_cl ⪯ 2 c P, P ≻ 0`` for the fastest rate, then a 1-D search
   over ``c`` of the small SDP that picks the metric minimising the erosion in
   the obstacles' coordinates. The stored ``c`` is recomputed exactly from the
-  returned ``P`` (``μ_P(A_cl)``), so ``(c, P)`` satisfies the LMI whatever the
-  SDP solver's tolerance.
+  returned ``P`` and raised by an outward allowance for the floating-point
+  evaluation (:func:`lmi_bound`), so ``(c, P)`` satisfies the LMI whatever the
+  SDP solver's tolerance and the rounding.
 * ``sampled`` (nonlinear closed loops, an estimate): the maximum of the matrix
   measure of the Jacobian over random points of a declared region, refined by
   a bounded local ascent from the best of them and the region's corners.
@@ -24,7 +25,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .certify import MetricMeasure, point_details, sampled_supremum
+from .certify import ROUNDING, MetricMeasure, interval_lambda_max, metric_factor, point_details, sampled_supremum
 from .models import ClosedLoop
 from .region import Region
 from .sdp import ConicProgram, bmat, trace
@@ -86,10 +87,63 @@ def metric_measure(A: np.ndarray, P: np.ndarray) -> float:
     return float(euclidean_measure(M))
 
 
+@dataclass(frozen=True)
+class LmiBound:
+    """A certified rate of a linear loop in a given metric: ``μ_P(A) ≤ rate``.
+
+    Attributes
+    ----------
+    rate : float
+        ``raw + allowance`` (1/s), the rate that is stored and used.
+    raw : float
+        ``μ_P(A)`` evaluated in floating point (1/s), not a bound.
+    allowance : float
+        ``max(ROUNDING, 10 × estimate)`` (1/s), the estimate bounding the floating-point error of ``raw``.
+    """
+
+    rate: float
+    raw: float
+    allowance: float
+
+    def details(self) -> dict:
+        """The figures stored with the contraction: ``measure_raw`` and ``rounding_allowance``."""
+        return {"measure_raw": self.raw, "rounding_allowance": self.allowance}
+
+
+def lmi_bound(A: np.ndarray, P: np.ndarray) -> LmiBound:
+    """The certified rate ``μ_P(A) + allowance`` of ``A`` (n, n) in the metric ``P`` (n, n): the one LMI rate.
+
+    ``μ_P(A) = λmax(sym(Θ A Θ⁻¹))`` is evaluated as ``λmax(sym(Θ A W))`` with
+    :func:`erosion_cli.certify.metric_factor`'s ``Θ`` and ``W ≈ Θ⁻¹``. Its error
+    is estimated as in the interval path (docs/theory.md §4.1): the factor's and
+    the stored metric's, ``relative · ‖A‖_F`` (:func:`~erosion_cli.certify.metric_factor`),
+    plus the rounding of the two products and the symmetrisation, entrywise
+    ``E = γ_{2n} |Θ||A||W| + ε|S|`` (``γ_k = kε/(1 − kε)``), enclosed together with the
+    eigenvalue solver's backward error by :func:`~erosion_cli.certify.interval_lambda_max`
+    over the matrix box ``S ± E``. The allowance is ``max(ROUNDING, 10 × estimate)``,
+    as in :meth:`~erosion_cli.certify.MetricMeasure.rounding_allowance`.
+    """
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    theta, inverse, relative = metric_factor(np.asarray(P, float))
+    M = theta @ A @ inverse
+    S = 0.5 * (M + M.T)
+    raw = float(np.linalg.eigvalsh(S)[-1])
+    eps = float(np.finfo(float).eps)
+    gamma = 2 * n * eps / (1 - 2 * n * eps)
+    E_M = gamma * (np.abs(theta) @ np.abs(A) @ np.abs(inverse))
+    E = 0.5 * (E_M + E_M.T) + eps * np.abs(S)
+    i, j = np.triu_indices(n)
+    top = float(interval_lambda_max((S - E)[None, i, j], (S + E)[None, i, j], n)[0])
+    estimate = max(top - raw, 0.0) + relative * float(np.linalg.norm(A))
+    allowance = max(ROUNDING, 10 * estimate)
+    return LmiBound(raw + allowance, raw, allowance)
+
+
 def _lmi_metric(A: np.ndarray, c: float) -> np.ndarray | None:
     """A metric P with ``I ⪯ P ⪯ MAX_CONDITION·I`` and ``AᵀP + PA ⪯ 2cP``, or None.
 
-    Inaccurate solutions are accepted because the caller recomputes c from P.
+    Inaccurate solutions are accepted because the caller recomputes c from P (:func:`lmi_bound`).
     """
     n = A.shape[0]
     prog = ConicProgram()
@@ -272,13 +326,14 @@ def _search_erosion_metric(
     Candidates are the fastest rate with its metric, the Euclidean measure with
     ``P = I``, a grid between them refined by a bounded scalar search around its
     best point. For each c, every distinct block solves its own small SDP.
-    Every candidate's c is recomputed exactly from its metric.
+    Every candidate's c is recomputed from its metric (:func:`lmi_bound`).
     """
     n = A.shape[0]
     mu2 = float(euclidean_measure(A))
+    c_identity = lmi_bound(A, np.eye(n)).rate
     cache: dict[float, tuple[float, float, np.ndarray]] = {
         c_fast: (problem.max_erosion(c_fast, P_fast), c_fast, P_fast),
-        mu2: (problem.max_erosion(mu2, np.eye(n)), mu2, np.eye(n)),
+        mu2: (problem.max_erosion(c_identity, np.eye(n)), c_identity, np.eye(n)),
     }
     span = mu2 - c_fast
     if span > 1e-9:
@@ -295,8 +350,8 @@ def _search_erosion_metric(
                     cache[c] = (np.inf, c, np.eye(n))
                 else:
                     P = structure.assemble(metrics, n)
-                    c_exact = metric_measure(A, P)
-                    cache[c] = (problem.max_erosion(c_exact, P), c_exact, P)
+                    c_bound = lmi_bound(A, P).rate
+                    cache[c] = (problem.max_erosion(c_bound, P), c_bound, P)
             return cache[c][0]
 
         grid = c_fast + span * (np.linspace(0.0, 1.0, 17)[1:-1] ** 2)
@@ -314,12 +369,12 @@ def fastest_block_metric(A: np.ndarray, problem: ErosionObjective) -> tuple[Bloc
     Returns
     -------
     (structure, c, P)
-        ``c = μ_P(A)`` recomputed from the assembled metric ``P`` (n, n).
+        ``c = lmi_bound(A, P).rate`` recomputed from the assembled metric ``P`` (n, n).
     """
     structure = BlockStructure.of(A, problem.noise, problem.selectors)
     metrics = _block_metrics(A, problem.noise, structure, lambda _, A_b, sel: fastest_rate(A_b)[1])
     P_fast = structure.assemble(metrics, A.shape[0])
-    return structure, metric_measure(A, P_fast), P_fast
+    return structure, lmi_bound(A, P_fast).rate, P_fast
 
 
 def lmi_details(A: np.ndarray, structure: BlockStructure, c_fast: float, objective: str) -> dict:
@@ -340,7 +395,8 @@ def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) ->
     once). With ``objective == 'rate'`` the fastest rate's metric is
     returned; with ``'erosion'`` the (c, P) pair that minimises the largest
     erosion depth over the horizon, searched over ``c`` between the fastest
-    rate and the Euclidean measure.
+    rate and the Euclidean measure. Every rate is :func:`lmi_bound`'s; the
+    details hold its ``measure_raw`` and ``rounding_allowance``.
     """
     structure, c_fast, P_fast = fastest_block_metric(A, problem)
     details = lmi_details(A, structure, c_fast, objective)
@@ -348,7 +404,7 @@ def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) ->
         value, c, P = problem.max_erosion(c_fast, P_fast), c_fast, P_fast
     else:
         value, c, P = _search_erosion_metric(A, structure, c_fast, P_fast, problem)
-    details["max_erosion"] = value
+    details.update(max_erosion=value, **lmi_bound(A, P).details())
     return Contraction(rate=c, method="lmi", metric=P, certified=True, details=details)
 
 

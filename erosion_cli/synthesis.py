@@ -17,7 +17,7 @@ the applied input's half-range); the erosion ``f(c) sqrt(t)`` is then searched
 over ``c`` (1-D) and ``K = Y Q⁻¹``.
 
 Every candidate is scored from its ``(K, P)`` alone: the rate is recomputed as
-``μ_P(A + BK)``, the erosion and the input shares from the tube formula at that
+``μ_P(A + BK)`` with its rounding allowance (:func:`erosion_cli.contraction.lmi_bound`), the erosion and the input shares from the tube formula at that
 rate. What is stored is therefore certified whatever the SDP solver's
 tolerance; the LMI is solved with a small margin so that the recomputed rate
 does not exceed the one searched.
@@ -36,8 +36,8 @@ from .contraction import (
     decoupled_blocks,
     fastest_block_metric,
     lmi_contraction,
+    lmi_bound,
     lmi_details,
-    metric_measure,
 )
 from .sdp import ConicProgram, bmat
 from .tube import ErosionObjective, applied_input_scales, sigma_in_metric
@@ -251,7 +251,7 @@ def _candidate(problem: SynthesisProblem, blocks: _Blocks, c: float) -> GainAsse
     # Scale-free otherwise: scaled so that σ_P is the Euclidean noise bound, as the lmi method's metrics are.
     g = problem.objective.noise
     P = 0.5 * (P + P.T) * (np.linalg.eigvalsh(g @ g.T).max() / sigma_in_metric(g, P) ** 2)
-    rate = metric_measure(problem.A + problem.B @ K, P)
+    rate = lmi_bound(problem.A + problem.B @ K, P).rate
     shares = input_shares(problem, K, P, rate)
     if np.any(shares > problem.share) or (problem.gain_bound is not None
                                           and np.linalg.norm(K, 2) > problem.gain_bound):
@@ -317,6 +317,7 @@ def synthesized_contraction(problem: SynthesisProblem, synthesis: Synthesis,
     A_cl = problem.A + problem.B @ d.K
     structure, c_fast, _ = fastest_block_metric(A_cl, problem.objective)
     details = lmi_details(A_cl, structure, c_fast, "erosion")
+    details.update(lmi_bound(A_cl, d.P).details())
     details.update({
         "max_erosion": d.erosion,
         "synthesized": True,

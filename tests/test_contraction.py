@@ -132,3 +132,68 @@ def test_many_identical_agents_solve_one_small_lmi():
     assert lmi_residual(A, result.metric, result.rate) <= 1e-9
     # Same rate as one agent; the radius grows with n only through the theorem's eps1*n term.
     assert result.rate == pytest.approx(-1.566, abs=2e-3)
+
+
+def lmi_holds_exactly(A: np.ndarray, P: np.ndarray, c: float) -> bool:
+    """``2cP − AᵀP − PA ≻ 0`` in exact rational arithmetic of the given floats (all pivots of its elimination > 0)."""
+    from fractions import Fraction
+
+    n = A.shape[0]
+    a = [[Fraction(float(v)) for v in row] for row in A]
+    p = [[Fraction(float(v)) for v in row] for row in P]
+    rate = Fraction(float(c))
+    M = [[2 * rate * p[i][j] - sum(a[k][i] * p[k][j] + p[i][k] * a[k][j] for k in range(n)) for j in range(n)]
+         for i in range(n)]
+    for k in range(n):
+        if M[k][k] <= 0:
+            return False
+        for i in range(k + 1, n):
+            factor = M[i][k] / M[k][k]
+            M[i] = [M[i][j] - factor * M[k][j] for j in range(n)]
+    return True
+
+
+def test_the_lmi_rate_is_a_bound_in_exact_arithmetic_and_the_raw_measure_is_not():
+    """lmi_bound's rate satisfies the LMI exactly for the stored P; plain floating-point μ_P(A) sometimes does not."""
+    from erosion_cli.certify import ROUNDING
+    from erosion_cli.contraction import lmi_bound
+
+    rng = np.random.default_rng(11)
+    raw_fails = 0
+    for _ in range(30):
+        A = rng.normal(size=(4, 4))
+        M = rng.normal(size=(4, 4))
+        P = M @ M.T + 0.1 * np.eye(4)
+        b = lmi_bound(A, P)
+        assert abs(b.raw - metric_measure(A, P)) < 1e-13 * max(1, abs(b.raw))
+        assert b.allowance >= ROUNDING and b.rate == b.raw + b.allowance
+        assert lmi_holds_exactly(A, P, b.rate)
+        # Shave the allowance off: at the raw value the exact LMI fails about half the time (rounding either way).
+        raw_fails += not lmi_holds_exactly(A, P, b.raw)
+    assert raw_fails > 0
+
+
+def test_the_allowance_grows_with_the_metrics_condition():
+    from erosion_cli.certify import ROUNDING
+    from erosion_cli.contraction import lmi_bound
+
+    A = np.array([[0.0, 1.0], [-10.0, -5.0]])
+    well = lmi_bound(A, np.eye(2))
+    assert well.allowance == ROUNDING
+    P = np.diag([1.0, 1e7])
+    skewed = lmi_bound(A, P)
+    assert skewed.allowance > 10 * ROUNDING  # 10 × (n ε cond(P) ‖A‖_F + ...) > 1e-8
+    assert lmi_holds_exactly(A, P, skewed.rate)
+    # μ_P(A) for P = diag(1, q) by hand: Θ = diag(1, √q), sym(Θ A Θ⁻¹) = [[0, b], [b, −5]], b = (1/√q − 10√q)/2.
+    b = 0.5 * (1 / np.sqrt(1e7) - 10 * np.sqrt(1e7))
+    assert skewed.raw == pytest.approx((-5 + np.sqrt(25 + 4 * b * b)) / 2, rel=1e-9)
+
+
+def test_lmi_contraction_stores_the_raw_measure_and_its_allowance():
+    problem = ErosionObjective(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [selector([0, 1, 2], 6)])
+    for objective in ("rate", "erosion"):
+        c = lmi_contraction(DI_3D, objective, problem)
+        d = c.details
+        assert c.rate == d["measure_raw"] + d["rounding_allowance"]
+        assert d["measure_raw"] == pytest.approx(metric_measure(DI_3D, c.metric), abs=1e-13)
+        assert d["max_erosion"] == pytest.approx(problem.max_erosion(c.rate, c.metric), rel=1e-12)

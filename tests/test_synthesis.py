@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from erosion_cli.certify import ROUNDING
 from erosion_cli.synthesis import (
     SynthesisError,
     SynthesisProblem,
@@ -68,10 +69,11 @@ def test_synthesis_at_65_percent_beats_the_papers_gain_and_rechecks():
     worst = np.linalg.eigvalsh(d.P @ A_cl + A_cl.T @ d.P - 2 * result.rate_searched * d.P).max()
     assert worst <= 1e-9 * np.linalg.norm(d.P, 2)
     assert np.linalg.eigvalsh(d.P).min() > 0
-    # The stored rate is the least one for this P, and not above the rate searched.
+    # The stored rate is the least one for this P raised by its rounding allowance (at least ROUNDING, for a
+    # metric this well conditioned not more), and not above the rate searched.
     L = np.linalg.cholesky(d.P)
     S = L.T @ A_cl @ np.linalg.inv(L.T)
-    assert d.rate == pytest.approx(np.linalg.eigvalsh(S + S.T).max() / 2, abs=1e-10)
+    assert d.rate - np.linalg.eigvalsh(S + S.T).max() / 2 == pytest.approx(ROUNDING, rel=1e-3)
     assert d.rate <= result.rate_searched
     # Input shares recomputed independently, within the bound, and the bound is active.
     shares = independent_shares(d.K, d.P, d.rate)
@@ -167,7 +169,9 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     # The tube uses the synthesized (c, P) itself, re-checkable from the file alone.
     c, P = stored.contraction, stored.contraction.metric
     assert c.certified and c.details["synthesized"]
-    assert stored.tube.c == c.rate == pytest.approx(metric_measure(stored.loop.A_cl, P), abs=1e-12)
+    assert stored.tube.c == c.rate == c.details["measure_raw"] + c.details["rounding_allowance"]
+    assert c.details["measure_raw"] == pytest.approx(metric_measure(stored.loop.A_cl, P), abs=1e-12)
+    assert c.details["rounding_allowance"] >= ROUNDING
     assert c.rate <= c.details["synthesis_rate_searched"]
     shares = independent_shares(K, P, c.rate)
     np.testing.assert_allclose(c.details["synthesis_input_share_achieved"], shares, rtol=1e-9)
