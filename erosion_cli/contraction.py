@@ -51,7 +51,14 @@ class Contraction:
         interval branch and bound over the declared region).
     details : dict
         Method-specific facts stored as HDF5 attributes (fastest rate,
-        Euclidean measure, number of samples, region, ...).
+        Euclidean measure, number of samples, region, ...), each value in the one
+        form the result file gives back (:func:`detail_value`): ``bool``, ``int``,
+        ``float``, ``str``, a tuple of ``str``, or a numeric ndarray.
+
+    Raises
+    ------
+    TypeError
+        For a detail that has no such form (None, a dict, a mixed sequence).
     """
 
     rate: float
@@ -60,6 +67,10 @@ class Contraction:
     certified: bool
     details: dict = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "certified", bool(self.certified))
+        object.__setattr__(self, "details", {str(k): detail_value(k, v) for k, v in self.details.items()})
+
     @property
     def kind(self) -> str:
         """What the rate is, in the words stored in the result file (``/contraction.kind``)."""
@@ -67,6 +78,36 @@ class Contraction:
                 "interval": "certified over the region (interval branch and bound)",
                 "sampled": "estimate: sampled bound over a region, not a certificate"}.get(
                     self.method, "declared by the user, not checked")
+
+
+def detail_value(key: str, value: object) -> bool | int | float | str | tuple[str, ...] | np.ndarray:
+    """A contraction detail in the form an HDF5 attribute reads back as (see :class:`Contraction`).
+
+    Numpy scalars become Python scalars, sequences of strings a tuple of ``str``, other sequences
+    an ndarray; an empty sequence a float ndarray of shape (0,).
+
+    Raises
+    ------
+    TypeError
+        For None, a mapping, or a sequence mixing strings and other values (``key`` names the detail).
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, (str, bytes)):
+        return value.decode() if isinstance(value, bytes) else value
+    if isinstance(value, (list, tuple, np.ndarray)):
+        items = list(np.asarray(value, dtype=object).reshape(-1)) if isinstance(value, np.ndarray) else list(value)
+        if items and all(isinstance(v, (str, bytes)) for v in items):
+            return tuple(v.decode() if isinstance(v, bytes) else v for v in items)
+        array = np.asarray(value) if items else np.zeros(0)
+        if array.dtype.kind in "biuf":
+            return array
+    raise TypeError(f"contraction detail {key!r}: {value!r} cannot be stored as an HDF5 attribute "
+                    "(expected a bool, number, string, or a sequence of numbers or of strings)")
 
 
 def spectral_abscissa(A: np.ndarray) -> float:

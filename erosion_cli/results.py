@@ -41,6 +41,9 @@ from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
 
+#: The attributes and dataset of ``/contraction`` that are not method details: a detail of the same name is refused.
+CONTRACTION_FIELDS = ("rate", "method", "certified", "kind", "metric")
+
 #: Distributions whose versions are stored with every write (those installed; cvxpy is a test extra).
 RECORDED_PACKAGES = ("numpy", "scipy", "casadi", "h5py", "clarabel", "pydantic", "cvxpy")
 
@@ -454,13 +457,27 @@ def _write_plan(group: h5py.File, r: Result) -> None:
                             "+-inf where unbounded"})
 
 
+def _detail_attrs(details: dict, reserved: tuple[str, ...], where: str) -> dict:
+    """Contraction details as attributes; a detail named like a field of the group is a programming error.
+
+    Raises
+    ------
+    ValueError
+        For a detail key in ``reserved`` (it would overwrite that field in the file).
+    """
+    clash = sorted(set(details) & set(reserved))
+    if clash:
+        raise ValueError(f"{where}: the contraction details {clash} have the names of its fields {list(reserved)}; "
+                         "a detail must not overwrite them")
+    return details
+
+
 def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     """``/contraction`` and ``/tube``."""
     c, radius = r.contraction, r.tube
-    con = group.create_group("contraction")
-    _set_attrs(con, {"rate": c.rate, "method": c.method, "certified": c.certified,
-                     "kind": c.kind,
-                     **c.details})
+    con = group.create_group("contraction", track_order=True)  # the details read back in their order
+    _set_attrs(con, {"rate": c.rate, "method": c.method, "certified": bool(c.certified), "kind": c.kind,
+                     **_detail_attrs(c.details, CONTRACTION_FIELDS, "/contraction")})
     con.create_dataset("metric", data=c.metric)
     tb = group.create_group("tube")
     if r.agents is not None:
@@ -487,6 +504,13 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
     if r.input_erosion is not None:
         tb.create_dataset("input_erosion", data=r.input_erosion)
     radii = a.radii
+    per_agent = tb.create_group("agent_details")
+    for key in sorted({k for c in a.contractions for k in c.details}):
+        values = [c.details.get(key) for c in a.contractions]
+        if any(v is None for v in values):
+            raise ValueError(f"/tube/agent_details: the detail {key!r} is not given for every agent")
+        per_agent.attrs[key] = (np.array(values, dtype=h5py.string_dtype()) if isinstance(values[0], str)
+                                else np.stack([np.asarray(v) for v in values]))
     _set_attrs(tb, {"split": "agents", "agents": a.k, "delta": a.delta, "agent_delta": radii[0].delta,
                     "sigma": np.array([x.sigma for x in radii]), "n": np.array([x.n for x in radii], dtype=np.int64),
                     "rate": np.array([x.c for x in radii]), "epsilon": np.array([x.epsilon for x in radii]),
@@ -500,7 +524,7 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
 def _write_sets(group: h5py.File, r: Result) -> None:
     """``/obstacles/<name>`` and ``/workspace``."""
     names = r.loop.state_names
-    obs = group.create_group("obstacles")
+    obs = group.create_group("obstacles", track_order=True)  # read back in the scenario's order
     for o in r.obstacles:
         og = obs.create_group(o.name)
         _set_attrs(og, {"shape": o.shape, "axes": np.asarray(o.axes, dtype=np.int64),
@@ -713,9 +737,7 @@ def _read(path: Path, f: h5py.File) -> Result:
     except ValueError as exc:
         raise InputError(str(path), f"/closed_loop cannot be rebuilt: {exc}") from None
     plan = Plan(nominal["t"][()], nominal["x"][()], nominal["u"][()], nominal["x_ref"][()])
-    details = {k: _scalar(v) for k, v in con.attrs.items() if k not in ("rate", "method", "certified")}
-    contraction = Contraction(float(con.attrs["rate"]), _scalar(con.attrs["method"]), con["metric"][()],
-                              bool(con.attrs["certified"]), details)
+    contraction = _read_contraction(path, con)
     split = _scalar(tb.attrs.get("split", "none")) == "agents"  # written within layout 1: absent means joint
     tube = None if split else TubeRadius(
         c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]), T=float(tb.attrs["T"]),
@@ -769,8 +791,40 @@ def _read(path: Path, f: h5py.File) -> Result:
     )
 
 
+def _read_contraction(path: Path, con: h5py.Group) -> Contraction:
+    """``/contraction``: the fields of :data:`CONTRACTION_FIELDS` (``kind`` follows from the method), every other
+    attribute a detail in the form :func:`erosion_cli.contraction.detail_value` gives.
+
+    Files written before ``certified_bound`` existed (interval rates of earlier versions) hold the certified
+    bound in ``certified`` itself, over the boolean: that writer set the boolean True for every interval rate
+    and made the rate that bound, so such a file reads as certified, with the number as ``certified_bound``
+    (it must equal the rate). Any other non-boolean ``certified`` is refused.
+
+    Raises
+    ------
+    InputError
+        For a ``certified`` that is neither a boolean nor such an old interval bound.
+    """
+    rate, method = float(con.attrs["rate"]), _scalar(con.attrs["method"])
+    details = {k: _strings(v) if _is_text_array(v) else _scalar(v) for k, v in con.attrs.items()
+               if k not in CONTRACTION_FIELDS}
+    flag = con.attrs["certified"]
+    if isinstance(flag, (bool, np.bool_)):
+        certified = bool(flag)
+    elif (method == "interval" and isinstance(flag, (float, np.floating)) and float(flag) == rate
+          and "certified_bound" not in details):
+        certified, details["certified_bound"] = True, float(flag)
+    else:
+        raise InputError(str(path), f"must be a boolean, got {flag!r} (method {method!r}, rate {rate!r})",
+                         field="/contraction.certified")
+    return Contraction(rate, method, con["metric"][()], certified, details)
+
+
 def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.ndarray]) -> AgentTubes:
-    """Per-agent tubes from ``/tube`` (see :func:`_write_agent_tube`); each metric is its block of the joint one."""
+    """Per-agent tubes from ``/tube`` (see :func:`_write_agent_tube`); each metric is its block of the joint one.
+
+    Each agent's contraction details are ``/tube/agent_details`` (one array over the agents per detail;
+    absent in files written before it, which read as no details)."""
     owner = np.asarray(tb["agent_of_state"][()], dtype=np.int64)
     k = int(tb.attrs["agents"])
     states = tuple(tuple(int(i) for i in np.flatnonzero(owner == a)) for a in range(k))
@@ -779,8 +833,11 @@ def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.n
     radii = tuple(TubeRadius(c=float(arrays["rate"][a]), sigma=float(arrays["sigma"][a]), n=int(arrays["n"][a]), T=T,
                              delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]))
                   for a in range(k))
+    stored = tb["agent_details"].attrs if "agent_details" in tb else {}
+    details = [{key: _scalar(value[a]) if np.ndim(value[a]) == 0 else np.asarray(value[a])
+                for key, value in stored.items()} for a in range(k)]
     contractions = tuple(Contraction(float(arrays["rate"][a]), joint.method, joint.metric[np.ix_(m, m)],
-                                     joint.certified, {}) for a, m in enumerate(states))
+                                     joint.certified, details[a]) for a, m in enumerate(states))
     positions = tuple(tuple(int(i) for i in row) for row in tb["agent_positions"][()])
     return AgentTubes(states, contractions, radii, {name: np.asarray(v, float).reshape(k) for name, v in scales.items()},
                       float(tb.attrs["delta"]), positions)

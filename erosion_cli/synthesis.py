@@ -328,8 +328,9 @@ def synthesized_contraction(problem: SynthesisProblem, synthesis: Synthesis,
         "synthesis_candidates": synthesis.candidates,
         "synthesis_blocks": synthesis.blocks,
         "synthesis_gain_norm": float(np.linalg.norm(d.K, 2)),
-        "synthesis_gain_bound": problem.gain_bound,
     })
+    if problem.gain_bound is not None:
+        details["synthesis_gain_bound"] = problem.gain_bound
     if compare is not None:
         details.update({
             "compare_with_erosion": compare.erosion,

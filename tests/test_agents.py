@@ -20,6 +20,7 @@ from erosion_cli.tube import TubeRadius, selector
 from erosion_cli.validation import ValidationOptions, run_validation
 
 from .conftest import SCENARIOS, metric_gains, radius_by_hand
+from .same import differences
 
 #: Noise of agent 0 and agent 1 (positions and velocities): two different tubes.
 SIGMAS = (0.08, 0.11)
@@ -122,6 +123,13 @@ def test_per_agent_tubes_round_trip_through_the_result_file(split_solved):
     np.testing.assert_array_equal(back.radius, result.radius)
     assert back.radius.shape == (2, result.plan.t.size)
     np.testing.assert_array_equal(back.input_erosion, result.input_erosion)
+    # Everything else too: each agent's contraction with its details, and the joint one.
+    assert differences(result, back) == []
+    for solved, stored in zip(result.agents.contractions, back.agents.contractions):
+        assert {k: type(v) for k, v in stored.details.items()} == {k: type(v) for k, v in solved.details.items()}
+        assert stored.rate == stored.details["measure_raw"] + stored.details["rounding_allowance"]
+    with h5py.File(path, "r") as f:
+        assert isinstance(f["contraction"].attrs["certified"], np.bool_) and f["contraction"].attrs["certified"]
 
 
 def test_joint_depths_are_the_scale_times_the_radius_exactly():

@@ -10,6 +10,8 @@ import pytest
 from erosion_cli.errors import InputError, OutputExists
 from erosion_cli.results import FORMAT, FORMAT_VERSION, atomic_path, load_result
 
+from .same import differences
+
 
 def test_layout_has_the_documented_names(solved_paper):
     _, path = solved_paper["double_integrator_3d"]
@@ -38,21 +40,12 @@ def test_layout_has_the_documented_names(solved_paper):
 def test_round_trip_preserves_the_result(solved_paper, stored_paper):
     for name, (result, _) in solved_paper.items():
         res = stored_paper[name]
-        np.testing.assert_array_equal(res.plan.x, result.plan.x)
-        np.testing.assert_array_equal(res.plan.u, result.plan.u)
-        np.testing.assert_array_equal(res.plan.x_ref, result.plan.x_ref)
-        np.testing.assert_array_equal(res.contraction.metric, result.contraction.metric)
-        assert res.tube == result.tube
-        assert res.report == result.report and res.dense == result.dense and res.status == result.status
-        assert res.scales == result.scales and res.erosion_scale == result.erosion_scale
-        assert res.timings == result.timings and res.name == result.name and res.path is not None
-        for key in ("lower", "upper", "applied_lower", "applied_upper"):
-            np.testing.assert_array_equal(getattr(res.inputs, key), getattr(result.inputs, key))
-        assert [o.name for o in res.obstacles] == sorted(o.name for o in result.obstacles)
-        # The closed loop rebuilt from the file alone has the same drift.
+        # Every field (tests/test_contraction_file.py covers every contraction method), the sets in their order;
+        # the closed loop rebuilt from the file alone has the same drift and law.
+        assert differences(result, res) == []
+        assert [o.name for o in res.obstacles] == [o.name for o in result.obstacles] and res.path is not None
         rng = np.random.default_rng(0)
         x, u, r = rng.normal(size=(res.loop.n, 5)), rng.normal(size=(res.loop.p, 5)), rng.normal(size=(res.loop.n, 5))
-        np.testing.assert_allclose(res.loop.f_numpy(x, u, r), result.loop.f_numpy(x, u, r), rtol=1e-14)
         np.testing.assert_allclose(res.cost.running(x, u, r, 0.7), result.cost.running(x, u, r, 0.7), rtol=1e-14)
 
 
