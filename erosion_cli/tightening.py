@@ -15,7 +15,8 @@ the form the OCP takes:
     nothing about the state between nodes.
 ``euclidean-shortcut``
     The metric's rate plugged into the Euclidean formula with σ unchanged
-    (docs/theory.md §3.5): not sound.
+    (docs/theory.md §3.5): not sound, except with an identity metric and a rate
+    that is not an LMI's fastest rate, where it is the sound tube itself.
 ``synthesized``
     Another gain: the one designed together with its metric (docs/theory.md §6.2)
     at the input share the scenario's own linear gain reaches, so that both
@@ -112,7 +113,7 @@ def gaussian_pointwise(t: np.ndarray, delta: float, loop: ClosedLoop, obstacles:
 
 
 def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
-    """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound)."""
+    """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound unless P = I, §3.5)."""
     c = float(design.contraction.details.get("fastest_rate", design.contraction.rate))
     sigma = float(np.sqrt(np.linalg.eigvalsh(loop.noise @ loop.noise.T).max()))
     b = design.radius
