@@ -155,3 +155,18 @@ def test_a_number_in_certified_that_is_not_an_old_interval_bound_is_refused(solv
         with pytest.raises(InputError, match="must be a boolean") as info:
             load_result(bad)
         assert info.value.field == "/contraction.certified" and str(bad) in str(info.value)
+
+
+def test_a_validated_result_reads_back_with_its_validation(solved_paper, tmp_path):
+    from erosion_cli.validation import ValidationOptions, validate_file
+
+    result, path = solved_paper["double_integrator_3d"]
+    copy = tmp_path / "validated.h5"
+    copy.write_bytes(path.read_bytes())
+    found = validate_file(copy, ValidationOptions(paths=1000, workers=1, overwrite=True))
+    back = load_result(copy)
+    # The stored sample of paths is float32 by design (README, /validation/sample_paths): equal after that rounding.
+    np.testing.assert_array_equal(back.validation.sample_paths, found.sample_paths.astype(np.float32))
+    assert back.validation.sample_paths.dtype == found.sample_paths.dtype
+    rounded = dataclasses.replace(found, sample_paths=back.validation.sample_paths)
+    assert differences(dataclasses.replace(result, validation=rounded, path=copy), back) == []
