@@ -130,7 +130,7 @@ def test_double_integrator_stored_tube_is_sound(stored_paper):
 def test_unicycle_rate_is_certified_over_the_region(stored_paper):
     res = stored_paper["unicycle"]
     assert res.contraction.method == "interval" and res.contraction.certified
-    assert res.contraction.details["kind"] == "certified over the region (interval branch and bound)"
+    assert res.contraction.kind == "certified over the region (interval branch and bound)"
     assert res.contraction.details["sampled_refined"] <= res.contraction.rate == res.tube.c
     assert res.tube.c > 0  # the c >= 0 branch applies (docs/theory.md §4.2)
     # Euclidean metric and g = 0.04 I: sigma = 0.04.
