@@ -15,7 +15,10 @@ def test_fig1_paths_stay_under_the_radius(name):
     s = load_scenario(SCENARIOS / f"{name}.yaml")
     e = explore(s, paths=5000, seed=3)
     k = e.tightness
-    assert e.design.contraction.rate == pytest.approx(s.model.A[0][0], abs=1e-9)
+    # The LMI rate of a scalar loop is its pole, raised by at most the rounding allowance (1e-9) that makes it a
+    # bound: never below the pole.
+    a = s.model.A[0][0]
+    assert a <= e.design.contraction.rate <= a + 2e-9
     assert k.statistic_kind == "maximum"  # 5000 < 10/δ paths
     # The tube fails with probability at most δ = 1e-3: in 5000 paths, 15 or more exits has
     # probability below 1e-4 (binomial tail), so more would contradict the theorem.
