@@ -35,9 +35,10 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
+from .certify import drift_discontinuity, rewritten_drift
 from .geometry import ConstraintSet
 from .integrate import coupled_components, replay_closed_loop
-from .models import CasadiOps, ClosedLoop
+from .models import ClosedLoop
 from .region import Region
 
 #: Grid points over [0, h] on which ‖C A e^{As}‖ is evaluated before the remainder is added.
@@ -178,6 +179,21 @@ class DenseCheck:
         return self.min_clearance >= 0.0
 
 
+def witness_path(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, x_ref: np.ndarray, substeps: int,
+                 rk4_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The plan replayed from ``x0`` on the witness's grid: times (N·substeps + 1,) and states (N·substeps + 1, n).
+
+    Exact for a linear closed loop; ``rk4_steps`` RK4 steps per fine step otherwise. Parameters as
+    :func:`dense_check`.
+    """
+    h = float(t[1] - t[0])
+    if loop.is_linear:  # exact at the substeps
+        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps)
+    else:
+        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps * rk4_steps)[::rk4_steps]
+    return np.linspace(t[0], t[-1], x.shape[0]), x
+
+
 def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, x_ref: np.ndarray,
                 sets: list[ConstraintSet], depth: Callable[[str, np.ndarray], np.ndarray], substeps: int,
                 rk4_steps: int) -> DenseCheck:
@@ -199,12 +215,23 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
         Fine steps per interval: exact for a linear closed loop, each of ``rk4_steps`` RK4 steps otherwise.
     rk4_steps : int
     """
-    h = float(t[1] - t[0])
-    if loop.is_linear:  # exact at the substeps
-        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps)
-    else:
-        x = replay_closed_loop(loop, x0, u, x_ref, h, substeps * rk4_steps)[::rk4_steps]
-    times = np.linspace(t[0], t[-1], x.shape[0])
+    times, x = witness_path(loop, t, x0, u, x_ref, substeps, rk4_steps)
+    return witness_clearance(times, x, sets, depth, substeps)
+
+
+def witness_clearance(times: np.ndarray, x: np.ndarray, sets: list[ConstraintSet],
+                      depth: Callable[[str, np.ndarray], np.ndarray], substeps: int) -> DenseCheck:
+    """The witness's clearance of a replayed path (:func:`witness_path`) to the inflated sets.
+
+    Parameters
+    ----------
+    times : ndarray, shape (M,)
+        Fine times, seconds.
+    x : ndarray, shape (M, n)
+        The replayed states there.
+    sets, depth, substeps
+        As :func:`dense_check`.
+    """
     worst, worst_name, worst_time = np.inf, "none", 0.0
     for s in sets:
         clearance = s.distance(x[:, list(s.axes)].T) - depth(s.name, times)
@@ -215,16 +242,19 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
 
 
 def _flow(loop: ClosedLoop, C: np.ndarray | None) -> ca.Function:
-    """SX function of ``(x, u, e)``: the drift f (C is None) or ``C ẍ = C J f`` with u and x_ref held."""
-    x, u, e = ca.SX.sym("x", loop.n), ca.SX.sym("u", loop.p), ca.SX.sym("e", loop.n)
-    f = loop.drift(x, u, x + e, CasadiOps)
+    """SX function of ``(x, u, e)``: the drift f (C is None) or ``C ẍ = C J f`` with u and x_ref held.
+
+    The drift is the :func:`erosion_cli.certify.rewritten_drift`, so that where
+    it has a kink (``fabs``, ``fmin``, ``fmax``) the enclosure of ``J`` contains
+    the Clarke gradient and bounds ``ẍ`` almost everywhere, as the Lipschitz
+    argument of docs/theory.md §5.4 needs.
+    """
+    x, u, r, f_r = rewritten_drift(loop)
+    e = ca.SX.sym("e", loop.n)
     if C is None:
-        return ca.Function("f", [ca.vertcat(x, u, e)], [f])
+        return ca.Function("f", [ca.vertcat(x, u, e)], [ca.substitute(f_r, r, x + e)])
     # x_ref = x + e is held on the interval: differentiate along the flow with x_ref fixed.
-    r = ca.SX.sym("r", loop.n)
-    f_r = loop.drift(x, u, r, CasadiOps)
-    accel = ca.mtimes(ca.jacobian(f_r, x), f_r)
-    accel = ca.substitute(accel, r, x + e)
+    accel = ca.substitute(ca.mtimes(ca.jacobian(f_r, x), f_r), r, x + e)
     return ca.Function("accel", [ca.vertcat(x, u, e)], [ca.mtimes(ca.DM(C), accel)])
 
 
@@ -245,6 +275,11 @@ def region_bounds(loop: ClosedLoop, region: Region) -> Region:
         When the drift or its derivative along the flow is not bounded over the region
         (an unbounded box, a singularity).
     """
+    jumps = drift_discontinuity(loop, region)
+    if jumps:
+        raise ValueError(f"the drift may jump in the state over the declared region (through {', '.join(jumps)}), "
+                         "so the motion between nodes has no bound: expected a drift that is Lipschitz in the "
+                         "state over the region (keep atan2 away from its cut, avoid sign, floor, comparisons)")
     lower, upper = region.lower, region.upper
     speed = _enclosure_magnitude(_flow(loop, None), lower, upper)
     acceleration = _enclosure_magnitude(_flow(loop, np.eye(loop.n)), lower, upper)

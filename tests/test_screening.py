@@ -192,8 +192,12 @@ def test_the_acceptance_gate_is_the_pair_check(monkeypatch):
     monkeypatch.setattr(ocp.OcpSolver, "pair_check", failing)
     result = solved(12, intervals=20)
     assert result.status == "unverified"
-    assert "separation[0,1]" in result.status_reason and "node 7" in result.status_reason
+    reason = result.status_reason
+    assert "separation rule at every node" in reason and "fails by 0.001 (separation[0,1]" in reason
+    assert f"t = {result.plan.t[7]:.3f} s" in reason
     assert result.report.pair_min_slack == -1e-3
+    failed = [c for c in result.premises.checks if not c.passed]
+    assert [c.key for c in failed] == ["screened_pairs"]
 
 
 def test_the_pair_counts_are_stored(swarms, tmp_path):
