@@ -308,10 +308,21 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
                   Case("swarm_20", with_setting(swarm, "tube", "split", "agents", folder), "ipopt", swarm_runs,
                        split="agents")]
     rows = [solve_row(case, folder, paper_depths) for case in cases]
+    joint = next((r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == "none"), None)
+    return rows, swarm_solves(swarm_runs, swarms, folder, {20: joint} if joint is not None else {})
+
+
+def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
+                 known: dict[int, Timed] | None = None) -> dict[int, Timed]:
+    """``erosion solve`` on ``scenarios/swarm_<k>.yaml`` for each k (``known`` sizes are taken as given).
+
+    Sizes from :data:`LARGE` on are solved :data:`LARGE_RUNS` time(s); a failed solve is not repeated.
+    The results are written to ``folder/swarm_<k>.h5``.
+    """
     swarm_times: dict[int, Timed] = {}
     for k in swarms:
-        if k == 20:
-            swarm_times[k] = next(r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == "none")
+        if known and k in known:
+            swarm_times[k] = known[k]
             continue
         timed = Timed()
         repetitions = min(swarm_runs, LARGE_RUNS) if k >= LARGE else swarm_runs
@@ -321,7 +332,7 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
             if not timed.ok:  # a failure is not timed again
                 break
         swarm_times[k] = timed
-    return rows, swarm_times
+    return swarm_times
 
 
 def swarm_validation(result: Path, paths: int = SWARM_PATHS) -> dict:
@@ -479,6 +490,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="one repetition, 1e4 paths, no swarm_20 or swarm_50, FATROP stopped after 60 s")
+    parser.add_argument("--swarms-only", action="store_true",
+                        help="only the swarm scaling table and the swarm_50 validation (no solve or validate rows)")
     parser.add_argument("--swarm-sizes", type=lambda text: tuple(int(k) for k in text.split(",")), default=None,
                         help=f"swarm sizes of the scaling table, from {','.join(map(str, SWARMS))} "
                              "(default: all; --quick: 2,5,10)")
@@ -499,16 +512,22 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(f"--swarm-sizes: no scenario for k = {unknown}; expected sizes from {SWARMS}")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
-        validations = validate_rows(paths, validate_runs, args.workers, solves)
+        if args.swarms_only:
+            solves, validations, swarm_times = [], [], swarm_solves(swarm_runs, swarms, folder)
+        else:
+            solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
+            validations = validate_rows(paths, validate_runs, args.workers, solves)
         large = folder / f"swarm_{LARGE}.h5"
         swarm_check = None
         if LARGE in swarm_times and swarm_times[LARGE].ok:
             say(f"swarm_{LARGE}: validate {SWARM_PATHS} paths on one worker")
             swarm_check = swarm_validation(large)
     exponent_times = {k: t for k, t in swarm_times.items() if k in EXPONENT_SIZES}
-    lines = table(solves, validations, exponent_times, args.quick, args.workers)
-    lines += ["", "## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check)
+    lines = [] if args.swarms_only else table(solves, validations, exponent_times, args.quick, args.workers) + [""]
+    lines += ["## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check)
+    if args.swarms_only:
+        lines += ["", f"Load average {os.getloadavg()[0]:.1f} at the end on {os.cpu_count()} cores shared with other "
+                      "work."]
     print("\n".join(lines))
     if args.markdown is not None:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
