@@ -19,7 +19,10 @@ Constraint generation: the first rows are the nodes where a pair comes within
 :data:`SCREEN_FACTOR` times its required clearance on the initial guess (and the
 :data:`SCREEN_WINDOW` nodes either side); after a converged solve every pair and
 node is checked, and when one is violated the rows near activity on the new plan
-are added and the solve is repeated from the plan (:func:`more_items`).
+are added and the solve is repeated from the plan (:meth:`erosion_cli.ocp.OcpSolver.run`).
+Whatever rows the last solve had, :func:`erosion_cli.ocp.solve` accepts a plan only
+when :class:`PairCheck` finds every pair clear at every node (the premise
+``screened_pairs``).
 """
 
 from __future__ import annotations
