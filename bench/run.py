@@ -61,8 +61,9 @@ Then the swarm scaling table (issue #21), k = 2, 5, 10, 20, 50 (joint tube):
 states, NLP variables and constraints, the pair-node items with separation rows
 in the last NLP against all of them (``/solver`` ``pair_rows``, ``pair_items``),
 iterations and calls, the median wall time of ``erosion solve`` with its ratio to
-k = 2's median in the same run, the solve stages, the peak memory and the
-status; swarm_50 is solved :data:`LARGE_RUNS` time(s). Then the validation of
+k = 2's median in the same run and to the baseline's median (with ``--swarms-only`` the
+baseline script runs once after each size; otherwise the IPOPT double-integrator row's
+baseline runs), the solve stages, the peak memory and the status; swarm_50 is solved :data:`LARGE_RUNS` time(s). Then the validation of
 swarm_50 with 1e4 paths: ``erosion validate --workers 1`` as a subprocess (one
 process, so its peak resident set is the whole validation's), its wall time,
 peak memory against 4 GiB, collisions (obstacles and separations together, at
@@ -312,12 +313,24 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
     return rows, swarm_solves(swarm_runs, swarms, folder, {20: joint} if joint is not None else {})
 
 
+def baseline_depth_file(folder: Path) -> Path:
+    """The baseline's depth file from one ``erosion solve`` of the paper's double integrator (in ``folder``)."""
+    result, depths = folder / f"{PAPER}.h5", folder / f"{PAPER}_depths.txt"
+    run, report = erosion_solve(ROOT / "scenarios" / f"{PAPER}.yaml", result)
+    if report["status"] != "solved":
+        raise RuntimeError(f"erosion solve {PAPER} for the baseline's depths: {report['status']}")
+    baseline_depths(result, depths)
+    return depths
+
+
 def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
-                 known: dict[int, Timed] | None = None) -> dict[int, Timed]:
+                 known: dict[int, Timed] | None = None, base: Timed | None = None,
+                 depths: Path | None = None) -> dict[int, Timed]:
     """``erosion solve`` on ``scenarios/swarm_<k>.yaml`` for each k (``known`` sizes are taken as given).
 
     Sizes from :data:`LARGE` on are solved :data:`LARGE_RUNS` time(s); a failed solve is not repeated.
-    The results are written to ``folder/swarm_<k>.h5``.
+    The results are written to ``folder/swarm_<k>.h5``. With ``base`` and ``depths``, the baseline
+    script runs once after each size (added to ``base``), so its median spans the same session.
     """
     swarm_times: dict[int, Timed] = {}
     for k in swarms:
@@ -332,6 +345,9 @@ def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
             if not timed.ok:  # a failure is not timed again
                 break
         swarm_times[k] = timed
+        if base is not None and depths is not None:
+            say(f"baseline after swarm_{k}")
+            record(base, *baseline(ROOT / "scenarios" / f"{PAPER}.yaml", depths))
     return swarm_times
 
 
@@ -436,24 +452,34 @@ def table(solves: list[dict], validations: list[dict], swarm_times: dict[int, Ti
 
 
 SCALING_HEADER = ("k", "states", "NLP variables", "constraints", "pair-node rows (of all)", "iterations", "runs",
-                  "time [s]", "ratio to k = 2", "solve stages [s]", "peak memory [MiB]", "status")
+                  "time [s]", "ratio to k = 2", "ratio to baseline", "solve stages [s]", "peak memory [MiB]", "status")
 
 
-def scaling_table(swarm_times: dict[int, Timed], validation: dict | None) -> list[str]:
+def scaling_table(swarm_times: dict[int, Timed], validation: dict | None, base_line: Timed | None = None) -> list[str]:
     """The swarm scaling table (issue #21) and the swarm_50 validation line (markdown lines).
 
-    ``ratio to k = 2``: each size's median wall time over swarm_2's median in the same run.
+    ``ratio to k = 2``: each size's median wall time over swarm_2's median in the same run;
+    ``ratio to baseline``: over the median of ``base_line``, the stage-wise baseline script on the
+    paper's double integrator run in the same session (issue #21's swarm_20 goal: ≤ 8).
     """
     ks = sorted(swarm_times)
     base = swarm_times[ks[0]].median if ks and ks[0] == 2 and swarm_times[2].ok else float("nan")
+    script = base_line.median if base_line is not None and base_line.ok else float("nan")
     lines = ["| " + " | ".join(SCALING_HEADER) + " |", "|" + "---|" * len(SCALING_HEADER)]
     for k in ks:
         t = swarm_times[k]
         share = f"{t.pair_rows} of {t.pair_items} ({t.pair_rows / t.pair_items:.0%})" if t.pair_items else "–"
         ratio = f"{t.median / base:.1f}" if t.ok and np.isfinite(base) else "–"
+        over = f"{t.median / script:.1f}" if t.ok and np.isfinite(script) else "–"
+        if over != "–" and k == 20:
+            over = goal(t.median / script, SOLVE_GOALS["swarm_20"])
         lines.append(f"| {k} | {6 * k} | {t.variables} | {t.constraints} | {share} | {t.iterations} ({t.calls} calls) "
-                     f"| {len(t.times)} | {t.median:.1f} | {ratio} | {statistics.median(t.stages):.1f} "
+                     f"| {len(t.times)} | {t.median:.1f} | {ratio} | {over} | {statistics.median(t.stages):.1f} "
                      f"| {max(t.memory):.0f} | {t.status} |")
+    if base_line is not None:
+        lines += ["", f"Baseline (bench/baseline_ipopt.py on {PAPER}, stage-wise IPOPT): median "
+                      f"{script:.2f} s over {len(base_line.times)} run(s), {base_line.iterations} iterations, "
+                      f"{base_line.status}."]
     solved = [k for k in ks if swarm_times[k].ok]
     fitted = [k for k in solved if k in EXPONENT_SIZES]
     if len(fitted) >= 2:
@@ -513,10 +539,14 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if args.swarms_only:
-            solves, validations, swarm_times = [], [], swarm_solves(swarm_runs, swarms, folder)
+            say(f"{PAPER}: erosion solve for the baseline's depths")
+            base = Timed()
+            swarm_times = swarm_solves(swarm_runs, swarms, folder, None, base, baseline_depth_file(folder))
+            solves, validations = [], []
         else:
             solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
             validations = validate_rows(paths, validate_runs, args.workers, solves)
+            base = next(r["base"] for r in solves if r["scenario"] == PAPER and r["solver"] == "ipopt")
         large = folder / f"swarm_{LARGE}.h5"
         swarm_check = None
         if LARGE in swarm_times and swarm_times[LARGE].ok:
@@ -524,7 +554,7 @@ def main(argv: list[str] | None = None) -> None:
             swarm_check = swarm_validation(large)
     exponent_times = {k: t for k, t in swarm_times.items() if k in EXPONENT_SIZES}
     lines = [] if args.swarms_only else table(solves, validations, exponent_times, args.quick, args.workers) + [""]
-    lines += ["## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check)
+    lines += ["## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check, base)
     if args.swarms_only:
         lines += ["", f"Load average {os.getloadavg()[0]:.1f} at the end on {os.cpu_count()} cores shared with other "
                       "work."]

@@ -153,3 +153,22 @@ def test_a_failed_swarm_has_no_ratio_and_is_left_out_of_the_exponent():
     assert rows[2]["ratio to k = 2"] == "–" and rows[2]["status"] == "failed"
     note = next(line for line in lines if line.startswith("Growth exponent"))
     assert "over k = 2, 5:" in note and not any(line.startswith("swarm_50") for line in lines)
+
+
+def test_the_scaling_table_gives_ratios_to_the_baseline_with_the_swarm_20_goal():
+    walls = {2: 4.0, 5: 10.0, 10: 20.0, 20: 40.0}
+    swarms = {k: swarm_timed(k, w) for k, w in walls.items()}
+    base = timed([4.0, 6.0, 5.0], status="Solve_Succeeded", iterations=28)  # median 5
+    lines = run.scaling_table(swarms, None, base)
+    rows = run.parse_table("\n".join(lines))
+    assert [r["ratio to baseline"] for r in rows] == ["0.8", "2.0", "4.0", "8.00 (≤ 8: met)"]
+    note = next(line for line in lines if line.startswith("Baseline"))
+    assert "median 5.00 s over 3 run(s), 28 iterations" in note
+    swarms[20] = swarm_timed(20, 45.0)
+    rows = run.parse_table("\n".join(run.scaling_table(swarms, None, base)))
+    assert rows[3]["ratio to baseline"] == "9.00 (≤ 8: NOT met)"
+
+
+def test_without_a_baseline_the_scaling_table_has_no_baseline_ratio():
+    rows = run.parse_table("\n".join(run.scaling_table({2: swarm_timed(2, 4.0)}, None)))
+    assert rows[0]["ratio to baseline"] == "–"
