@@ -38,14 +38,9 @@ from . import screening
 from .transcription import SMOOTHING, Nlp, Transcription, parameter_vector
 
 #: IPOPT options of a re-solve from a converged plan and its multipliers (screened pairs added).
-#: The new rows start violated: a barrier of 1e-3 (not the converged 1e-5 with tight pushes) lets
-#: IPOPT move to them; on swarm_10 the re-solve took 22 iterations instead of 46 (MEASUREMENTS_issue21.md).
-WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-3}
-
-#: IPOPT's barrier update with screened pairwise separations, and without. The adaptive rule's
-#: probing solve per iteration cost more than its saved iterations there: swarm_10's first call
-#: took 38 monotone iterations (8.1 s of CPU) against 61 adaptive ones (20.8 s).
-MU_STRATEGY = {True: "monotone", False: "adaptive"}
+WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-6,
+              "warm_start_bound_frac": 1e-6, "warm_start_slack_bound_push": 1e-6,
+              "warm_start_slack_bound_frac": 1e-6, "warm_start_mult_bound_push": 1e-6}
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
@@ -221,11 +216,8 @@ def interrupts_recorded() -> Iterator[dict]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _solver_options(settings: SolverSettings, nlp: Nlp, separations: bool = False) -> tuple[str, dict]:
+def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
     """The CasADi plugin name and options of the chosen solver.
-
-    ``separations``: the NLP has screened pairwise separations (IPOPT's barrier update
-    :data:`MU_STRATEGY`).
 
     IPOPT gets the derivatives assembled stage by stage (:mod:`erosion_cli.stagewise`);
     FATROP, which takes no user derivatives, has CasADi differentiate the whole problem.
@@ -242,7 +234,7 @@ def _solver_options(settings: SolverSettings, nlp: Nlp, separations: bool = Fals
     return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
                      "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
                                "print_level": settings.print_level, "sb": "yes", "honor_original_bounds": "yes",
-                               "mu_strategy": MU_STRATEGY[separations], "mumps_pivot_order": order}}
+                               "mu_strategy": "adaptive", "mumps_pivot_order": order}}
 
 
 @dataclass
@@ -327,7 +319,7 @@ class OcpSolver:
         """
         self.items = items
         self.nlp = self.transcription.nlp(items)
-        plugin, options = _solver_options(self.settings, self.nlp, bool(self.screened))
+        plugin, options = _solver_options(self.settings, self.nlp)
         if warm and plugin == "ipopt":
             options["ipopt"].update(WARM_START)
         nlp = self.nlp.nlp

@@ -126,8 +126,8 @@ def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_an
     # with every other acceptable tolerance out of the way): the plan's gaps are far above the margins.
     plain = ocp._solver_options
 
-    def acceptable(settings, nlp, *rest):
-        plugin, options = plain(settings, nlp, *rest)
+    def acceptable(settings, nlp):
+        plugin, options = plain(settings, nlp)
         options["ipopt"].update({"tol": 1e-30, "acceptable_iter": 1, "acceptable_tol": 1e20,
                                  "acceptable_constr_viol_tol": 1e-2, "acceptable_dual_inf_tol": 1e20,
                                  "acceptable_compl_inf_tol": 1e20, "acceptable_obj_change_tol": 1e20})
