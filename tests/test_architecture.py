@@ -10,7 +10,7 @@ from .conftest import ROOT
 PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
-                 "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
+                 "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
                  "stats", "validation_data", "outlines", "agents"},
     "files": {"file_format", "results", "figure_data"},
