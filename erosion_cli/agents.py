@@ -30,7 +30,7 @@ import numpy as np
 
 from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_contraction, metric_measure, \
     spectral_abscissa
-from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric
+from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric, with_bound
 
 
 class AgentSplitError(ValueError):
@@ -251,7 +251,7 @@ def _agent_selectors(selectors: dict[str, np.ndarray], states: tuple[int, ...]) 
 def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[int, ...]],
                        selectors: dict[str, np.ndarray], objective: str, T: float, delta: float,
                        epsilon: float | str, window: float | str,
-                       names: tuple[str, ...]) -> tuple[Contraction, AgentTubes, float]:
+                       names: tuple[str, ...], bound: str = "theorem1") -> tuple[Contraction, AgentTubes, float]:
     """Every agent's certified contraction (its LMI) and its tube at δ/k; identical agents are solved once.
 
     Parameters
@@ -271,6 +271,8 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         The bound's free parameters, resolved per agent.
     names : tuple of str
         State names.
+    bound : {'theorem1', 'gaussian', 'auto'}
+        ``tube.bound``, per agent (each agent's block is linear with additive noise).
 
     Returns
     -------
@@ -302,8 +304,9 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
                                        selectors=parts or [np.eye(n_a)])
             c = lmi_contraction(A_a, objective, problem)
             eps, w = resolve_bound(epsilon, window, c.rate, n_a, T, level)
-            designed[key] = (c, TubeRadius(c=c.rate, sigma=sigma_in_metric(g_a, c.metric), n=n_a, T=T,
-                                           delta=level, epsilon=eps, window=w))
+            theorem1 = TubeRadius(c=c.rate, sigma=sigma_in_metric(g_a, c.metric), n=n_a, T=T, delta=level,
+                                  epsilon=eps, window=w)
+            designed[key] = (c, with_bound(theorem1, bound, A_a, g_a, c.metric))
         contractions.append(designed[key][0])
         radii.append(designed[key][1])
     states = tuple(blocks)

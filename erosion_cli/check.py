@@ -13,7 +13,7 @@ import numpy as np
 
 from .gaps import Gap, blocked_gaps, gaps
 from .models import ClosedLoop
-from .report import agent_tube_lines, describe_method, rate_detail_lines, synthesis_lines
+from .report import agent_tube_lines, bound_lines, describe_method, rate_detail_lines, synthesis_lines
 from .scenario import Scenario
 from .solving import Tube, set_up
 
@@ -71,7 +71,10 @@ def run_check(s: Scenario) -> CheckReport:
         *rate_detail_lines(c),
         *(agent_tube_lines(tube.agents, float(s.horizon.T)) if tube.split else
           [f"tube            sigma_P = {tube.radius.sigma:.6g}, radius {tube.radius(0.0):.4f} at t = 0 to "
-           f"{tube.radius(s.horizon.T):.4f} at T ({'c<0' if c.rate < 0 else 'c>=0'} branch)"]),
+           f"{tube.radius(s.horizon.T):.4f} at T ("
+           + (f"Theorem 1, {'c<0' if c.rate < 0 else 'c>=0'} branch)" if tube.radius.bound == "theorem1" else
+              "gaussian bound)"),
+           *bound_lines(tube.radius, tube.max_scale)]),
         *(synthesis_lines(c, loop.parameters["K"], loop.input_names) if "K" in loop.parameters else []),
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} in obstacle coordinates",
         f"obstacles       {len(obstacles)}" + (", workspace box" if workspace is not None else ""),

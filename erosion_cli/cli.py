@@ -331,7 +331,7 @@ def compare(
     paths: int = typer.Option(None, "-n", "--paths", min=1, help="Monte-Carlo paths per rule (default about 3/delta)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed, the same for every rule."),
     workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
-    rules: str = typer.Option("none,erosion,gaussian-pointwise,euclidean-shortcut,synthesized,compare-with",
+    rules: str = typer.Option("none,erosion,gaussian,gaussian-pointwise,euclidean-shortcut,synthesized,compare-with",
                               "--rules", help="Comma-separated tightening rules (the last two change the gain)."),
     as_json: Json = False,
     quiet: Quiet = False,

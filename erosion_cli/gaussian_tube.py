@@ -19,8 +19,8 @@ The bound, with a grid ``t_k = k h`` (``h = T/M``, ``k < M``) and a split ``s`` 
   each increment event.
 
 The radius is a right-continuous, non-decreasing step function, constant on segments of
-the grid whose ends are the *knots*: a segment's grid points all use ``Σ`` at the segment's
-right end, which dominates theirs in the Loewner order (so the Chernoff bound of every grid
+the grid whose ends are the *knots*: a segment's grid points all use ``Σ`` at its last grid
+point, which dominates theirs in the Loewner order (so the Chernoff bound of every grid
 point of the segment is at most the budget). Then ``P(∃ t ≤ T: ‖d_t‖_P > r(t)) ≤ δ``.
 """
 
@@ -33,7 +33,7 @@ from scipy.linalg import expm
 from scipy.stats import chi2
 
 #: Candidate numbers of grid intervals M of the union bound (the one with the smallest r(T) is used).
-GRIDS = (1_000, 3_000, 10_000, 30_000)
+GRIDS = (1, 10, 100, 1_000, 3_000, 10_000, 30_000)
 #: Candidate shares s of δ spent on the grid-point events (the rest on the increments).
 SPLITS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.98)
 #: Default number of segments of constant radius (knots spaced geometrically in time).
@@ -236,9 +236,10 @@ class GaussianRadius:
         M, the number of intervals of the union bound (``h = T/M``).
     split : float
         s, the share of δ spent on the grid points.
-    knots : ndarray, shape (K+1,)
-        Grid indices of the segment ends, ``knots[0] = 0``, ``knots[-1] = M``.
-    values : ndarray, shape (K,)
+    knots : tuple of int, length K+1
+        Grid indices of the segment ends, ``knots[0] = 0``, ``knots[-1] = M`` (arrays are turned into tuples,
+        so that the radius compares and hashes by value).
+    values : tuple of float, length K
         The radius on each segment ``[t_{knots[i]}, t_{knots[i+1]})``, non-decreasing.
     increment : float
         The Doob term ``a`` (P-norm) and ``factor`` ``e^{c⁺h}``, for reports and re-derivation.
@@ -249,20 +250,26 @@ class GaussianRadius:
     delta: float
     grid: int
     split: float
-    knots: np.ndarray
-    values: np.ndarray
+    knots: tuple[int, ...]
+    values: tuple[float, ...]
     increment: float
     factor: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "knots", tuple(int(k) for k in np.asarray(self.knots).reshape(-1)))
+        object.__setattr__(self, "values", tuple(float(v) for v in np.asarray(self.values).reshape(-1)))
+        if len(self.values) != len(self.knots) - 1 or self.knots[0] != 0 or self.knots[-1] != self.grid:
+            raise ValueError("need knots from 0 to grid and one value per segment")
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         """``r(t)`` for a time or array of times (s); ``r(T)`` is the last segment's value."""
         t = np.asarray(t, float)
-        edges = self.knots[1:-1] * (self.T / self.grid)
-        return self.values[np.searchsorted(edges, t, side="right")]
+        edges = np.asarray(self.knots[1:-1], float) * (self.T / self.grid)
+        return np.asarray(self.values)[np.searchsorted(edges, t, side="right")]
 
 
 def grid_covariances(A: np.ndarray, g: np.ndarray, h: float, indices: np.ndarray) -> np.ndarray:
-    """``Σ(j h)`` at the grid indices ``indices`` (increasing, ≥ 1), shape (len, n, n).
+    """``Σ(j h)`` at the grid indices ``indices`` (non-decreasing, ≥ 0), shape (len, n, n).
 
     ``Σ(h)`` by Van Loan (:func:`covariance`), then the semigroup identity
     ``Σ((k+1)h) = e^{Ah} Σ(kh) e^{Aᵀh} + Σ(h)``, exact in exact arithmetic; its rounding
@@ -291,10 +298,10 @@ def best_parameters(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     Both are parameters of the bound chosen from (A, g, P, T, δ) alone, before any data, so every
     candidate gives a valid tube and so does the best.
     """
-    mu = metric_weights(covariance(A, g, T), P)
     s = np.asarray(splits, float)
     best = (np.inf, grids[0], splits[0])
     for M in grids:
+        mu = metric_weights(covariance(A, g, T - T / M), P)  # the last grid point's
         nu, factor = _increment_terms(A, g, P, T / M)
         rows = np.ones((s.size, 1))
         r = factor * (tail_radius(rows * mu, s * delta / M) + maximal_radius(rows * nu, (1.0 - s) * delta / M))
@@ -336,7 +343,8 @@ def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
         raise ValueError(f"need 0 < delta < 1, 0 < split < 1, grid >= 1 and T > 0; got {delta}, {split}, {grid}, {T}")
     h = T / grid
     knots = knot_indices(grid, segments)
-    rho = tail_radius(metric_weights(grid_covariances(A, g, h, knots[1:]), P), split * delta / grid)
+    # Segment i holds the grid points knots[i] .. knots[i+1] - 1: the last one's Σ dominates the others'.
+    rho = tail_radius(metric_weights(grid_covariances(A, g, h, knots[1:] - 1), P), split * delta / grid)
     nu, factor = _increment_terms(A, g, P, h)
     a = float(maximal_radius(nu, (1.0 - split) * delta / grid))
     values = np.maximum.accumulate(factor * (rho + a))  # Σ grows, so this only removes rounding

@@ -84,8 +84,13 @@ def _tube_object(radius: "TubeRadius | None", agents: "AgentTubes | None", t: np
     """The tube's parameters and radius: one joint tube, or one per agent at level δ/k (``tube.split: agents``)."""
     def one(r: "TubeRadius") -> dict:
         values = np.asarray(r(t), float)
+        g = r.gaussian
         return {"rate": r.c, "sigma": r.sigma, "n": r.n, "delta": r.delta, "epsilon": r.epsilon, "window": r.window,
-                "radius_start": float(values[0]), "radius_final": float(values[-1]), "radius_max": float(values.max())}
+                "radius_start": float(values[0]), "radius_final": float(values[-1]), "radius_max": float(values.max()),
+                "bound": r.bound, "bound_requested": r.requested, "bound_note": r.note or None,
+                "theorem1_radius_T": float(r.theorem1(r.T)),
+                "gaussian": None if g is None else {"radius_T": float(g(r.T)), "grid": g.grid, "split": g.split,
+                                                    "increment": g.increment, "factor": g.factor}}
     if agents is None:
         return {"split": "none", **one(radius), "norm": "P-norm of the contraction metric"}
     return {"split": "agents", "agents": agents.k, "delta": agents.delta, "per_agent": [one(r) for r in agents.radii],

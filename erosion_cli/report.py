@@ -22,6 +22,7 @@ from .validation_data import EULER_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from .compare import RuleResult
+    from .tube import TubeRadius
     from .tube_report import TubeReport
 
 # ------------------------------------------------------------------ contraction
@@ -77,6 +78,40 @@ def synthesis_lines(c: Contraction, K: np.ndarray, input_names: tuple[str, ...])
     return lines
 
 
+# ------------------------------------------------------------------------ bound
+def _why_bound(radius: "TubeRadius") -> str:
+    """Why this bound is in use: asked for, the smaller at T (``auto``), or the Gaussian one does not apply."""
+    if radius.note:
+        return radius.note
+    if radius.requested == "auto":
+        return "tube.bound: auto, the smaller radius at T"
+    return f"tube.bound: {radius.requested}"
+
+
+def bound_lines(radius: "TubeRadius", scale: float) -> list[str]:
+    """Which bound the tube uses, and both radii at T (and the erosions ``scale · r(T)``) where both apply."""
+    T = radius.T
+    theorem1 = float(radius.theorem1(T))
+    lines = [f"tube bound      {radius.bound} in use ({_why_bound(radius)})"]
+    if radius.gaussian is not None:
+        g = radius.gaussian
+        r = float(g(T))
+        lines.append(f"                gaussian (exact covariance, docs/theory.md §13; M = {g.grid} intervals, split "
+                     f"s = {g.split:g}): r_P(T) = {r:.4f}, erosion {r * scale:.4f}")
+    lines.append(f"                theorem1 (paper Theorem 1, §2): r_P(T) = {theorem1:.4f}, erosion {theorem1 * scale:.4f}")
+    return lines
+
+
+def _agent_bound(radius: "TubeRadius") -> str:
+    """The bound of one agent's tube, with the other one's radius at T where both apply."""
+    T = radius.T
+    if radius.gaussian is None:
+        return f"bound theorem1 ({_why_bound(radius)})"
+    other = float(radius.theorem1(T)) if radius.bound == "gaussian" else float(radius.gaussian(T))
+    name = "theorem1" if radius.bound == "gaussian" else "gaussian"
+    return f"bound {radius.bound} ({_why_bound(radius)}; {name} would give r_a(T) = {other:.4f})"
+
+
 # ------------------------------------------------------------------------- tube
 def _ranges(indices: list[int]) -> str:
     """``[0, 1, 2, 5]`` as ``"0-2, 5"``."""
@@ -108,7 +143,8 @@ def agent_tube_lines(agents: AgentTubes, T: float) -> list[str]:
         lines.append(
             f"{label:<15} n = {radius.n}, c = {radius.c:+.6f} 1/s, "
             f"sigma_P = {radius.sigma:.6g}, epsilon = {radius.epsilon:.4g}, window = {radius.window:.3g} s; radius r_a "
-            f"{r[a, 0]:.4f} at t = 0 to {r[a, -1]:.4f} at T; depth in its positions d_a {d[a, 0]:.4f} to {d[a, -1]:.4f}")
+            f"{r[a, 0]:.4f} at t = 0 to {r[a, -1]:.4f} at T; depth in its positions d_a {d[a, 0]:.4f} to {d[a, -1]:.4f}; "
+            f"{_agent_bound(radius)}")
     lines.append("                an obstacle of agent a is eroded by d_a(t), a pair i, j is kept distance + d_i(t) + "
                  "d_j(t) apart")
     return lines
@@ -137,6 +173,7 @@ def solve_summary(result: Result) -> list[str]:
     else:
         lines.append(f"tube            sigma_P = {settings.sigma:.6g}, n = {settings.n}, delta = {settings.delta:g}, "
                      f"epsilon = {settings.epsilon:g}, window = {settings.window:g} s")
+        lines += bound_lines(settings, result.erosion_scale)
     lines += [
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} (obstacle coordinates)",
         f"solver          {report.solver}: {report.return_status} after {report.iterations} iterations in "
@@ -176,9 +213,10 @@ def tube_lines(e: "TubeReport") -> list[str]:
     else:
         lines += [
             f"metric          cond(P) = {np.linalg.cond(c.metric):.4g}, sigma_P = {d.radius.sigma:.6g}, n = {d.radius.n}",
-            f"bound           delta = {d.radius.delta:g}, epsilon = {d.radius.epsilon:g}, window = {d.radius.window:g} s "
+            f"theorem1        delta = {d.radius.delta:g}, epsilon = {d.radius.epsilon:g}, window = {d.radius.window:g} s "
             f"({'c<0' if c.rate < 0 else 'c>=0'} branch); best epsilon for this window {e.best_epsilon:.4f}",
             f"radius r_P      start {e.radius[0]:.4f}, min {e.radius.min():.4f}, max {e.radius.max():.4f}",
+            *bound_lines(d.radius, d.scales_for(e.coordinates)),
         ]
     lines += [
         f"erosion         start {e.erosion[0]:.4f}, min {e.erosion.min():.4f}, max {e.erosion.max():.4f}, "
@@ -201,6 +239,8 @@ def tube_lines(e: "TubeReport") -> list[str]:
             "validate's grid)",
             f"tightness       {word} of sup_t deviation = {k.statistic:.4f}; erosion max / that = {k.ratio:.3f}"
             + ("" if k.ratio >= 1 else "  <-- below 1: the tube is NOT sound here"),
+            *[f"                {bound}: erosion at T {value:.4f}, ratio {value / k.statistic:.3f}"
+              + (" (in use)" if bound == e.bound else "") for bound, value in e.bound_erosions.items()],
             f"tube exits      {k.exits} of {k.paths} paths (the bound allows a fraction delta)",
         ]
     return lines

@@ -34,6 +34,7 @@ from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
 from .agents import AgentTubes
+from .gaussian_tube import GaussianRadius
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
@@ -474,7 +475,35 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
                     "window": radius.window, "n": radius.n, "T": radius.T, "rate": radius.c,
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
                     "erosion_scale": r.erosion_scale, "guarantee": r.guarantee,
-                    "split": "none"})
+                    "split": "none", "bound": radius.bound, "bound_requested": radius.requested,
+                    "bound_note": radius.note,
+                    "theorem1_radius_T": float(radius.theorem1(radius.T))})
+    _write_gaussian(tb, "gaussian", radius)
+
+
+def _write_gaussian(tb: h5py.Group, name: str, radius: TubeRadius) -> None:
+    """``/tube/<name>``: the Gaussian tube's parameters and step function (docs/theory.md §13), when computed."""
+    g = radius.gaussian
+    if g is None:
+        return
+    group = tb.create_group(name)
+    _set_attrs(group, {"knots": np.asarray(g.knots, dtype=np.int64), "values": np.asarray(g.values, float),
+                       "grid": g.grid, "split": g.split, "delta": g.delta, "T": g.T, "increment": g.increment,
+                       "factor": g.factor,
+                       "note": "r(t) = values[i] on [knots[i] h, knots[i+1] h), h = T/grid: Boole over grid intervals, "
+                               "split*delta/grid per grid point (Chernoff or chi-square dominance of Sigma at the "
+                               "segment's last grid point), (1-split)*delta/grid per increment (Doob or Levy: increment), "
+                               "factor e^(c+ h) with c = mu_P(A_cl); docs/theory.md section 13"})
+
+
+def _read_gaussian(group: h5py.Group | None) -> GaussianRadius | None:
+    """The Gaussian tube of :func:`_write_gaussian` (None where absent)."""
+    if group is None:
+        return None
+    return GaussianRadius(T=float(group.attrs["T"]), delta=float(group.attrs["delta"]), grid=int(group.attrs["grid"]),
+                          split=float(group.attrs["split"]), knots=np.asarray(group.attrs["knots"], dtype=np.int64),
+                          values=np.asarray(group.attrs["values"], float), increment=float(group.attrs["increment"]),
+                          factor=float(group.attrs["factor"]))
 
 
 def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
@@ -492,9 +521,12 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
                     "rate": np.array([x.c for x in radii]), "epsilon": np.array([x.epsilon for x in radii]),
                     "window": np.array([x.window for x in radii]), "T": radii[0].T,
                     "branch": ["c<0" if x.c < 0 else "c>=0" for x in radii],
+                    "bound": [x.bound for x in radii], "bound_requested": radii[0].requested,
                     "norm": "row a of radius: the P_a-norm of agent a's states (agent_of_state == a), P_a the block "
                             "of /contraction/metric on them",
                     "guarantee": agent_guarantee(r.contraction.certified, r.status, a)})
+    for i, x in enumerate(radii):
+        _write_gaussian(tb, f"gaussian_{i}", x)
 
 
 def _write_sets(group: h5py.File, r: Result) -> None:
@@ -717,9 +749,12 @@ def _read(path: Path, f: h5py.File) -> Result:
     contraction = Contraction(float(con.attrs["rate"]), _scalar(con.attrs["method"]), con["metric"][()],
                               bool(con.attrs["certified"]), details)
     split = _scalar(tb.attrs.get("split", "none")) == "agents"  # written within layout 1: absent means joint
+    # The bound was added within layout 1: a file without it used Theorem 1.
     tube = None if split else TubeRadius(
         c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]), T=float(tb.attrs["T"]),
-        delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]), window=float(tb.attrs["window"]))
+        delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]), window=float(tb.attrs["window"]),
+        gaussian=_read_gaussian(tb.get("gaussian")), bound=_scalar(tb.attrs.get("bound", "theorem1")),
+        requested=_scalar(tb.attrs.get("bound_requested", "theorem1")), note=_scalar(tb.attrs.get("bound_note", "")))
     obstacles: list[Obstacle] = []
     scales: dict[str, float] = {}
     for name, og in f["obstacles"].items():
@@ -776,8 +811,11 @@ def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.n
     states = tuple(tuple(int(i) for i in np.flatnonzero(owner == a)) for a in range(k))
     arrays = {key: np.asarray(tb.attrs[key]).reshape(-1) for key in ("rate", "sigma", "n", "epsilon", "window")}
     T, level = float(tb.attrs["T"]), float(tb.attrs["agent_delta"])
+    bounds = _strings(tb.attrs["bound"]) if "bound" in tb.attrs else ("theorem1",) * k
     radii = tuple(TubeRadius(c=float(arrays["rate"][a]), sigma=float(arrays["sigma"][a]), n=int(arrays["n"][a]), T=T,
-                             delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]))
+                             delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]),
+                             gaussian=_read_gaussian(tb.get(f"gaussian_{a}")), bound=bounds[a],
+                             requested=_scalar(tb.attrs.get("bound_requested", "theorem1")))
                   for a in range(k))
     contractions = tuple(Contraction(float(arrays["rate"][a]), joint.method, joint.metric[np.ix_(m, m)],
                                      joint.certified, {}) for a, m in enumerate(states))

@@ -352,6 +352,10 @@ class TubeSpec(Strict):
     at T (any fixed values give a valid bound, so the best ones do too).
     ``split: agents`` gives every agent of ``separation.agents`` its own tube at
     level δ/k (docs/theory.md §12); ``none`` (default) one joint tube.
+    ``bound``: ``theorem1`` (docs/theory.md §2), ``gaussian`` (the exact Gaussian
+    tube of a linear loop with additive noise, §13; Theorem 1, with the reason,
+    where it does not apply) or ``auto`` (default: the smaller radius at T of
+    the two where both apply).
     """
 
     delta: UnitInterval
@@ -359,6 +363,7 @@ class TubeSpec(Strict):
     window: PositiveFloat | Literal["auto"] = 0.01
     rate: RateSpec
     split: Literal["none", "agents"] = "none"
+    bound: Literal["theorem1", "gaussian", "auto"] = "auto"
 
 
 class SolverSpec(Strict):

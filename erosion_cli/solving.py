@@ -35,7 +35,7 @@ from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFe
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
 from .ocp_problem import Erosion, OcpProblem
 from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
-                   sigma_in_metric)
+                   sigma_in_metric, with_bound)
 
 
 def coordinate_sets(obstacles: list[Obstacle], workspace: Workspace | None) -> dict[str, tuple[int, ...]]:
@@ -83,7 +83,7 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
 
 def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
                 region: Region | None, given: Contraction | None = None, given_s: float = 0.0) -> Tube:
-    """Contraction rate and metric, σ_P and the per-obstacle erosion scales.
+    """Contraction rate and metric, σ_P, the radius of ``tube.bound`` and the per-obstacle erosion scales.
 
     ``given`` is a contraction already designed with the gain (``feedback: synthesize``,
     computed in ``given_s`` seconds); otherwise it is obtained as ``tube.rate`` says,
@@ -97,7 +97,7 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
     contraction_s = given_s if given is not None else time.perf_counter() - start
     start = time.perf_counter()
     epsilon, window = resolve_bound(s.tube.epsilon, s.tube.window, c.rate, loop.n, float(s.horizon.T), s.tube.delta)
-    settings = TubeRadius(
+    theorem1 = TubeRadius(
         c=c.rate,
         sigma=sigma_in_metric(loop.noise, c.metric),
         n=loop.n,
@@ -106,8 +106,17 @@ def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], worksp
         epsilon=epsilon,
         window=window,
     )
+    settings = with_bound(theorem1, s.tube.bound, loop.A_cl, loop.noise, c.metric, not_linear_reason(loop))
     scales = {name: erosion_scale(c.metric, C) for name, C in selectors.items()}
     return Tube(c, settings, scales, {"contraction_s": contraction_s, "tube_s": time.perf_counter() - start})
+
+
+def not_linear_reason(loop: ClosedLoop) -> str:
+    """Why the exact Gaussian tube does not apply to ``loop`` (empty for a linear loop; the noise is always additive)."""
+    if loop.is_linear:
+        return ""
+    return (f"the closed loop (model {loop.model}, feedback {loop.feedback}) is not linear, so its deviation is not "
+            f"a Gaussian process")
 
 
 def _agent_tube(s: Scenario, loop: ClosedLoop, selectors: dict[str, np.ndarray]) -> Tube:
@@ -123,7 +132,7 @@ def _agent_tube(s: Scenario, loop: ClosedLoop, selectors: dict[str, np.ndarray])
     try:
         joint, agents, contraction_s = design_agent_tubes(
             loop.A_cl, loop.noise, positions, selectors, s.tube.rate.objective, float(s.horizon.T), s.tube.delta,
-            s.tube.epsilon, s.tube.window, loop.state_names)
+            s.tube.epsilon, s.tube.window, loop.state_names, s.tube.bound)
     except AgentSplitError as exc:
         raise error_at(s, ("tube", "split"), f"agents: {exc}") from None
     return Tube(joint, None, {}, {"contraction_s": contraction_s,

@@ -7,7 +7,10 @@ the form the OCP takes:
 ``none``
     No erosion: the nominal plan.
 ``erosion``
-    This tool's sound probabilistic tube (docs/theory.md §2–3).
+    This tool's sound probabilistic tube of paper Theorem 1 (docs/theory.md §2–3).
+``gaussian``
+    Linear closed loops only: the sound exact Gaussian tube (docs/theory.md §13) in the same
+    metric and at the same δ, over the whole horizon.
 ``gaussian-pointwise``
     Linear closed loops only: the exact Gaussian covariance ``Σ_k`` of the
     deviation at each node and a per-node quantile with Boole's inequality over
@@ -30,7 +33,7 @@ The last two change the closed loop, so they carry their own loop and tube.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -41,12 +44,12 @@ from .models import ClosedLoop
 from .montecarlo import ou_transition
 from .models import make_closed_loop
 from .problem import open_loop, synthesis_problem
-from .solving import Tube, coordinate_sets, design_tube, erosion_objective
+from .solving import Tube, coordinate_sets, design_tube, erosion_objective, not_linear_reason
 from .scenario import Scenario, SynthesizeFeedback
 from .synthesis import input_shares, synthesize, synthesized_contraction
-from .tube import selector, tube_radius
+from .tube import selector, tube_radius, with_bound
 
-RULES = ("none", "erosion", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with")
+RULES = ("none", "erosion", "gaussian", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with")
 
 
 @dataclass(frozen=True)
@@ -63,7 +66,8 @@ class Tightening:
     guarantee : str
         What the rule promises, in words.
     loop, tube : ClosedLoop and Tube, or None
-        The rule's own closed loop and tube when it changes the gain (None: the scenario's).
+        The rule's own closed loop and tube when it changes the gain (None: the scenario's); a rule that keeps
+        the gain but bounds the tube its own way (``erosion``, ``gaussian``) brings only its tube.
     """
 
     rule: str
@@ -111,6 +115,17 @@ def gaussian_pointwise(t: np.ndarray, delta: float, loop: ClosedLoop, obstacles:
                       f"P(collision at a node) <= delta by Boole over the {N + 1} nodes; nothing between nodes")
 
 
+def gaussian_tube(loop: ClosedLoop, design: Tube) -> Tightening:
+    """The exact Gaussian tube of a linear loop in the design's metric (docs/theory.md §13), whatever ``tube.bound``."""
+    radius = with_bound(design.radius.using("theorem1"), "gaussian", loop.A_cl, loop.noise, design.contraction.metric,
+                        not_linear_reason(loop))
+    if radius.gaussian is None:
+        raise ValueError(radius.note)
+    return Tightening("gaussian", radius, dict(design.scales),
+                      f"P(collision over [0, T]) <= delta (certified, gaussian bound: exact covariance, "
+                      f"M = {radius.gaussian.grid} intervals)", tube=replace(design, radius=radius))
+
+
 def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
     """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound)."""
     c = float(design.contraction.details.get("fastest_rate", design.contraction.rate))
@@ -153,7 +168,8 @@ def synthesized(s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obs
     new_loop = _with_gain(loop, "synthesized", result.design.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None, synthesized_contraction(problem, result))
     return Tightening("synthesized", tube.radius, dict(tube.scales),
-                      f"P(collision over [0, T]) <= delta (certified); gain synthesized at the given gain's "
+                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); gain synthesized "
+                      f"at the given gain's "
                       f"input share {share:.3f}", new_loop, tube)
 
 
@@ -164,7 +180,8 @@ def compare_with(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], works
     new_loop = _with_gain(loop, "linear", s.feedback.compare_with.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None)
     return Tightening("compare-with", tube.radius, dict(tube.scales),
-                      "P(collision over [0, T]) <= delta (certified); the compare_with gain", new_loop, tube)
+                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); the compare_with "
+                      "gain", new_loop, tube)
 
 
 def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
@@ -176,8 +193,11 @@ def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
         kind = {"lmi": "certified", "interval": "rate certified over the region",
                 "sampled": "conditional on the sampled contraction rate",
                 "declared": "conditional on the declared contraction rate"}[design.contraction.method]
-        return Tightening("erosion", design.radius, dict(design.scales),
-                          f"P(collision over [0, T]) <= delta ({kind})")
+        radius = design.radius.using("theorem1")
+        return Tightening("erosion", radius, dict(design.scales), f"P(collision over [0, T]) <= delta ({kind}, "
+                          "theorem1 bound)", tube=replace(design, radius=radius))
+    if rule == "gaussian":
+        return gaussian_tube(loop, design)
     if rule == "gaussian-pointwise":
         return gaussian_pointwise(np.linspace(0.0, float(s.horizon.T), s.horizon.intervals + 1), s.tube.delta,
                                   loop, obstacles, workspace)

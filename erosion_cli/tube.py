@@ -1,18 +1,21 @@
-"""Probabilistic-tube radius and erosion depth (docs/theory.md §2–3).
+"""Probabilistic-tube radius and erosion depth (docs/theory.md §2–3, §13).
 
 With ``μ(D_x f) ≤ c`` in the norm of a metric ``P`` and ``σ_P`` bounding the
 noise in that metric, ``P(‖X_t − x_t‖_P ≤ r(t) ∀ t ≤ T) ≥ 1 − δ`` for the radius
-below. The erosion in a set of coordinates ``z = C x`` is the extent of that
+below (Theorem 1); for a linear loop with additive noise, also for the exact
+Gaussian tube of :mod:`erosion_cli.gaussian_tube`, in the same metric. The erosion in a set of coordinates ``z = C x`` is the extent of that
 ellipsoid along them, ``r(t) · sqrt(λmax(C P⁻¹ Cᵀ))``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+from .gaussian_tube import GaussianRadius, gaussian_radius
 
 if TYPE_CHECKING:  # annotations only: contraction.py and agents.py import this module
     from .agents import AgentTubes
@@ -183,9 +186,13 @@ def selector(axes: list[int] | tuple[int, ...], n: int) -> np.ndarray:
     return C
 
 
+#: The tube bounds of ``tube.bound``: paper Theorem 1 (docs/theory.md §2) and the exact Gaussian tube (§13).
+BOUNDS = ("theorem1", "gaussian")
+
+
 @dataclass(frozen=True)
 class TubeRadius:
-    """Everything the radius depends on besides time.
+    """Everything the radius depends on besides time, for the bound in use.
 
     Attributes
     ----------
@@ -196,7 +203,16 @@ class TubeRadius:
     n : int
         State dimension.
     T, delta, epsilon, window : float
-        As in :func:`tube_radius`.
+        As in :func:`tube_radius` (Theorem 1's parameters).
+    gaussian : GaussianRadius or None
+        The exact Gaussian tube of a linear loop in the same metric at the same δ (docs/theory.md §13),
+        when it was computed (``tube.bound: gaussian`` or ``auto`` on a linear loop).
+    bound : {'theorem1', 'gaussian'}
+        The bound ``r(t)`` is: both bound ``P(∃ t ≤ T: ‖X_t − x_t‖_P > r(t)) ≤ δ``, one is used.
+    requested : {'theorem1', 'gaussian', 'auto'}
+        What ``tube.bound`` asked for.
+    note : str
+        Why the Gaussian bound does not apply (empty where it does, or was not asked for).
     """
 
     c: float
@@ -206,10 +222,55 @@ class TubeRadius:
     delta: float
     epsilon: float
     window: float
+    gaussian: GaussianRadius | None = None
+    bound: str = "theorem1"
+    requested: str = "theorem1"
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.bound not in BOUNDS or (self.bound == "gaussian" and self.gaussian is None):
+            raise ValueError(f"bound must be one of {BOUNDS} (gaussian with its radius), got {self.bound!r}")
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
-        """``r_P(t)`` in the metric's norm, for a time or an array of times (s)."""
+        """``r_P(t)`` of the bound in use, in the metric's norm, for a time or an array of times (s)."""
+        return self.gaussian(t) if self.bound == "gaussian" else self.theorem1(t)
+
+    def theorem1(self, t: np.ndarray | float) -> np.ndarray:
+        """Theorem 1's radius at times t (s), whichever bound is in use."""
         return tube_radius(t, self.c, self.sigma, self.n, self.T, self.delta, self.epsilon, self.window)
+
+    def using(self, bound: str) -> TubeRadius:
+        """The same tube with ``bound`` in use (``'gaussian'`` needs its radius)."""
+        return replace(self, bound=bound)
+
+
+def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: np.ndarray, P: np.ndarray,
+               not_linear: str = "") -> TubeRadius:
+    """Theorem 1's radius with the bound ``tube.bound`` asks for (docs/theory.md §13.2).
+
+    Parameters
+    ----------
+    radius : TubeRadius
+        Theorem 1's radius (its ``bound`` is ``'theorem1'``).
+    requested : {'theorem1', 'gaussian', 'auto'}
+        ``auto``: the bound with the smaller ``r(T)`` where both apply.
+    A : ndarray, shape (n, n), or None
+        The closed-loop matrix of a linear loop with additive noise; None where the Gaussian tube does
+        not apply (``not_linear`` says why).
+    noise : ndarray, shape (n, m)
+    P : ndarray, shape (n, n)
+        The tube's metric.
+    """
+    if requested == "theorem1":
+        return radius
+    if A is None:
+        return replace(radius, requested=requested,
+                       note=f"the gaussian bound does not apply: {not_linear}; Theorem 1 is used")
+    gaussian = gaussian_radius(A, noise, P, radius.T, radius.delta)
+    out = replace(radius, gaussian=gaussian, requested=requested)
+    if requested == "gaussian" or float(gaussian(radius.T)) < float(radius.theorem1(radius.T)):
+        return out.using("gaussian")
+    return out
 
 
 @dataclass(frozen=True)

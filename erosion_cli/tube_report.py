@@ -81,6 +81,11 @@ class TubeReport:
         The ε minimising the radius for the scenario's window (what ``epsilon: auto`` takes); per
         agent, agent 0's.
     tightness : Tightness or None
+    bound : str
+        The bound in use (``tube.bound``, docs/theory.md §13): ``theorem1`` or ``gaussian`` (``mixed`` when
+        per-agent tubes use different ones).
+    bound_erosions : dict
+        The erosion at T in ``coordinates`` (per agent: of the widest set) under each bound computed, by name.
     """
 
     design: Tube
@@ -91,6 +96,8 @@ class TubeReport:
     sweep: list[tuple[float, float, float]]
     best_epsilon: float
     tightness: Tightness | None
+    bound: str
+    bound_erosions: dict[str, float]
 
     def as_json(self) -> dict:
         """The keys documented for ``erosion tube --json``."""
@@ -120,11 +127,14 @@ class TubeReport:
             "erosion_max": float(self.erosion.max()),
             "erosion_final": float(self.erosion[-1]),
             "best_epsilon": self.best_epsilon,
+            "bound": self.bound,
+            "bound_erosions": dict(self.bound_erosions),
         }
         if self.tightness is not None:
             k = self.tightness
             out["tightness"] = {"ratio": k.ratio, "statistic": k.statistic, "statistic_kind": k.statistic_kind,
-                                "paths": k.paths, "substeps": k.substeps, "tube_exits": k.exits}
+                                "paths": k.paths, "substeps": k.substeps, "tube_exits": k.exits,
+                                "ratios": {b: v / k.statistic for b, v in self.bound_erosions.items()}}
         return out
 
 
@@ -296,4 +306,24 @@ def explore(s: Scenario, paths: int | None = None, substeps: int = 2, seed: int 
         tightness = deviation_tightness(loop, design, C, erosion_max, T, s.horizon.intervals, paths,
                                         substeps, seed, keep=min(paths, KEEP_FOR_PLOTS))
     best = best_epsilon(settings.n, log_term(settings.c, settings.T, settings.delta, settings.window))
-    return TubeReport(design, t, radius, design.erosion(t), axes, radius_sweep(settings), best, tightness)
+    bound, erosions = bound_erosions(design, T, axes if design.agents is None else widest.name)
+    return TubeReport(design, t, radius, design.erosion(t), axes, radius_sweep(settings), best, tightness,
+                      bound, erosions)
+
+
+def bound_erosions(design: Tube, T: float, where: tuple[int, ...] | str) -> tuple[str, dict[str, float]]:
+    """The bound in use and the erosion at T under each bound computed (docs/theory.md §13).
+
+    ``where``: the state coordinates of a joint tube's erosion, or the set whose depth per-agent tubes give.
+    The Gaussian figure is given only when every tube has one.
+    """
+    radii = [design.radius] if design.agents is None else list(design.agents.radii)
+    if design.agents is None:
+        weights = [design.scales_for(where)]
+    else:
+        weights = list(np.asarray(design.agents.scales[where], float))
+    out = {"theorem1": float(sum(w * float(r.theorem1(T)) for w, r in zip(weights, radii)))}
+    if all(r.gaussian is not None for r in radii):
+        out["gaussian"] = float(sum(w * float(r.gaussian(T)) for w, r in zip(weights, radii)))
+    used = {r.bound for r in radii}
+    return (used.pop() if len(used) == 1 else "mixed"), out

@@ -77,8 +77,10 @@ def test_each_agent_radius_is_the_single_agent_radius_at_delta_over_k():
         assert mine.c == pytest.approx(alone.radius.c, rel=1e-6)
         assert mine.sigma == pytest.approx(alone.radius.sigma, rel=1e-6)
         np.testing.assert_allclose(mine(t), alone.radius(t), rtol=1e-6)
-        # and Theorem 1 written out by hand, with the agent's own n = 6 and level δ/2
-        np.testing.assert_allclose(mine(t), radius_by_hand(t, mine.c, mine.sigma, 6, 8.0, DELTA / 2, mine.epsilon,
+        # and Theorem 1 written out by hand, with the agent's own n = 6 and level δ/2 (auto: the Gaussian tube
+        # when smaller, each agent's at δ/2)
+        assert mine.bound == alone.radius.bound == "gaussian" and float(mine(8.0)) < float(mine.theorem1(8.0))
+        np.testing.assert_allclose(mine.theorem1(t), radius_by_hand(t, mine.c, mine.sigma, 6, 8.0, DELTA / 2, mine.epsilon,
                                                            mine.window), rtol=1e-12)
         # the obstacle depth is the single agent's depth
         name = f"sphere0_agent{a}"
@@ -97,7 +99,9 @@ def test_separation_depth_is_the_sum_of_the_two_agents_depths(split_solved):
         sigma, extent = metric_gains(P_a, np.diag([SIGMAS[a]] * 6), S)
         r = tubes.radii[a]
         assert sigma == pytest.approx(r.sigma, rel=1e-9)
-        d.append(radius_by_hand(t, r.c, sigma, 6, 8.0, DELTA / 2, r.epsilon, r.window) * extent)
+        np.testing.assert_allclose(r.theorem1(t), radius_by_hand(t, r.c, sigma, 6, 8.0, DELTA / 2, r.epsilon, r.window),
+                                   rtol=1e-12)
+        d.append(np.asarray(r(t), float) * extent)
         np.testing.assert_allclose(result.depth(f"sphere1_agent{a}", t), d[a], rtol=1e-9)
     np.testing.assert_allclose(np.sqrt(2) * result.depth("separation[0,1]", t), d[0] + d[1], rtol=1e-9)
     # The plan keeps the pair D + d_0 + d_1 apart, between the nodes too.
@@ -154,7 +158,7 @@ def test_validate_counts_a_path_once_when_any_agent_leaves_its_own_tube(split_so
     a = result.agents
     # Agent 0's tube at 0.35 and agent 1's at 0.45 of their radii: both are left by some paths, some
     # paths leave both (counted once).
-    shrunk = tuple(dataclasses.replace(r, sigma=r.sigma * f) for r, f in zip(a.radii, (0.35, 0.45)))
+    shrunk = tuple(dataclasses.replace(r, sigma=r.sigma * f, bound="theorem1") for r, f in zip(a.radii, (0.35, 0.45)))
     assert all(isinstance(r, TubeRadius) for r in shrunk)
     narrow = dataclasses.replace(result, agents=dataclasses.replace(a, radii=shrunk), validation=None, path=None)
     paths = 300

@@ -24,7 +24,11 @@ def test_tube_json_has_the_documented_keys():
     for key in ("rate", "method", "sigma", "n", "window", "erosion_max", "erosion_final"):
         assert key in data
     assert data["method"] == "lmi" and data["n"] == 6
-    assert data["erosion_max"] == pytest.approx(0.4647, abs=1e-4)
+    # auto: the Gaussian tube (docs/theory.md §13.3), Theorem 1's erosion alongside
+    assert data["bound"] == "gaussian"
+    assert data["erosion_max"] == pytest.approx(0.3535, abs=1e-4)
+    assert data["bound_erosions"]["gaussian"] == pytest.approx(0.3535, abs=1e-4)
+    assert data["bound_erosions"]["theorem1"] == pytest.approx(0.4647, abs=1e-4)
     assert "tightness" not in data
 
 
@@ -57,7 +61,8 @@ def test_compare_table(tmp_path):
     assert result.exit_code == 0, result.output
     rows = {line.split("|")[1].strip(): line for line in result.stdout.splitlines()
             if line.startswith("| ") and not line.startswith("| rule")}
-    assert set(rows) == {"none", "erosion", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with"}
+    assert set(rows) == {"none", "erosion", "gaussian", "gaussian-pointwise", "euclidean-shortcut", "synthesized",
+                         "compare-with"}
     # Without inputs.applied there is no input share to synthesize at, and no compare_with gain.
     assert "not applicable: needs finite inputs.applied" in rows["synthesized"]
     assert "not applicable: compare-with needs feedback: synthesize" in rows["compare-with"]
@@ -66,6 +71,8 @@ def test_compare_table(tmp_path):
     # The nominal plan grazes the obstacles: about half of the paths collide. The sound tube: none.
     assert collisions["none"] > 1000
     assert collisions["erosion"] == 0
+    assert collisions["gaussian"] == 0
+    assert float(rows["gaussian"].split("|")[2]) < float(rows["erosion"].split("|")[2])  # a thinner tube
     assert "nothing between nodes" in rows["gaussian-pointwise"]
     assert "not sound" in rows["euclidean-shortcut"] or "does not hold" in rows["euclidean-shortcut"]
 
@@ -97,7 +104,9 @@ def test_compare_sets_the_synthesized_gain_next_to_the_given_one(tmp_path):
     assert result.exit_code == 0, result.output
     rows = _rows(result.stdout)
     assert float(rows["erosion"][1]) == pytest.approx(0.4023, abs=1e-3)
-    assert float(rows["compare-with"][1]) == pytest.approx(0.4647, abs=1e-3)
+    # The rows that change the gain take the scenario's tube.bound (auto): the paper's gain gets the Gaussian tube
+    assert float(rows["compare-with"][1]) == pytest.approx(0.3535, abs=1e-3)
+    assert "gaussian bound" in rows["compare-with"][-1]
     assert "the scenario's own gain is the synthesized one" in rows["synthesized"][-1]
 
 

@@ -96,11 +96,14 @@ def test_independent_rederivation_with_quadrature_covariances():
     assert tube.factor == pytest.approx(factor, rel=1e-8)
     assert tube.increment == pytest.approx(min(doob, levy), rel=1e-7)
     assert tube.knots[0] == 0 and tube.knots[-1] == M and len(tube.values) == len(tube.knots) - 1
-    for i, j in enumerate(tube.knots[1:]):
-        Sigma = _quadrature_covariance(A, g, j * h)
-        np.testing.assert_allclose(covariance(A, g, j * h), Sigma, rtol=1e-9, atol=1e-14)
-        mu = _weights(Sigma, P)
-        rho = min(_chernoff_by_root(mu, s * delta / M), np.sqrt(mu.max() * chi2.isf(s * delta / M, 3)))
+    for i, j in enumerate(np.array(tube.knots[1:]) - 1):  # a segment's last grid point
+        if j == 0:  # d(0) = 0
+            rho = 0.0
+        else:
+            Sigma = _quadrature_covariance(A, g, j * h)
+            np.testing.assert_allclose(covariance(A, g, j * h), Sigma, rtol=1e-9, atol=1e-14)
+            mu = _weights(Sigma, P)
+            rho = min(_chernoff_by_root(mu, s * delta / M), np.sqrt(mu.max() * chi2.isf(s * delta / M, 3)))
         assert tube.values[i] == pytest.approx(factor * (rho + min(doob, levy)), rel=1e-7)
         # Every time of the segment gets its value.
         assert float(tube((tube.knots[i] + 0.5) * h)) == tube.values[i]

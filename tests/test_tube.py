@@ -101,6 +101,7 @@ def test_auto_tube_is_stored_with_the_values_it_used():
     data = scenario_dict("double_integrator_3d.yaml")
     data["tube"]["epsilon"] = "auto"
     data["tube"]["window"] = "auto"
+    data["tube"]["bound"] = "theorem1"
     e = explore(parse_scenario(yaml.safe_dump(data)))
     settings = e.design.radius
     eps, window = settings.epsilon, settings.window

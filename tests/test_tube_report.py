@@ -30,11 +30,15 @@ def test_double_integrator_tightness_matches_theory():
     e = explore(s, paths=100_000, substeps=1, seed=0)
     k = e.tightness
     # docs/theory.md §3.6: the empirical 0.9999-quantile of sup_t ‖position deviation‖ is about 0.27,
-    # and the sound erosion-optimal tube gives about 0.465.
+    # and Theorem 1's erosion-optimal tube gives about 0.465; the exact Gaussian tube (§13.3), which auto
+    # takes, 0.3535.
     assert k.statistic_kind == "quantile"
     assert 0.24 < k.statistic < 0.30
-    assert e.erosion.max() == pytest.approx(0.465, abs=3e-3)
-    assert 1.5 < k.ratio < 2.0
+    assert e.bound == "gaussian"
+    assert e.erosion.max() == pytest.approx(0.3535, abs=1e-3)
+    assert e.bound_erosions["theorem1"] == pytest.approx(0.465, abs=3e-3)
+    assert 1.5 < e.bound_erosions["theorem1"] / k.statistic < 2.0
+    assert 1.1 < k.ratio < 1.5
     assert k.exits <= 10  # the tube event fails with probability at most δ = 1e-4 (CP: 10 of 1e5 is 3.4 σ above)
 
 
@@ -52,7 +56,9 @@ def test_sweep_contains_the_scenario_radius():
     e = explore(s)
     d = e.design.radius
     radius_T = {(eps, w): r for eps, w, r in e.sweep}
-    assert radius_T[(0.9, 0.01)] == pytest.approx(e.radius[-1], rel=1e-12)
+    # The sweep is Theorem 1's (auto uses the Gaussian tube here, whose radius is smaller)
+    assert radius_T[(0.9, 0.01)] == pytest.approx(float(d.theorem1(5.0)), rel=1e-12)
+    assert e.radius[-1] < radius_T[(0.9, 0.01)]
     assert len({w for _, w, _ in e.sweep}) > 1  # c < 0: the window is swept too
     # Every entry is docs/theory.md §2's r(T) for its (ε, Δt) and the scenario's rate and σ_P.
     for (eps, w), r in radius_T.items():

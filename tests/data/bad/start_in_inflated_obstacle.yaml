@@ -121,6 +121,8 @@ workspace:
   - 3.0
   - 3.0
 tube:
+  # Theorem 1's radius is positive at t = 0 (the Gaussian tube's is nearly 0): the start is inside its inflation
+  bound: theorem1
   delta: 0.0001
   epsilon: 0.9
   window: 0.01
