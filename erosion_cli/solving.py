@@ -15,7 +15,7 @@ import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
 from .clearance import region_acceleration, region_bounds
-from .certify import certified_rate
+from .certify import certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
 from .diagnose import region_problems, relaxed_causes, violations
@@ -71,6 +71,13 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
     if isinstance(spec, SampledRate):
         return sampled_contraction(loop, region, spec.samples, spec.seed)
     if isinstance(spec, IntervalRate):
+        jumps = drift_discontinuity(loop, region)
+        if jumps:
+            raise error_at(s, ("tube", "rate", "method"), (
+                f"interval: the closed-loop drift may jump in the state over tube.rate.region (through "
+                f"{', '.join(jumps)}; atan2(y, x) jumps across x <= 0, y = 0), and a rate from the Jacobian bounds "
+                f"only a drift that is Lipschitz in the state: expected a region that keeps every such operation "
+                f"away from its jump, or a model without one"))
         found = certified_rate(loop, region, objective.max_erosion, objective.selectors, objective.T,
                                samples=spec.samples, seed=spec.seed, tolerance=spec.tolerance, metric=spec.metric,
                                max_boxes=spec.max_boxes)
@@ -323,7 +330,11 @@ def set_up(s: Scenario) -> Setup:
     region = build_region(s, loop)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
-    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
+    try:
+        bounds = region_bounds(loop, region) if region is not None else None
+    except ValueError as exc:
+        raise error_at(s, ("tube", "rate", "region"), str(exc)) from None
+    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, bounds)
     note = unstable_note(loop)
     return Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
                  waypoint_guess(s, problem, loop), (note,) if note else ())
