@@ -301,7 +301,7 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         if key not in designed:
             n_a = len(states)
             problem = ErosionObjective(noise=g_a, n=n_a, T=T, delta=level, epsilon=epsilon, window=window,
-                                       selectors=parts or [np.eye(n_a)])
+                                       selectors=parts or [np.eye(n_a)], bound=bound, A=A_a)
             c = lmi_contraction(A_a, objective, problem)
             eps, w = resolve_bound(epsilon, window, c.rate, n_a, T, level)
             theorem1 = TubeRadius(c=c.rate, sigma=sigma_in_metric(g_a, c.metric), n=n_a, T=T, delta=level,

@@ -18,7 +18,7 @@ Three ways to obtain ``c`` with ``μ_P(D_x f) ≤ c``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -348,7 +348,13 @@ def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) ->
         value, c, P = problem.max_erosion(c_fast, P_fast), c_fast, P_fast
     else:
         value, c, P = _search_erosion_metric(A, structure, c_fast, P_fast, problem)
+        if problem.scores_gaussian:
+            # The search scored by the radius tube.bound uses, and Theorem 1's own optimum scored the same
+            # way: whichever certifies the smaller erosion (docs/theory.md §13.4).
+            _, c1, P1 = _search_erosion_metric(A, structure, c_fast, P_fast, replace(problem, bound="theorem1"))
+            value, c, P = min((value, c, P), (problem.max_erosion(c1, P1), c1, P1), key=lambda item: item[0])
     details["max_erosion"] = value
+    details["metric_scored_by"] = problem.bound if problem.scores_gaussian else "theorem1"
     return Contraction(rate=c, method="lmi", metric=P, certified=True, details=details)
 
 

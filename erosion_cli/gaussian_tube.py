@@ -27,6 +27,7 @@ point of the segment is at most the budget). Then ``P(∃ t ≤ T: ‖d_t‖_P >
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import expm
@@ -291,23 +292,39 @@ def _increment_terms(A: np.ndarray, g: np.ndarray, P: np.ndarray, h: float) -> t
     return metric_weights(increment_covariance(A, g, h), P), propagator_factor(A, P, h)
 
 
+@lru_cache(maxsize=64)
+def _final_covariances(A_bytes: bytes, g_bytes: bytes, n: int, T: float,
+                       grids: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """``Σ(T − T/M)`` and ``Cov Y(T/M)`` for every M of ``grids``, each (len(grids), n, n).
+
+    They do not depend on the metric, so a search over metrics computes them once (keyed by the
+    bytes of A (n, n) and g (n, m)).
+    """
+    A = np.frombuffer(A_bytes).reshape(n, n)
+    g = np.frombuffer(g_bytes).reshape(n, -1)
+    last = np.stack([covariance(A, g, T - T / M) for M in grids])
+    increments = np.stack([increment_covariance(A, g, T / M) for M in grids])
+    return last, increments
+
+
 def best_parameters(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta: float,
-                    grids: tuple[int, ...] = GRIDS, splits: tuple[float, ...] = SPLITS) -> tuple[int, float]:
-    """The grid M and split s of the candidates with the smallest radius at T.
+                    grids: tuple[int, ...] = GRIDS, splits: tuple[float, ...] = SPLITS) -> tuple[float, int, float]:
+    """The radius at T, grid M and split s of the candidate (M, s) with the smallest radius at T.
 
     Both are parameters of the bound chosen from (A, g, P, T, δ) alone, before any data, so every
-    candidate gives a valid tube and so does the best.
+    candidate gives a valid tube and so does the best. The radius returned is the last segment's value
+    of :func:`gaussian_radius` with that (M, s) (before its running maximum): it scores metrics cheaply.
     """
-    s = np.asarray(splits, float)
-    best = (np.inf, grids[0], splits[0])
-    for M in grids:
-        mu = metric_weights(covariance(A, g, T - T / M), P)  # the last grid point's
-        nu, factor = _increment_terms(A, g, P, T / M)
-        rows = np.ones((s.size, 1))
-        r = factor * (tail_radius(rows * mu, s * delta / M) + maximal_radius(rows * nu, (1.0 - s) * delta / M))
-        i = int(np.argmin(r))
-        best = min(best, (float(r[i]), M, splits[i]))
-    return best[1], best[2]
+    A, g = np.ascontiguousarray(A, float), np.ascontiguousarray(g, float)
+    last, increments = _final_covariances(A.tobytes(), g.tobytes(), A.shape[0], float(T), tuple(grids))
+    M = np.repeat(np.asarray(grids, float), len(splits))  # row i: grids[i // len(splits)], splits[i % len(splits)]
+    s = np.tile(np.asarray(splits, float), len(grids))
+    mu = np.repeat(metric_weights(last, P), len(splits), axis=0)
+    nu = np.repeat(metric_weights(increments, P), len(splits), axis=0)
+    factor = np.repeat([propagator_factor(A, P, T / m) for m in grids], len(splits))
+    r = factor * (tail_radius(mu, s * delta / M) + maximal_radius(nu, (1.0 - s) * delta / M))
+    i = int(np.argmin(r))
+    return float(r[i]), int(M[i]), float(s[i])
 
 
 def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta: float, grid: int | None = None,
@@ -336,9 +353,8 @@ def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     """
     A, g, P = (np.asarray(x, float) for x in (A, g, P))
     if grid is None or split is None:
-        best_grid, best_split = best_parameters(A, g, P, T, delta,
-                                                GRIDS if grid is None else (grid,), SPLITS if split is None else (split,))
-        grid, split = best_grid, best_split
+        _, grid, split = best_parameters(A, g, P, T, delta, GRIDS if grid is None else (grid,),
+                                         SPLITS if split is None else (split,))
     if not 0 < delta < 1 or not 0 < split < 1 or grid < 1 or T <= 0:
         raise ValueError(f"need 0 < delta < 1, 0 < split < 1, grid >= 1 and T > 0; got {delta}, {split}, {grid}, {T}")
     h = T / grid

@@ -67,7 +67,8 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
     """The contraction rate as ``tube.rate`` says: an LMI, a sampled or certified bound over ``region``, declared."""
     spec = s.tube.rate
     if isinstance(spec, LmiRate):
-        return lmi_contraction(loop.A_cl, spec.objective, objective)  # build_closed_loop checked linearity
+        # build_closed_loop checked linearity; the metric is scored by the radius tube.bound will use (§13.4)
+        return lmi_contraction(loop.A_cl, spec.objective, replace(objective, bound=s.tube.bound, A=loop.A_cl))
     if isinstance(spec, SampledRate):
         return sampled_contraction(loop, region, spec.samples, spec.seed)
     if isinstance(spec, IntervalRate):

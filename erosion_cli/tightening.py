@@ -7,10 +7,12 @@ the form the OCP takes:
 ``none``
     No erosion: the nominal plan.
 ``erosion``
-    This tool's sound probabilistic tube of paper Theorem 1 (docs/theory.md §2–3).
+    This tool's sound probabilistic tube of paper Theorem 1 (docs/theory.md §2–3): the tube
+    ``tube.bound: theorem1`` designs.
 ``gaussian``
-    Linear closed loops only: the sound exact Gaussian tube (docs/theory.md §13) in the same
-    metric and at the same δ, over the whole horizon.
+    Linear closed loops only: the sound exact Gaussian tube (docs/theory.md §13) at the same δ,
+    over the whole horizon, with the metric it certifies the smallest erosion with (``tube.bound:
+    gaussian``).
 ``gaussian-pointwise``
     Linear closed loops only: the exact Gaussian covariance ``Σ_k`` of the
     deviation at each node and a per-node quantile with Boole's inequality over
@@ -33,7 +35,7 @@ The last two change the closed loop, so they carry their own loop and tube.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -44,10 +46,10 @@ from .models import ClosedLoop
 from .montecarlo import ou_transition
 from .models import make_closed_loop
 from .problem import open_loop, synthesis_problem
-from .solving import Tube, coordinate_sets, design_tube, erosion_objective, not_linear_reason
-from .scenario import Scenario, SynthesizeFeedback
+from .solving import Tube, coordinate_sets, design_tube, erosion_objective
+from .scenario import LmiRate, Scenario, SynthesizeFeedback
 from .synthesis import input_shares, synthesize, synthesized_contraction
-from .tube import selector, tube_radius, with_bound
+from .tube import selector, tube_radius
 
 RULES = ("none", "erosion", "gaussian", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with")
 
@@ -115,15 +117,34 @@ def gaussian_pointwise(t: np.ndarray, delta: float, loop: ClosedLoop, obstacles:
                       f"P(collision at a node) <= delta by Boole over the {N + 1} nodes; nothing between nodes")
 
 
-def gaussian_tube(loop: ClosedLoop, design: Tube) -> Tightening:
-    """The exact Gaussian tube of a linear loop in the design's metric (docs/theory.md §13), whatever ``tube.bound``."""
-    radius = with_bound(design.radius.using("theorem1"), "gaussian", loop.A_cl, loop.noise, design.contraction.metric,
-                        not_linear_reason(loop))
-    if radius.gaussian is None:
+def bound_tube(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obstacle],
+               workspace: Workspace | None) -> Tube:
+    """The scenario's tube as ``tube.bound: <bound>`` designs it: the same gain, and on a linear loop whose
+    rate is an LMI its own metric, scored by that bound (docs/theory.md §13.4); otherwise the design's metric."""
+    if s.tube.bound == bound:
+        return design
+    spec = s.model_copy(update={"tube": s.tube.model_copy(update={"bound": bound})})
+    keep = isinstance(s.feedback, SynthesizeFeedback) or not isinstance(s.tube.rate, LmiRate)
+    return design_tube(spec, loop, obstacles, workspace, None, design.contraction if keep else None)
+
+
+def bound_rule(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obstacle],
+               workspace: Workspace | None) -> Tightening:
+    """Rules ``erosion`` (Theorem 1) and ``gaussian`` (the exact Gaussian tube of a linear loop): the tool's
+    own tube with that bound, each with the metric it certifies the smallest erosion with."""
+    tube = bound_tube(bound, s, loop, design, obstacles, workspace)
+    radius = tube.radius
+    if radius.bound != bound:  # the Gaussian tube does not apply: with_bound fell back to Theorem 1
         raise ValueError(radius.note)
-    return Tightening("gaussian", radius, dict(design.scales),
-                      f"P(collision over [0, T]) <= delta (certified, gaussian bound: exact covariance, "
-                      f"M = {radius.gaussian.grid} intervals)", tube=replace(design, radius=radius))
+    if bound == "gaussian":
+        guarantee = (f"P(collision over [0, T]) <= delta (certified, gaussian bound: exact covariance, "
+                     f"M = {radius.gaussian.grid} intervals)")
+    else:
+        kind = {"lmi": "certified", "interval": "rate certified over the region",
+                "sampled": "conditional on the sampled contraction rate",
+                "declared": "conditional on the declared contraction rate"}[tube.contraction.method]
+        guarantee = f"P(collision over [0, T]) <= delta ({kind}, theorem1 bound)"
+    return Tightening(bound if bound == "gaussian" else "erosion", radius, dict(tube.scales), guarantee, tube=tube)
 
 
 def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
@@ -190,14 +211,9 @@ def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
     if rule == "none":
         return Tightening("none", _zero, dict(design.scales), "none")
     if rule == "erosion":
-        kind = {"lmi": "certified", "interval": "rate certified over the region",
-                "sampled": "conditional on the sampled contraction rate",
-                "declared": "conditional on the declared contraction rate"}[design.contraction.method]
-        radius = design.radius.using("theorem1")
-        return Tightening("erosion", radius, dict(design.scales), f"P(collision over [0, T]) <= delta ({kind}, "
-                          "theorem1 bound)", tube=replace(design, radius=radius))
+        return bound_rule("theorem1", s, loop, design, obstacles, workspace)
     if rule == "gaussian":
-        return gaussian_tube(loop, design)
+        return bound_rule("gaussian", s, loop, design, obstacles, workspace)
     if rule == "gaussian-pointwise":
         return gaussian_pointwise(np.linspace(0.0, float(s.horizon.T), s.horizon.intervals + 1), s.tube.delta,
                                   loop, obstacles, workspace)

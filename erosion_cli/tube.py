@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .gaussian_tube import GaussianRadius, gaussian_radius
+from .gaussian_tube import GaussianRadius, best_parameters, gaussian_radius
 
 if TYPE_CHECKING:  # annotations only: contraction.py and agents.py import this module
     from .agents import AgentTubes
@@ -275,7 +275,22 @@ def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: 
 
 @dataclass(frozen=True)
 class ErosionObjective:
-    """What the erosion depends on besides (c, P): used to score candidate metrics."""
+    """What the erosion depends on besides (c, P): used to score candidate metrics.
+
+    Attributes
+    ----------
+    noise : ndarray, shape (n, m)
+    n : int
+    T, delta : float
+    epsilon, window : float or 'auto'
+        Theorem 1's parameters.
+    selectors : list of ndarray, shape (d, n)
+        The distinct coordinate maps of the sets.
+    bound : {'theorem1', 'gaussian', 'auto'}
+        ``tube.bound``: the radius a candidate metric is scored by (docs/theory.md §13.4).
+    A : ndarray, shape (n, n), or None
+        The closed-loop matrix of a linear loop, for the Gaussian score; None scores by Theorem 1.
+    """
 
     noise: np.ndarray
     n: int
@@ -284,16 +299,30 @@ class ErosionObjective:
     epsilon: float | str
     window: float | str
     selectors: list[np.ndarray]
+    bound: str = "theorem1"
+    A: np.ndarray | None = None
 
     def radius_per_sigma(self, c: float) -> float:
         """``f(c) = r_P(T) / σ_P``: the radius at T for σ_P = 1, with ε and Δt resolved at ``c`` (1/s)."""
         eps, window = resolve_bound(self.epsilon, self.window, c, self.n, self.T, self.delta)
         return float(tube_radius(self.T, c, 1.0, self.n, self.T, self.delta, eps, window))
 
+    @property
+    def scores_gaussian(self) -> bool:
+        """Whether candidate metrics are scored by the Gaussian tube too (a linear loop, ``bound`` not theorem1)."""
+        return self.bound != "theorem1" and self.A is not None
+
+    def radius_at_T(self, c: float, P: np.ndarray) -> float:
+        """``r(T)`` in the P-norm of the bound :func:`with_bound` would use for the metric ``P`` of rate ``c``."""
+        theorem1 = sigma_in_metric(self.noise, P) * self.radius_per_sigma(c)
+        if not self.scores_gaussian:
+            return theorem1
+        gaussian = best_parameters(self.A, self.noise, P, self.T, self.delta)[0]
+        return gaussian if self.bound == "gaussian" else min(theorem1, gaussian)
+
     def max_erosion(self, c: float, P: np.ndarray) -> float:
-        """Largest erosion over the horizon and over the obstacle coordinate sets."""
-        r_T = sigma_in_metric(self.noise, P) * self.radius_per_sigma(c)
-        return r_T * max(erosion_scale(P, C) for C in self.selectors)
+        """Largest erosion over the horizon and over the obstacle coordinate sets (both radii grow in time)."""
+        return self.radius_at_T(c, P) * max(erosion_scale(P, C) for C in self.selectors)
 
 
 @dataclass(frozen=True)
