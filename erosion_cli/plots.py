@@ -1165,13 +1165,25 @@ def deviation_figure(exploration: TubeReport, name: str) -> Figure:
     k = exploration.tightness
     design = exploration.design
     t_nodes = exploration.t
-    series = [(k.norms_P, exploration.radius, r"$\|X_t - x_t\|_P$", r"tube radius $r_P(t)$"),
-              (k.norms_C, exploration.erosion, r"$\|C(X_t - x_t)\|$, obstacle coordinates", "erosion depth")]
+    used = design.radius.bound
+    series = [(k.norms_P, exploration.radius, r"$\|X_t - x_t\|_P$", rf"tube radius $r_P(t)$ ({used}, in use)"),
+              (k.norms_C, exploration.erosion, r"$\|C(X_t - x_t)\|$, obstacle coordinates",
+               f"erosion depth ({used}, in use)")]
+    # Where both bounds apply, the other one's radius in the same metric, dashed (docs/theory.md §13.5).
+    other = None
+    if design.radius.gaussian is not None:
+        name_other = "theorem1" if used == "gaussian" else "gaussian"
+        other_radius = np.asarray(design.radius.using(name_other)(t_nodes), float)
+        other = (name_other, other_radius, other_radius * design.scales_for(exploration.coordinates))
     fig, panels = plt.subplots(1, 2, figsize=(13, 5.0))
-    for ax, (values, bound, what, bound_label) in zip(panels, series):
+    for i, (ax, (values, bound, what, bound_label)) in enumerate(zip(panels, series)):
         ax.add_collection(LineCollection([np.column_stack([k.t, d]) for d in values], color=SAMPLE,
                                          linewidth=0.4, alpha=0.25, rasterized=True))
         ax.plot(t_nodes, bound, color=OBSTACLE, linewidth=2.2, label=bound_label)
+        if other is not None:
+            ax.plot(t_nodes, other[1 + i], color=OBSTACLE, linewidth=1.6, linestyle="--",
+                    label=f"{other[0]} bound, same metric (not used)")
+            bound = np.maximum(bound, other[1 + i])
         ax.plot([], [], color=SAMPLE, label=f"{what}, {len(values)} of {k.paths} simulated paths")
         ax.set_xlim(t_nodes[0], t_nodes[-1])
         ax.set_ylim(0, 1.1 * max(float(bound.max()), float(values.max()) if values.size else 0.0))
@@ -1180,8 +1192,9 @@ def deviation_figure(exploration: TubeReport, name: str) -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", fontsize=8.5, framealpha=0.9)
     word = "empirical (1−δ)-quantile" if k.statistic_kind == "quantile" else "maximum over the paths"
+    tightness = ", ".join(f"{b} {v / k.statistic:.3g}" for b, v in exploration.bound_erosions.items())
     panels[1].set_title(f"{word} of sup ‖C(X−x)‖ = {k.statistic:.4g}; erosion {exploration.erosion.max():.4g} "
-                        f"(tightness {k.ratio:.3g})", fontsize=9.5)
+                        f"(tightness {tightness})", fontsize=9.5)
     panels[0].set_title(f"{k.exits} of {k.paths} paths leave the tube (δ = {design.radius.delta:g})", fontsize=9.5)
     how = {"lmi": "certified (LMI)", "interval": "certified over the region"}.get(
         design.contraction.method, f"{design.contraction.method}, not certified")

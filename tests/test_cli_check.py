@@ -17,10 +17,11 @@ def test_check_reports_rate_tube_and_gaps():
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert "certified by LMI" in out
-    # tube.bound: auto takes the exact Gaussian tube (docs/theory.md §13.3), and both bounds are printed
-    assert "max 0.3535" in out and "gaussian in use" in out
-    assert "r_P(T) = 0.2925, erosion 0.3535" in out
-    assert "r_P(T) = 0.3845, erosion 0.4647" in out  # Theorem 1: docs/theory.md §3.6's erosion-optimal depth
+    # tube.bound: auto takes the exact Gaussian tube in the metric it scores best (docs/theory.md §13.4), and
+    # both bounds are printed in that metric
+    assert "max 0.3489" in out and "gaussian in use" in out
+    assert "r_P(T) = 0.3147, erosion 0.3489" in out
+    assert "r_P(T) = 0.4318, erosion 0.4789" in out
     # The narrowest gap, between the sphere 'centre' and the box 'slab', is 0.3 by construction.
     assert "gap             0.3 between 'centre' and 'slab'" in out
     assert "blocked" in out

@@ -24,11 +24,11 @@ def test_tube_json_has_the_documented_keys():
     for key in ("rate", "method", "sigma", "n", "window", "erosion_max", "erosion_final"):
         assert key in data
     assert data["method"] == "lmi" and data["n"] == 6
-    # auto: the Gaussian tube (docs/theory.md §13.3), Theorem 1's erosion alongside
+    # auto: the Gaussian tube in its metric (docs/theory.md §13.4), Theorem 1's erosion in the same metric alongside
     assert data["bound"] == "gaussian"
-    assert data["erosion_max"] == pytest.approx(0.3535, abs=1e-4)
-    assert data["bound_erosions"]["gaussian"] == pytest.approx(0.3535, abs=1e-4)
-    assert data["bound_erosions"]["theorem1"] == pytest.approx(0.4647, abs=1e-4)
+    assert data["erosion_max"] == pytest.approx(0.3489, abs=1e-4)
+    assert data["bound_erosions"]["gaussian"] == pytest.approx(0.3489, abs=1e-4)
+    assert data["bound_erosions"]["theorem1"] == pytest.approx(0.4789, abs=1e-4)
     assert "tightness" not in data
 
 
@@ -105,7 +105,7 @@ def test_compare_sets_the_synthesized_gain_next_to_the_given_one(tmp_path):
     rows = _rows(result.stdout)
     assert float(rows["erosion"][1]) == pytest.approx(0.4023, abs=1e-3)
     # The rows that change the gain take the scenario's tube.bound (auto): the paper's gain gets the Gaussian tube
-    assert float(rows["compare-with"][1]) == pytest.approx(0.3535, abs=1e-3)
+    assert float(rows["compare-with"][1]) == pytest.approx(0.3489, abs=1e-3)
     assert "gaussian bound" in rows["compare-with"][-1]
     assert "the scenario's own gain is the synthesized one" in rows["synthesized"][-1]
 

@@ -30,13 +30,13 @@ def test_double_integrator_tightness_matches_theory():
     e = explore(s, paths=100_000, substeps=1, seed=0)
     k = e.tightness
     # docs/theory.md §3.6: the empirical 0.9999-quantile of sup_t ‖position deviation‖ is about 0.27,
-    # and Theorem 1's erosion-optimal tube gives about 0.465; the exact Gaussian tube (§13.3), which auto
-    # takes, 0.3535.
+    # and Theorem 1's tubes give 0.465 or more; the exact Gaussian tube in its metric (§13.4), which auto
+    # takes, 0.3489.
     assert k.statistic_kind == "quantile"
     assert 0.24 < k.statistic < 0.30
     assert e.bound == "gaussian"
-    assert e.erosion.max() == pytest.approx(0.3535, abs=1e-3)
-    assert e.bound_erosions["theorem1"] == pytest.approx(0.465, abs=3e-3)
+    assert e.erosion.max() == pytest.approx(0.3489, abs=1e-3)
+    assert e.bound_erosions["theorem1"] == pytest.approx(0.4789, abs=1e-3)
     assert 1.5 < e.bound_erosions["theorem1"] / k.statistic < 2.0
     assert 1.1 < k.ratio < 1.5
     assert k.exits <= 10  # the tube event fails with probability at most δ = 1e-4 (CP: 10 of 1e5 is 3.4 σ above)
