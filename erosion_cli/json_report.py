@@ -88,6 +88,7 @@ def _tube_object(radius: "TubeRadius | None", agents: "AgentTubes | None", t: np
         return {"rate": r.c, "sigma": r.sigma, "n": r.n, "delta": r.delta, "epsilon": r.epsilon, "window": r.window,
                 "radius_start": float(values[0]), "radius_final": float(values[-1]), "radius_max": float(values.max()),
                 "bound": r.bound, "bound_requested": r.requested, "bound_note": r.note or None,
+                "bound_statement": r.statement(),
                 "theorem1_radius_T": float(r.theorem1(r.T)),
                 "gaussian": None if g is None else {"radius_T": float(g(r.T)), "grid": g.grid, "split": g.split,
                                                     "increment": g.increment, "factor": g.factor}}
@@ -170,7 +171,7 @@ def validation_object(v: Validation) -> dict:
         "paths": v.paths, "paths_note": v.paths_note, "seed": v.seed, "workers": v.workers,
         "scheduler": v.scheduler, "sampler": v.sampler, "step_s": v.step, "substeps": v.substeps,
         "grid_times": int(v.sample_t.size), "delta": v.delta,
-        "rate_certified": v.rate_certified, "rate_method": v.rate_method,
+        "rate_certified": v.rate_certified, "rate_method": v.rate_method, "tube_bound": v.tube_bound,
         "collisions": _binomial(v.collisions), "tube_exits": _binomial(v.tube_exits),
         "applied_input_exits": None if v.applied is None else {
             **_binomial(v.applied), "lower": v.applied_lower, "upper": v.applied_upper},

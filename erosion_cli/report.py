@@ -317,10 +317,10 @@ def validation_lines(o: Validation) -> list[str]:
         lines.append(f"first contact   earliest {t.min():.4g} s, median {np.median(t):.4g} s, latest {t.max():.4g} s")
     lines += [
         (f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) had an agent leave its own tube "
-         f"||X_a - x_a||_(P_a) <= r_a(t) (one of {o.agents} per-agent tubes, each at delta/{o.agents}); {bounds_text(e)}"
+         f"||X_a - x_a||_(P_a) <= r_a(t) (one of {o.agents} per-agent tubes, each at delta/{o.agents}; {o.tube_bound} bound); {bounds_text(e)}"
          if o.agents else
-         f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) left the tube ||X - x||_P <= r_P(t); "
-         f"{bounds_text(e)}"),
+         f"tube exits      {e.count} / {e.paths} paths (rate {e.rate:.3g}) left the tube ||X - x||_P <= r_P(t) "
+         f"({o.tube_bound} bound); {bounds_text(e)}"),
         f"tube verdict    {verdict_line('tube exit', e, o.delta, rate_note)}",
     ]
     if o.applied is not None:

@@ -476,7 +476,7 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
                     "erosion_scale": r.erosion_scale, "guarantee": r.guarantee,
                     "split": "none", "bound": radius.bound, "bound_requested": radius.requested,
-                    "bound_note": radius.note,
+                    "bound_note": radius.note, "bound_statement": radius.statement(),
                     "theorem1_radius_T": float(radius.theorem1(radius.T))})
     _write_gaussian(tb, "gaussian", radius)
 
@@ -522,6 +522,7 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
                     "window": np.array([x.window for x in radii]), "T": radii[0].T,
                     "branch": ["c<0" if x.c < 0 else "c>=0" for x in radii],
                     "bound": [x.bound for x in radii], "bound_requested": radii[0].requested,
+                    "bound_statement": [x.statement() for x in radii],
                     "norm": "row a of radius: the P_a-norm of agent a's states (agent_of_state == a), P_a the block "
                             "of /contraction/metric on them",
                     "guarantee": agent_guarantee(r.contraction.certified, r.status, a)})
@@ -571,7 +572,7 @@ def write_validation_group(f: h5py.File, outcome: Validation) -> None:
         "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
         "cost_deterministic_fine": outcome.cost_deterministic_fine, "cost_gap_bound": outcome.cost_gap_bound,
         "cost_gap_rate": outcome.gap_rate, "delta": outcome.delta, "rate_certified": bool(outcome.rate_certified),
-        "rate_method": outcome.rate_method, "estimate_note": outcome.estimate_note,
+        "rate_method": outcome.rate_method, "tube_bound": outcome.tube_bound, "estimate_note": outcome.estimate_note,
         "sampler_note": EULER_NOTE if outcome.sampler == EULER_MARUYAMA else "exact in distribution on the grid",
         "replay_error": outcome.replay_error, "wall_time_s": outcome.wall_time_s,
         "screened_path_blocks": outcome.screened, "worker_peak_rss_mib": outcome.worker_peak_rss_mib,
@@ -648,6 +649,7 @@ def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Valid
         substeps=int(a["substeps"]), chunk_size=int(a["chunk_size"]), scheduler=str(a.get("scheduler", "none")),
         paths_note=str(a.get("paths_note", "")), sampler=str(a["sampler"]), step=float(a["step"]),
         delta=float(a["delta"]), rate_certified=bool(a["rate_certified"]), rate_method=str(a["rate_method"]),
+        tube_bound=str(a.get("tube_bound", "theorem1")),  # added within layout 1
         collisions=_summary(a, "collisions", "collision", "verdict", paths),
         tube_exits=_summary(a, "tube_exits", "tube_exit", "tube_verdict", paths),
         first_collision_times=data["first_collision_times"],

@@ -239,6 +239,15 @@ class TubeRadius:
         """Theorem 1's radius at times t (s), whichever bound is in use."""
         return tube_radius(t, self.c, self.sigma, self.n, self.T, self.delta, self.epsilon, self.window)
 
+    def statement(self) -> str:
+        """What the bound in use proves, in words (``/tube`` attribute ``bound_statement``)."""
+        if self.bound == "gaussian":
+            return ("proof for this linear loop with additive noise: P(exists t <= T: ||X_t - x_t||_P > r(t)) <= delta "
+                    "from the exact covariance of its Gaussian deviation (docs/theory.md section 13); it does not "
+                    "use the contraction rate")
+        return ("paper Theorem 1: P(exists t <= T: ||X_t - x_t||_P > r(t)) <= delta given the contraction rate in "
+                "the metric P (a proof when the rate is certified)")
+
     def using(self, bound: str) -> TubeRadius:
         """The same tube with ``bound`` in use (``'gaussian'`` needs its radius)."""
         return replace(self, bound=bound)

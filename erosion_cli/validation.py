@@ -242,6 +242,8 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
         substeps=options.substeps, chunk_size=options.chunk_size, scheduler=options.scheduler or "none",
         paths_note=note, sampler=sim.sampler,
         step=sim.h, delta=delta, rate_certified=stored.contraction.certified, rate_method=stored.contraction.method,
+        tube_bound=",".join(dict.fromkeys(r.bound for r in ([stored.tube] if stored.agents is None
+                                                              else stored.agents.radii))),
         collisions=stats.BinomialSummary.of(total.collisions, N, delta),
         tube_exits=stats.BinomialSummary.of(total.tube_exits, N, delta),
         first_collision_times=np.sort(total.first_collision_times),

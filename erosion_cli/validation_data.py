@@ -103,6 +103,9 @@ class Validation:
     agents : int
         k for per-agent tubes (a path counts as a tube exit when any agent leaves its own tube);
         0 for one joint tube.
+    tube_bound : str
+        The bound of the tube the exits are counted against (``/tube`` ``bound``: ``theorem1``, ``gaussian``,
+        or per agent joined by commas); ``theorem1`` for files written before ``tube.bound``.
     """
 
     path: Path | None
@@ -147,6 +150,7 @@ class Validation:
     wall_time_s: float
     command_line: str = "python api"
     agents: int = 0
+    tube_bound: str = "theorem1"
 
     @property
     def verdict(self) -> str:

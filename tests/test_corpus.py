@@ -120,6 +120,19 @@ def test_feasible_scenario_passes_a_small_monte_carlo(solved, name):
     assert v.collisions.count == 0 and v.tube_exits.count == 0
 
 
+def test_every_linear_scenario_uses_the_smaller_bound(solved):
+    # tube.bound: auto (the default): the exact Gaussian tube where it is smaller at T, Theorem 1 otherwise
+    # (docs/theory.md §13.2); a nonlinear loop says why the Gaussian tube does not apply.
+    for name, (result, _) in solved.items():
+        radii = [result.tube] if result.agents is None else list(result.agents.radii)
+        for r in radii:
+            if result.loop.is_linear:
+                assert r.gaussian is not None, name
+                assert float(r(r.T)) == min(float(r.theorem1(r.T)), float(r.gaussian(r.T))), name
+            else:
+                assert r.bound == "theorem1" and "not linear" in r.note, name
+
+
 def test_no_plan_with_a_negative_clearance_is_certified(solved):
     for _, path in solved.values():
         stored = load_result(path)

@@ -11,10 +11,11 @@ import yaml
 from scipy.linalg import cholesky, expm
 
 from erosion_cli.gaussian_tube import covariance, gaussian_radius
-from erosion_cli.report import solve_summary
+from erosion_cli.report import solve_summary, validation_lines
 from erosion_cli.scenario import parse_scenario
 from erosion_cli.solving import set_up
 from erosion_cli.tube import TubeRadius, with_bound
+from erosion_cli.validation import ValidationOptions, run_validation
 
 from .conftest import scenario_dict
 
@@ -30,6 +31,7 @@ def test_a_reader_rederives_the_stored_radius_from_the_file(solved_paper):
     with h5py.File(path, "r") as f:
         tb, g = f["tube"], f["tube/gaussian"]
         assert tb.attrs["bound"] == "gaussian" and tb.attrs["bound_requested"] == "auto"
+        assert tb.attrs["bound_statement"].startswith("proof for this linear loop")
         A, noise, P = f["closed_loop/A_cl"][()], f["closed_loop/noise"][()], f["contraction/metric"][()]
         again = gaussian_radius(A, noise, P, float(tb.attrs["T"]), float(tb.attrs["delta"]), int(g.attrs["grid"]),
                                 float(g.attrs["split"]))
@@ -41,6 +43,10 @@ def test_a_reader_rederives_the_stored_radius_from_the_file(solved_paper):
         assert float(tb.attrs["theorem1_radius_T"]) > float(again(t[-1]))
     assert result.tube.bound == "gaussian" and float(result.tube(t[-1])) == pytest.approx(again.values[-1])
     assert any("gaussian in use" in line for line in solve_summary(result))
+    # Validation counts the exits against the stored tube and says which bound it is.
+    v = run_validation(path, ValidationOptions(paths=200, seed=1, workers=1))
+    assert v.tube_bound == "gaussian" and v.tube_exits.count == 0
+    assert any("(gaussian bound)" in line for line in validation_lines(v))
 
 
 def test_a_nonlinear_loop_falls_back_to_theorem1_with_the_reason(solved_paper):
