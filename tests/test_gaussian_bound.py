@@ -15,7 +15,8 @@ from erosion_cli.report import solve_summary, validation_lines
 from erosion_cli.scenario import parse_scenario
 from erosion_cli.solving import set_up
 from erosion_cli.tube import TubeRadius, with_bound
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.results import load_result
+from erosion_cli.validation import ValidationOptions, run_validation, write_validation
 
 from .conftest import scenario_dict
 
@@ -26,7 +27,7 @@ def _setup(name: str, **tube):
     return set_up(parse_scenario(yaml.safe_dump(data)))
 
 
-def test_a_reader_rederives_the_stored_radius_from_the_file(solved_paper):
+def test_a_reader_rederives_the_stored_radius_from_the_file(solved_paper, tmp_path):
     result, path = solved_paper["double_integrator_3d"]
     with h5py.File(path, "r") as f:
         tb, g = f["tube"], f["tube/gaussian"]
@@ -47,6 +48,15 @@ def test_a_reader_rederives_the_stored_radius_from_the_file(solved_paper):
     v = run_validation(path, ValidationOptions(paths=200, seed=1, workers=1))
     assert v.tube_bound == "gaussian" and v.tube_exits.count == 0
     assert any("(gaussian bound)" in line for line in validation_lines(v))
+    # The file records it; a file written before tube.bound (no attribute) counted against Theorem 1's tube.
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(path.read_bytes())
+    write_validation(copy, v)
+    assert load_result(copy).validation.tube_bound == "gaussian"
+    with h5py.File(copy, "a") as f:
+        assert f["validation"].attrs["tube_bound"] == "gaussian"
+        del f["validation"].attrs["tube_bound"]
+    assert load_result(copy).validation.tube_bound == "theorem1"
 
 
 def test_a_nonlinear_loop_falls_back_to_theorem1_with_the_reason(solved_paper):
