@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_contraction, metric_measure, \
+from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_bound, lmi_contraction, \
     spectral_abscissa
 from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric, with_bound
 
@@ -248,6 +248,15 @@ def _agent_selectors(selectors: dict[str, np.ndarray], states: tuple[int, ...]) 
     return out
 
 
+def _design_agent(A_a: np.ndarray, objective: str, problem: ErosionObjective) -> tuple[Contraction, TubeRadius]:
+    """One agent's certified contraction of its block ``A_a`` (n_a, n_a) and its tube with ``problem.bound``."""
+    c = lmi_contraction(A_a, objective, problem)
+    eps, w = resolve_bound(problem.epsilon, problem.window, c.rate, problem.n, problem.T, problem.delta)
+    theorem1 = TubeRadius(c=c.rate, sigma=sigma_in_metric(problem.noise, c.metric), n=problem.n, T=problem.T,
+                          delta=problem.delta, epsilon=eps, window=w)
+    return c, with_bound(theorem1, problem.bound, A_a, problem.noise, c.metric)
+
+
 def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[int, ...]],
                        selectors: dict[str, np.ndarray], objective: str, T: float, delta: float,
                        epsilon: float | str, window: float | str,
@@ -278,8 +287,8 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     -------
     (contraction, tubes, seconds)
         The joint contraction (the block-diagonal metric of the agents' metrics, its rate
-        ``μ_P(A)`` recomputed from it, the largest agent rate), the agents' tubes, and the
-        time of the agents' LMIs.
+        recomputed from it by :func:`~erosion_cli.contraction.lmi_bound`, the largest agent rate), the agents'
+        tubes, and the time of the agents' LMIs.
 
     Raises
     ------
@@ -299,14 +308,9 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         key = (A_a.shape, A_a.tobytes(), (g_a @ g_a.T).tobytes(),
                tuple(sorted((C.T @ C).tobytes() for C in parts)))
         if key not in designed:
-            n_a = len(states)
-            problem = ErosionObjective(noise=g_a, n=n_a, T=T, delta=level, epsilon=epsilon, window=window,
-                                       selectors=parts or [np.eye(n_a)], bound=bound, A=A_a)
-            c = lmi_contraction(A_a, objective, problem)
-            eps, w = resolve_bound(epsilon, window, c.rate, n_a, T, level)
-            theorem1 = TubeRadius(c=c.rate, sigma=sigma_in_metric(g_a, c.metric), n=n_a, T=T, delta=level,
-                                  epsilon=eps, window=w)
-            designed[key] = (c, with_bound(theorem1, bound, A_a, g_a, c.metric))
+            problem = ErosionObjective(noise=g_a, n=len(states), T=T, delta=level, epsilon=epsilon, window=window,
+                                       selectors=parts or [np.eye(len(states))], bound=bound, A=A_a)
+            designed[key] = _design_agent(A_a, objective, problem)
         contractions.append(designed[key][0])
         radii.append(designed[key][1])
     states = tuple(blocks)
@@ -326,5 +330,7 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         "max_erosion": max((float(np.max(tubes.depth(name, T))) for name in selectors), default=0.0),
         "split": "agents",
     }
-    joint = Contraction(rate=metric_measure(A, P), method="lmi", metric=P, certified=True, details=details)
+    bound = lmi_bound(A, P)
+    details.update(bound.details())
+    joint = Contraction(rate=bound.rate, method="lmi", metric=P, certified=True, details=details)
     return joint, tubes, time.perf_counter() - start
