@@ -170,7 +170,10 @@ synthesize_uncontrollable.yaml:
   fragment: 'feedback.input_share: no gain meets the input share 0.5 at any rate tried'
 mis_signed_feedback.yaml:
   exit: 2
-  lines: 2
+  # start, goal and workspace: under tube.bound auto the exact Gaussian tube is the smaller at T for this
+  # unstable loop, and its radius at t = 0 (the increment term times e^{c h}, docs/theory.md §13.1) already
+  # exceeds the start's distance 1 to the workspace, which Theorem 1's radius at t = 0 did not.
+  lines: 3
   fragment:
     - "mis_signed_feedback.yaml:9:12: workspace: the erosion at T"
     - "with the law w = u + K (x - x_ref) stabilising gains are negative"
