@@ -182,7 +182,10 @@ def synthesized(s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obs
     A, B = open_loop(s)
     _, objective = erosion_objective(s, loop.n, loop.noise, obstacles, workspace)
     given = synthesis_problem(s, A, B, objective, share=0.5)
-    share = float(input_shares(given, loop.parameters["K"], design.contraction.metric, design.contraction.rate).max())
+    # The synthesis measures input shares on Theorem 1's tube (input_shares), so the given gain's share is taken
+    # the same way, in the metric Theorem 1 designs for it (the erosion row), not in a metric scored by another bound.
+    reference = bound_tube("theorem1", s, loop, design, obstacles, workspace).contraction
+    share = float(input_shares(given, loop.parameters["K"], reference.metric, reference.rate).max())
     if not 0 < share < 1:
         raise ValueError(f"the scenario's gain uses a share {share:.3g} of the applied range; expected one in (0, 1)")
     problem = synthesis_problem(s, A, B, objective, share=share)

@@ -166,8 +166,11 @@ def test_check_json_has_the_figures_and_the_problems():
     paper = runner.invoke(app, ["check", str(ROOT / "scenarios" / "double_integrator_3d.yaml"), "--json", "-q"])
     d = json.loads(paper.stdout)
     assert paper.stderr == ""
-    assert d["erosion"]["max"] == pytest.approx(0.4647, abs=1e-4)  # README's reference figure
-    assert d["contraction"]["rate"] == pytest.approx(-1.5661, abs=1e-4) and d["contraction"]["certified"]
+    # README's reference figures: under tube.bound auto the exact Gaussian tube, in the metric it scores best
+    # (docs/theory.md §13.3-13.4); Theorem 1's own figures are 0.4647 at c = -1.5661 (tube.bound: theorem1).
+    assert d["tube"]["bound"] == "gaussian" and d["tube"]["bound_requested"] == "auto"
+    assert d["erosion"]["max"] == pytest.approx(0.3489, abs=1e-4)
+    assert d["contraction"]["rate"] == pytest.approx(-1.1935, abs=1e-4) and d["contraction"]["certified"]
     plain = runner.invoke(app, ["check", str(ROOT / "scenarios" / "double_integrator_3d.yaml")])
     assert [p["message"] for p in d["problems"]] == [line[16:] for line in plain.stdout.splitlines()
                                                       if line.startswith(("blocked", "warning"))]

@@ -1,4 +1,4 @@
-# a declared rate so large that e^{cT} overflows
+# a declared rate so large that e^{cT} overflows (Theorem 1 asked for: the exact Gaussian tube of this linear loop does not use the rate)
 name: double_integrator_3d
 description: Paper Sec. IV-A, 3-D double integrator, delta = 1e-4
 model:
@@ -128,3 +128,4 @@ tube:
   rate:
     method: declared
     value: 500.0
+  bound: theorem1
