@@ -115,9 +115,14 @@ def test_feasible_scenario_solves_and_is_clear_between_nodes(solved, name):
 
 @pytest.mark.parametrize("name", [p.stem for p in FEASIBLE])
 def test_feasible_scenario_passes_a_small_monte_carlo(solved, name):
-    _, path = solved[name]
+    result, path = solved[name]
     v = run_validation(path, ValidationOptions(paths=600, seed=3, workers=1))
-    assert v.collisions.count == 0 and v.tube_exits.count == 0
+    # A sound tube makes each count Binomial(600, p) with p <= δ: more than δ·n + 5 standard errors would contradict
+    # it. (Zero is not the property: a tight tube at a large δ, such as the exact Gaussian tube at δ = 0.1, leaves
+    # room for a few exits; single_integrator_no_workspace has 3 of 600, and 17 of 20 000 with the same seed.)
+    delta = result.delta
+    allowed = delta * v.paths + 5 * np.sqrt(delta * (1 - delta) * v.paths)
+    assert v.collisions.count <= allowed and v.tube_exits.count <= allowed, (v.collisions.count, v.tube_exits.count)
 
 
 def test_every_linear_scenario_uses_the_smaller_bound(solved):
