@@ -45,9 +45,14 @@ import contextlib
 import math
 import multiprocessing
 import os
+import pickle
+import queue
 import signal
 import sys
+import tempfile
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Iterator
 
@@ -59,6 +64,7 @@ from .cost import CostModel
 from .geometry import Obstacle, Workspace, every_set
 from .integrate import replay_closed_loop
 from .models import CasadiOps, ClosedLoop, NumpyOps, make_closed_loop
+from .workers import IN_PROCESS, WorkerStartError, check_guard, start_mode, worker_failure
 
 if TYPE_CHECKING:  # worker processes only simulate: they need neither the OCP nor scipy
     from .agents import AgentTubes
@@ -1057,17 +1063,84 @@ def plan_chunks(paths: int, seed: int, chunk_size: int, samples: int) -> ChunkPl
     return ChunkPlan(sizes, children[:-1], columns)
 
 
+#: Seconds allowed for every worker process to start (interpreter, imports, the simulation loaded) before
+#: the run is stopped: far above the 1-3 s it takes, even on a loaded machine.
+STARTUP_TIMEOUT_S = 60.0
+
 _WORKER: dict = {}
 
 
-def _init_worker(sim: Simulation) -> None:
+def _init_worker(sim_file: str, ready: "multiprocessing.queues.Queue") -> None:
     # Ctrl-C is handled by the parent, which cancels the pending chunks.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _WORKER["sim"] = sim
+    with open(sim_file, "rb") as f:  # written by this run's parent (_shared_file), read once
+        _WORKER["sim"] = pickle.load(f)
+    ready.put(os.getpid())  # the start-up handshake the parent waits for
 
 
 def _run_in_worker(paths: int, seed: np.random.SeedSequence, columns: np.ndarray) -> ChunkResult:
     return simulate_chunk(_WORKER["sim"], paths, seed, columns)
+
+
+@contextlib.contextmanager
+def _shared_file(sim: Simulation) -> Iterator[str]:
+    """The pickled simulation in a private temporary file (removed at the end), for the workers to load.
+
+    Handing it to a spawned worker as an argument would send it through the
+    pipe the worker reads only after re-importing the main module; the parent
+    blocks writing anything larger than the pipe's buffer, so a worker that
+    dies before reading it (an unguarded script) would leave the parent
+    waiting forever.
+    """
+    fd, name = tempfile.mkstemp(prefix="erosion-simulation-", suffix=".pickle")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(sim, f, protocol=pickle.HIGHEST_PROTOCOL)
+        yield name
+    finally:
+        os.unlink(name)
+
+
+def usable_workers(workers: int) -> int:
+    """``workers``, or 1 where spawned workers cannot re-import the main module (a notice says so).
+
+    Raises
+    ------
+    InputError
+        When the calling script's top-level code is not under the ``__main__``
+        guard, so that every worker would re-run it (:func:`erosion_cli.workers.check_guard`).
+    """
+    if workers <= 1 or start_mode() == IN_PROCESS:
+        return 1
+    check_guard(workers)
+    return workers
+
+
+def _await_start(ready: "multiprocessing.queues.Queue", workers: int, futures: dict) -> None:
+    """Wait until ``workers`` processes have loaded the simulation; stop at a failed chunk or the time limit.
+
+    Raises
+    ------
+    BrokenProcessPool
+        When a worker died (the pool fails every chunk).
+    WorkerStartError
+        When they have not all started within :data:`STARTUP_TIMEOUT_S` seconds.
+    """
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    started = 0
+    while started < workers:
+        try:
+            ready.get(timeout=0.1)
+            started += 1
+            continue
+        except queue.Empty:
+            pass
+        for future in futures:
+            if future.done() and not future.cancelled() and future.exception() is not None:
+                future.result()
+        if time.monotonic() > deadline:
+            raise worker_failure(f"did not start within {STARTUP_TIMEOUT_S:g} s ({started} of {workers} "
+                                 "ready)", starting=True)
 
 
 @contextlib.contextmanager
@@ -1121,8 +1194,13 @@ def run_chunks(
     """Simulate all chunks, in this process (``workers == 1``) or in worker processes.
 
     Workers are started with the ``spawn`` method (no fork of a process that
-    may hold threads) and receive the simulation once. Results are merged in
-    chunk order, so the counts and sums do not depend on ``workers``.
+    may hold threads) and load the simulation once. Where they cannot start
+    (:func:`usable_workers`) the chunks run in this process. Each worker
+    reports when it has started; one that dies, or does not start within
+    :data:`STARTUP_TIMEOUT_S`, stops the run with a
+    :class:`~erosion_cli.workers.WorkerStartError` that says why. Results are
+    merged in chunk order, each chunk from its own seed, so the counts and sums
+    do not depend on ``workers``.
 
     Parameters
     ----------
@@ -1132,10 +1210,17 @@ def run_chunks(
         Processes, ≥ 1.
     progress : callable, optional
         Called with the number of paths of every finished chunk.
+
+    Raises
+    ------
+    InputError
+        From a script whose top-level code would be re-run by every worker (no ``__main__`` guard).
+    WorkerStartError
+        When worker processes die or do not start.
     """
     tasks = list(zip(chunks.sizes, chunks.seeds, chunks.columns))
     results: list[ChunkResult | None] = [None] * len(tasks)
-    workers = max(1, min(workers, len(tasks)))
+    workers = usable_workers(max(1, min(workers, len(tasks))))
     if workers == 1:
         for c, task in enumerate(tasks):
             results[c] = simulate_chunk(sim, *task)
@@ -1143,19 +1228,31 @@ def run_chunks(
                 progress(task[0])
         return merge(results)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(sim,)) as pool:
+    ready = context.Queue()
+    ours = set(multiprocessing.active_children())
+    with _shared_file(sim) as sim_file, ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                                                            initargs=(sim_file, ready)) as pool:
         futures = {}
+        started = False
         try:
             with single_threaded_children(), sigint_deferred():
                 for c, task in enumerate(tasks):
                     futures[pool.submit(_run_in_worker, *task)] = c
+            _await_start(ready, workers, futures)
+            started = True
             for future in as_completed(futures):
                 c = futures[future]
                 results[c] = future.result()
                 if progress:
                     progress(tasks[c][0])
-        except BaseException:
+        except BrokenProcessPool as exc:
+            raise worker_failure(f"died {'while simulating' if started else 'while starting'} ({exc})",
+                                 starting=not started) from None
+        except BaseException as exc:
             for future in futures:
                 future.cancel()
+            if isinstance(exc, WorkerStartError):  # alive but stuck: the pool's shutdown would wait for them
+                for process in set(multiprocessing.active_children()) - ours:
+                    process.terminate()
             raise
     return merge(results)
