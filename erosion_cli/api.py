@@ -136,7 +136,11 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     seed : int
         Seed of the random streams: the same seed gives the same counts.
     workers : int, optional
-        Processes (default: all cores).
+        Processes (default: all cores); 1 simulates in this process. They are
+        spawned and each first re-runs the main script: call this under
+        ``if __name__ == "__main__":`` in a script (an unguarded call is refused
+        at once, naming its line). A script read from stdin is simulated in this
+        process, with a notice. The results do not depend on ``workers``.
     substeps : int
         Fine simulation steps per control interval.
     force : bool
@@ -155,7 +159,10 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     Raises
     ------
     InputError
-        For a plan that is not ``'solved'`` (without ``force``) or a bad option.
+        For a plan that is not ``'solved'`` (without ``force``), a bad option, or a call outside the
+        ``__main__`` guard of a script that worker processes would re-run.
+    WorkerStartError
+        When worker processes die or do not start (the message says why).
     """
     from .validation import ValidationOptions, run_validation
 

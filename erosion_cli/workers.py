@@ -143,7 +143,7 @@ def worker_failure(cause: str, starting: bool) -> WorkerStartError:
     """The error of workers that died or did not start (``starting``), naming ``cause`` and the script they re-run."""
     path = reimported_main() if starting else None
     where = (f"Each worker first re-runs {path}: code at its top level that is not under {GUARD} runs again in "
-             f"every worker (and may fail or wait there; its error is printed above). Put that code under "
+             f"every worker (and may fail or wait there; an error it raised is printed above). Put that code under "
              f"{GUARD}, or pass workers=1 (--workers 1) to simulate in this process."
              if path is not None else "Pass workers=1 (--workers 1) to simulate in this process.")
     return WorkerStartError(f"Monte-Carlo worker processes {cause}. {where}")
