@@ -196,10 +196,11 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
     Raises
     ------
     OutputExists
-        If a figure file exists and ``overwrite`` is False (checked before drawing).
+        If a figure file exists and ``overwrite`` is False: checked before drawing, and again
+        with the writes under the folder's write lock (another process may have written them meanwhile).
     """
-    from .errors import OutputExists
-    from .plots import check_dpi, draw_figure, figure_choice, parse_style, save_figure
+    from .plots import (check_dpi, draw_figure, figure_choice, figure_folder_lock, parse_style, refuse_existing,
+                        save_figure)
 
     chosen, dpi = parse_style(style), check_dpi(dpi)
     scene, names, _ = figure_choice(result)
@@ -207,11 +208,11 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(str(out), "exists and is not a folder")
-        existing = [str(out / f"{n}.png") for n in names if (out / f"{n}.png").exists()]
-        if existing and not overwrite:
-            raise OutputExists(f"{', '.join(existing)}: exist(s); pass overwrite=True to replace")
+        refuse_existing([out / f"{n}.png" for n in names], overwrite)
     figures = {name: draw_figure(scene, name, style=chosen) for name in names}
     if out_dir is not None:
-        for name, fig in figures.items():
-            save_figure(fig, Path(out_dir) / f"{name}.png", True, dpi, chosen, close=False)
+        with figure_folder_lock(out):
+            refuse_existing([out / f"{n}.png" for n in names], overwrite)  # another writer may have been faster
+            for name, fig in figures.items():
+                save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
     return figures

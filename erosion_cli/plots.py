@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from .errors import InputError, OutputExists  # noqa: E402
+from .file_lock import exclusive  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
 from .outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
 from .results import Result, atomic_path, load_result  # noqa: E402
@@ -1140,20 +1142,38 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
     scene, names, skipped = figure_choice(result)
     suffixes = (".png", ".pdf") if pdf else (".png",)
     targets = [outdir / f"{name}{s}" for name in names for s in suffixes]
+    refuse_existing(targets, overwrite)  # before drawing: fail fast
+    written: list[Path] = []
+    with figure_folder_lock(outdir):
+        refuse_existing(targets, overwrite)  # again, with the writes: another run may have written them meanwhile
+        for name in names:  # one at a time: a swarm's figures are large
+            fig = draw_figure(scene, name, times, chosen)
+            try:
+                for s in suffixes:
+                    save_figure(fig, outdir / f"{name}{s}", True, dpi, chosen, close=False)
+                    written.append(outdir / f"{name}{s}")
+            finally:
+                plt.close(fig)
+    return PlotReport(written, skipped)
+
+
+def refuse_existing(targets: list[Path], overwrite: bool) -> None:
+    """Raise :class:`OutputExists` naming the figure files of ``targets`` that exist, unless ``overwrite``."""
     existing = [str(p) for p in targets if p.exists()]
     if existing and not overwrite:
         raise OutputExists(f"{', '.join(existing)}: {'exists' if len(existing) == 1 else 'exist'}; "
                            f"pass --overwrite to replace")
-    written: list[Path] = []
-    for name in names:  # one at a time: a swarm's figures are large
-        fig = draw_figure(scene, name, times, chosen)
-        try:
-            for s in suffixes:
-                save_figure(fig, outdir / f"{name}{s}", True, dpi, chosen, close=False)
-                written.append(outdir / f"{name}{s}")
-        finally:
-            plt.close(fig)
-    return PlotReport(written, skipped)
+
+
+def figure_folder_lock(outdir: Path):
+    """The write lock of a figure folder (created if missing), held while a set of figures is checked and written.
+
+    Of two runs writing to one folder without ``overwrite``, one writes all
+    its figures and the other, waiting for the lock (a notice on stderr names
+    the holder), then finds them and refuses: the two sets are never mixed.
+    """
+    outdir.mkdir(parents=True, exist_ok=True)
+    return exclusive(outdir, lambda line: print(f"note: {line}", file=sys.stderr, flush=True))
 
 
 def deviation_figure(exploration: TubeReport, name: str) -> Figure:

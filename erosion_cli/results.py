@@ -24,7 +24,7 @@ from typing import Callable, Iterator
 import h5py
 import numpy as np
 
-from . import __version__, file_format, stats
+from . import __version__, file_format, file_lock, stats
 from .contraction import Contraction
 from .cost import CostModel
 from .errors import InputError, OutputExists
@@ -59,6 +59,11 @@ def _plain_write_mode(path: Path) -> int:
 def atomic_path(path: Path, overwrite: bool, copy_existing: bool = False) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it over ``path`` on success.
 
+    The write lock of ``path`` (:func:`erosion_cli.file_lock.exclusive`) is
+    held from the check of ``overwrite`` to the rename, so of two writers
+    without ``overwrite`` exactly one writes; a copy of the destination is
+    taken under it too, so an update never loses another one.
+
     The file gets the permissions a plain write would give it (an existing
     file's, or ``0666`` minus the umask), not the ``0600`` of a temporary file.
 
@@ -77,22 +82,23 @@ def atomic_path(path: Path, overwrite: bool, copy_existing: bool = False) -> Ite
         If ``path`` exists and neither ``overwrite`` nor ``copy_existing`` is set.
     """
     path = Path(path)
-    if path.exists() and not (overwrite or copy_existing):
-        raise OutputExists(f"{path}: exists; pass --overwrite to replace it")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        os.chmod(tmp, _plain_write_mode(path))
-        if copy_existing:
-            shutil.copyfile(path, tmp)
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        # On any exception (including KeyboardInterrupt) the destination is untouched.
-        if tmp.exists():
-            tmp.unlink()
+    with file_lock.exclusive(path):  # from the check to the rename: a second writer sees the first one's file
+        if path.exists() and not (overwrite or copy_existing):
+            raise OutputExists(f"{path}: exists; pass --overwrite to replace it")
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+        try:
+            os.chmod(tmp, _plain_write_mode(path))
+            if copy_existing:
+                shutil.copyfile(path, tmp)
+            yield tmp
+            os.replace(tmp, path)
+        finally:
+            # On any exception (including KeyboardInterrupt) the destination is untouched.
+            if tmp.exists():
+                tmp.unlink()
 
 
 def _set_attrs(group: h5py.Group, attrs: dict) -> None:

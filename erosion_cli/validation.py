@@ -10,6 +10,7 @@ the file (atomically).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import os
 import sys
@@ -21,7 +22,7 @@ from typing import Callable, Iterator
 import h5py
 import numpy as np
 
-from . import cluster
+from . import cluster, file_lock
 from . import montecarlo as mc
 from . import stats
 from .contraction import metric_measure
@@ -204,7 +205,7 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
     samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
     chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
     if scheduler is None:
-        workers = min(options.workers or os.cpu_count() or 1, len(chunks.sizes))
+        workers = mc.usable_workers(min(options.workers or os.cpu_count() or 1, len(chunks.sizes)))
         start = time.perf_counter()
         with progress_bar(paths, progress) as advance:
             total = mc.run_chunks(sim, chunks, workers, advance)
@@ -264,45 +265,103 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
 
 # ------------------------------------------------------------------------ write
 def write_validation(path: str | Path, outcome: Validation) -> None:
-    """Append ``/validation`` to a result file atomically (an interrupted write leaves it as it was)."""
+    """Append ``/validation`` to a result file atomically (an interrupted write leaves it as it was).
+
+    Any ``/validation`` the file holds is replaced; :func:`validate_file`
+    checks first, under the file's write lock.
+    """
     update_file(Path(path), lambda f: write_validation_group(f, outcome))
 
 
-def existing_validation(path: str | Path) -> str | None:
-    """A description of the ``/validation`` group a result file holds (paths, seed), or None.
+@dataclass(frozen=True)
+class FileState:
+    """What a result file holds that a validation depends on.
 
-    None also for a file that is missing or not HDF5: reading it as a result
-    file reports that.
+    Attributes
+    ----------
+    validation : str or None
+        A description of its ``/validation`` group (paths, seed), or None.
+    plan : str or None
+        SHA-256 of the plan (``/nominal`` t, x, u, x_ref, ``/tube/radius`` and the scenario's
+        hash); None for a file that is missing or not HDF5 (reading it as a result file reports that).
     """
+
+    validation: str | None
+    plan: str | None
+
+
+def file_state(path: str | Path) -> FileState:
+    """The :class:`FileState` of a result file now."""
     try:
         with h5py.File(path, "r") as f:
-            if "validation" not in f:
-                return None
-            a = f["validation"].attrs
-            return f"{a.get('paths', '?')} paths, seed {a.get('seed', '?')}"
+            held = None
+            if "validation" in f:
+                a = f["validation"].attrs
+                held = f"{a.get('paths', '?')} paths, seed {a.get('seed', '?')}"
+            digest = hashlib.sha256(str(f.attrs.get("scenario_sha256", "")).encode())
+            for key in ("nominal/t", "nominal/x", "nominal/u", "nominal/x_ref", "tube/radius"):
+                if key in f:
+                    digest.update(np.ascontiguousarray(f[key][()]).tobytes())
+            return FileState(held, digest.hexdigest())
     except OSError:
-        return None
+        return FileState(None, None)
+
+
+def _write_checked(path: str | Path, outcome: Validation, read: FileState, overwrite: bool,
+                   notify: Callable[[str], None] | None) -> None:
+    """Write ``outcome`` under the file's write lock, if the file still holds the plan simulated.
+
+    ``read`` is the file's state when the run started. Checked and written
+    under one lock, so that of two runs without ``overwrite`` one writes and
+    the other refuses.
+
+    Raises
+    ------
+    OutputExists
+        When another process replaced the plan, or (without ``overwrite``) wrote a
+        validation, while this run simulated; the file is left as that process wrote it.
+    """
+    with file_lock.exclusive(path, notify):
+        now = file_state(path)
+        if now.plan != read.plan:
+            raise OutputExists(f"{path}: another process replaced the plan while this run simulated it; nothing "
+                               "was written (validate the new file again)")
+        if now.validation is not None and not overwrite:
+            raise OutputExists(f"{path}: another process wrote a validation (/validation, {now.validation}) while "
+                               "this run simulated; it is kept and nothing was written; pass --overwrite to "
+                               "replace it")
+        write_validation(path, outcome)
 
 
 def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
                   progress: bool = False, command_line: str = "python api") -> Validation:
     """Run the validation and write ``/validation`` into the result file.
 
-    ``command_line`` is stored with it (``/validation.command_line``).
+    ``command_line`` is stored with it (``/validation.command_line``). The
+    check for an existing ``/validation`` is made twice: before simulating
+    (to fail fast) and again with the write, under the file's write lock
+    (:func:`erosion_cli.file_lock.exclusive`; a notice on stderr with
+    ``progress`` when another process holds it), so that a validation another
+    process wrote meanwhile is never replaced without ``overwrite``.
 
     Raises
     ------
     OutputExists
         When the file already holds a ``/validation`` group and ``options.overwrite``
-        is not set; checked before simulating, and the file is left unchanged.
+        is not set, or another process changed the file's plan while this run
+        simulated; the file is left unchanged.
     """
-    held = existing_validation(path)
-    if held is not None and not options.overwrite:
-        raise OutputExists(f"{path}: already holds a validation (/validation, {held}); "
+    read = file_state(path)
+    if read.validation is not None and not options.overwrite:
+        raise OutputExists(f"{path}: already holds a validation (/validation, {read.validation}); "
                            "pass --overwrite to replace it")
     outcome = replace(run_validation(path, options, progress), command_line=command_line)
-    write_validation(path, outcome)
+    _write_checked(path, outcome, read, options.overwrite, _notice if progress else None)
     return outcome
+
+
+def _notice(line: str) -> None:
+    print(f"note: {line}", file=sys.stderr, flush=True)
 
 
 def exit_code(outcome: Validation) -> int:
