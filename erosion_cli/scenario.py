@@ -9,6 +9,7 @@ field path, what was found and what was expected.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
@@ -20,13 +21,14 @@ from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    TypeAdapter,
     ValidationError,
     field_validator,
 )
 from scipy.optimize import linprog
 
 from .errors import InputError, combine
-from .expressions import ParseError, name_problem, parse
+from .expressions import Binary, Call, Name, ParseError, Unary, name_problem, parse
 from .schema_errors import format_loc, schema_problems, yaml_position
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -546,12 +548,71 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise combine(schema_problems(exc.errors(), data, root, source, _field_names())) from None
+        problems = schema_problems(exc.errors(), data, root, source, _field_names())
+        partial, parsed = _parsed_sections(data, exc.errors())
+        partial._source, partial._text, partial._root = source, text, root
+        problems += [error_at(partial, loc, message) for loc, message in dimension_problems(partial, parsed)]
+        raise combine(problems) from None
     scenario._source, scenario._text, scenario._root = source, text, root
     problems = dimension_problems(scenario)
     if problems:
         raise combine([error_at(scenario, loc, message) for loc, message in problems])
     return scenario
+
+
+def _parsed_sections(data: dict, errors: list[dict]) -> tuple[Scenario, set[str]]:
+    """The top-level sections of a document that failed validation which are valid on their own.
+
+    So that one run reports every problem: the semantic checks of the sections that
+    parsed run next to the schema errors of the others (:func:`dimension_problems`).
+
+    Returns
+    -------
+    Scenario
+        Built without validation from the valid sections (and the defaults of absent ones);
+        only the fields named in the set may be read.
+    set of str
+        The names of those fields.
+    """
+    if any(not e["loc"] for e in errors):  # a problem of the whole document: nothing is known to be valid
+        return Scenario.model_construct(), set()
+    failed = {e["loc"][0] for e in errors}
+    values = {}
+    for name, info in Scenario.model_fields.items():
+        if name in failed or name not in data:
+            continue
+        try:
+            values[name] = TypeAdapter(info.annotation).validate_python(data[name])
+        except ValidationError:  # a check of the whole scenario failed on it
+            failed.add(name)
+    if "model" in failed and (model := _model_dimensions_only(data, errors)) is not None:
+        values["model"] = model
+    parsed = {name for name, info in Scenario.model_fields.items()
+              if name in values or (name not in failed and not info.is_required())}
+    return Scenario.model_construct(**values), parsed
+
+
+#: The model fields that set the states and inputs.
+_DIMENSION_FIELDS = ("axes", "A", "B", "states", "inputs")
+
+
+def _model_dimensions_only(data: dict, errors: list[dict]) -> ModelSpec | None:
+    """The model section without its unknown keys, when they are its only problem and none is a dimension's typo.
+
+    Its states and inputs are then known, so the other sections can be checked against them.
+    """
+    found = [e for e in errors if e["loc"][0] == "model"]
+    section = data.get("model")
+    if not isinstance(section, dict) or not found or any(e["type"] != "extra_forbidden" for e in found):
+        return None
+    unknown = {e["loc"][-1] for e in found}
+    if any(difflib.get_close_matches(str(key), _DIMENSION_FIELDS, cutoff=0.6) for key in unknown):
+        return None
+    try:
+        return TypeAdapter(Scenario.model_fields["model"].annotation).validate_python(
+            {k: v for k, v in section.items() if k not in unknown})
+    except ValidationError:
+        return None
 
 
 def error_at(s: Scenario, loc: tuple, message: str) -> InputError:
@@ -689,15 +750,84 @@ def _noise_problems(s: Scenario, n: int) -> Problems:
     return []
 
 
-def _endpoint_problems(s: Scenario, states: list[str]) -> Problems:
-    """Lengths of ``start``, ``goal.state`` and ``goal.terminal``."""
+def _length_problems(loc: tuple, values: list, states: list[str]) -> Problems:
+    """One value per state."""
+    if len(values) != len(states):
+        return [(loc, f"expected {len(states)} values ({', '.join(states)}), found {len(values)}")]
+    return []
+
+
+def _goal_problems(s: Scenario, states: list[str]) -> Problems:
+    """Lengths of ``goal.state`` and ``goal.terminal``."""
+    out = _length_problems(("goal", "state"), s.goal.state, states)
+    if isinstance(s.goal.terminal, list) and len(s.goal.terminal) != len(states):
+        out.append((("goal", "terminal"), f"expected {len(states)} modes, found {len(s.goal.terminal)}"))
+    return out
+
+
+#: The functions whose argument is an angle: a state read through them is one.
+_ANGLE_FUNCTIONS = frozenset({"sin", "cos", "tan"})
+
+
+def angle_states(m: ModelSpec) -> set[str]:
+    """States that are angles in radians: the unicycle's heading, a state an expression model reads through sin/cos/tan."""
+    if isinstance(m, UnicycleModel):
+        return {"theta"}
+    if not isinstance(m, ExpressionModel):
+        return set()
+    found: set[str] = set()
+
+    def visit(node: object, inside: bool) -> None:
+        if isinstance(node, Name) and inside and node.name in m.states:
+            found.add(node.name)
+        elif isinstance(node, Unary):
+            visit(node.operand, inside)
+        elif isinstance(node, Binary):
+            visit(node.left, inside)
+            visit(node.right, inside)
+        elif isinstance(node, Call):
+            for a in node.arguments:
+                visit(a, inside or node.function in _ANGLE_FUNCTIONS)
+
+    for text in m.dynamics.values():
+        try:
+            visit(parse(text).tree, False)
+        except ParseError:  # reported at its field by the expression checks
+            continue
+    return found
+
+
+def _state_value_problems(s: Scenario, states: list[str]) -> Problems:
+    """Values of start, goal and the rate's state region: angles in radians, start and goal inside the region.
+
+    An angle beyond ±2π is almost always in degrees. The tube has to stay inside
+    ``tube.rate.region.state``, where the rate holds (the optimiser keeps it
+    there), so a start, or a goal imposed by equality, outside that box has no plan;
+    how far inside they must be, given the tube, is checked when the tube is
+    designed (:func:`erosion_cli.diagnose.region_problems`).
+    """
     n, out = len(states), []
-    if len(s.start) != n:
-        out.append((("start",), f"expected {n} values ({', '.join(states)}), found {len(s.start)}"))
-    if len(s.goal.state) != n:
-        out.append((("goal", "state"), f"expected {n} values ({', '.join(states)}), found {len(s.goal.state)}"))
-    if isinstance(s.goal.terminal, list) and len(s.goal.terminal) != n:
-        out.append((("goal", "terminal"), f"expected {n} modes, found {len(s.goal.terminal)}"))
+    angles = angle_states(s.model)
+    modes = s.goal.terminal if isinstance(s.goal.terminal, list) else [s.goal.terminal] * n
+    region = getattr(s.tube.rate, "region", None)
+    box = region.state if region is not None and len(region.state.lower) == n == len(region.state.upper) else None
+    points = [(("start",), s.start, "start", [True] * n), (("goal", "state"), s.goal.state, "goal",
+                                                            [mode == "equality" for mode in modes])]
+    if box is not None:
+        points += [(("tube", "rate", "region", "state", side), getattr(box, side), f"the region's {side} corner",
+                    [False] * n) for side in ("lower", "upper")]
+    for loc, values, what, imposed in points:
+        if len(values) != n or len(imposed) != n:
+            continue  # reported as a length problem
+        for i, (name, v) in enumerate(zip(states, values)):
+            if name in angles and abs(v) > 2 * np.pi:
+                out.append((loc + (i,), f"{name} = {v:g} is beyond ±2π = ±6.283: angles are in radians "
+                                        f"(degrees? {v:g}° is {np.radians(v):.6g} rad)"))
+            elif box is not None and imposed[i] and not box.lower[i] <= v <= box.upper[i]:
+                out.append((loc + (i,), f"{what}'s {name} = {v:g} lies outside tube.rate.region.state, "
+                                        f"[{box.lower[i]:g}, {box.upper[i]:g}] for {name}: the contraction rate "
+                                        f"holds only there and the tube must stay inside it (widen "
+                                        f"tube.rate.region.state or move the {what})"))
     return out
 
 
@@ -899,27 +1029,53 @@ def _split_problems(s: Scenario) -> Problems:
     return out
 
 
-def dimension_problems(s: Scenario) -> Problems:
-    """Cross-field checks that need the model's dimensions, one checker per section.
+def dimension_problems(s: Scenario, parsed: set[str] | None = None) -> Problems:
+    """Cross-field checks that need the model's dimensions, one checker per section, and semantic checks.
 
     Whether an expression model is linear (for ``rate: {method: lmi}``) is
     checked when the closed loop is built (:mod:`erosion_cli.problem`).
+
+    Parameters
+    ----------
+    s : Scenario
+    parsed : set of str, optional
+        The top-level fields that are valid (default: all). A checker runs only when
+        every section it reads is among them, so that a document with schema errors
+        still gets the checks of its other sections.
 
     Returns
     -------
     list of (location, message)
         Empty when the scenario is consistent.
     """
+    ok = set(Scenario.model_fields) if parsed is None else parsed
+    if "model" not in ok:
+        return []
     m = s.model
     if isinstance(m, LinearModel) and (out := _linear_model_problems(m)):
         return out
     states, inputs = model_dimensions(m)
     n, p = len(states), len(inputs)
     out = [(("model", "states"), "state names must be unique")] if len(set(states)) != n else []
-    return (out + _feedback_problems(s, states, inputs) + _noise_problems(s, n) + _endpoint_problems(s, states)
-            + _input_problems(s, inputs) + _synthesis_problems(s, states, inputs) + _cost_problems(s, n, p)
-            + _separation_problems(s, states) + _obstacle_problems(s, states) + _workspace_problems(s, states) + _waypoint_problems(s, states)
-            + _tube_problems(s, n, p))
+    checks = (
+        ({"feedback"}, lambda: _feedback_problems(s, states, inputs)),
+        ({"noise"}, lambda: _noise_problems(s, n)),
+        ({"start"}, lambda: _length_problems(("start",), s.start, states)),
+        ({"goal"}, lambda: _goal_problems(s, states)),
+        ({"start", "goal", "tube"}, lambda: _state_value_problems(s, states)),
+        ({"inputs"}, lambda: _input_problems(s, inputs)),
+        ({"feedback", "inputs", "tube"}, lambda: _synthesis_problems(s, states, inputs)),
+        ({"cost"}, lambda: _cost_problems(s, n, p)),
+        ({"separation"}, lambda: _separation_problems(s, states)),
+        ({"obstacles"}, lambda: _obstacle_problems(s, states)),
+        ({"workspace"}, lambda: _workspace_problems(s, states)),
+        ({"waypoints", "solver"}, lambda: _waypoint_problems(s, states)),
+        ({"tube", "horizon", "separation", "feedback"}, lambda: _tube_problems(s, n, p)),
+    )
+    for needs, check in checks:
+        if needs <= ok:
+            out += check()
+    return out
 
 
 def _expression_problems(m: ModelSpec, fb: FeedbackSpec) -> list[tuple[tuple, str]]:
