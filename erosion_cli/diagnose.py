@@ -1,7 +1,7 @@
 """Why a solve failed: its causes, and the constraint families the last iterate violates.
 
 Three kinds of cause are named here: a rate region or applied-input limits
-narrower than the tube (found before any solve), bounds too tight for the
+narrower than the tube (found before any solve, the region's at the scenario field), bounds too tight for the
 horizon and an unreachable terminal equality (found by solving relaxations of
 the problem), and the constraints a last iterate violates. The gaps between
 obstacles that are narrower than the erosion are in :mod:`erosion_cli.gaps`,
@@ -63,32 +63,77 @@ def violations(problem: OcpProblem, loop: ClosedLoop, plan: Plan, erosion: Erosi
     return lines
 
 
-def region_problems(problem: OcpProblem, loop: ClosedLoop, erosion: Erosion) -> list[str]:
-    """Causes of infeasibility that need no solve: a rate region or applied-input limits narrower than the tube.
+def _widened(lower: float, upper: float, half: float) -> str:
+    """A box ``[lower, upper]`` widened about its centre to half-width ``half`` (rounded outward), as text."""
+    centre, step = 0.5 * (lower + upper), 10.0 ** (np.floor(np.log10(max(half, 1e-12))) - 2)
+    return f"[{np.floor((centre - half) / step) * step:.6g}, {np.ceil((centre + half) / step) * step:.6g}]"
+
+
+def region_problems(problem: OcpProblem, loop: ClosedLoop, erosion: Erosion) -> list[tuple[tuple, str]]:
+    """Causes of infeasibility in the rate's region that need no solve, each at its scenario field.
 
     The OCP keeps the tube, and the motion between the nodes, inside the region
-    where the rate holds and inside the applied-input limits; when the room a
-    box leaves is negative somewhere, no plan exists (see the constraints of
-    :mod:`erosion_cli.transcription`).
+    where the rate holds (see the constraints of :mod:`erosion_cli.transcription`):
+    ``x ± pad`` within the state box shrunk by ``speed·h/2`` at every node, and the
+    tracking error ``x_ref − x ± pad`` within the error box shrunk by the bow
+    ``acceleration·h²/8``. So no plan exists when a box is narrower than the tube
+    needs, or when the start, or a goal component imposed by equality, is nearer a
+    face of the state box than the tube's extent there.
+
+    Returns
+    -------
+    list of (location, message)
+        Locations in the scenario (``('tube', 'rate', 'region', 'state')``, ``('start', i)``, ...);
+        each message says what room the tube needs and how much is missing.
     """
-    lines: list[str] = []
+    out: list[tuple[tuple, str]] = []
     h, reg = problem.h, problem.region
+    if reg is None:
+        return out
     names = loop.state_names
-    if reg is not None:
-        pad = erosion.states.max(axis=1)
-        room = reg.state_upper - reg.state_lower - 2 * (pad + reg.speed * h / 2)
-        if np.any(room < 0):
-            short = ", ".join(f"{names[i]} in [{reg.state_lower[i]:.4g}, {reg.state_upper[i]:.4g}] against the tube's "
-                              f"{pad[i]:.4g} on each side" for i in np.flatnonzero(room < 0))
-            lines.append(f"the rate's state region is too small for the tube (and the motion between nodes): {short}")
-        if reg.error_lower is not None and loop.uses_reference:
-            bow = reg.acceleration * h * h / 8
-            room = reg.error_upper - reg.error_lower - 2 * (pad + bow)
-            if np.any(room < 0):
-                short = ", ".join(f"{names[i]} in [{reg.error_lower[i]:.4g}, {reg.error_upper[i]:.4g}] against the "
-                                  f"tube's {pad[i]:.4g} on each side" for i in np.flatnonzero(room < 0))
-                lines.append("the rate's region is too small for the tube: the tracking error x_ref - x must stay "
-                             f"within tube.rate.region.reference_error, {short} (widen the box or shrink the tube)")
+    pad = erosion.states.max(axis=1)
+    half = reg.speed * h / 2
+    need = pad + half
+    short = [f"{names[i]} in [{reg.state_lower[i]:.4g}, {reg.state_upper[i]:.4g}] is "
+             f"{reg.state_upper[i] - reg.state_lower[i]:.4g} wide and needs 2 x ({pad[i]:.4g} tube + {half[i]:.2g} "
+             f"motion between nodes) = {2 * need[i]:.4g}, "
+             f"{2 * need[i] - (reg.state_upper[i] - reg.state_lower[i]):.3g} more "
+             f"(e.g. {_widened(reg.state_lower[i], reg.state_upper[i], need[i])})"
+             for i in np.flatnonzero(reg.state_upper - reg.state_lower < 2 * need)]
+    if short:
+        out.append((("tube", "rate", "region", "state"), "the rate's state region is too small for the tube: "
+                    + "; ".join(short) + "; widen the box or shrink the tube"))
+    imposed = [(("start",), problem.start, erosion.states[:, 0], range(loop.n), "start", "t = 0"),
+               (("goal", "state"), problem.goal, erosion.states[:, -1], problem.fixed, "goal", "T")]
+    for loc, point, extent, components, what, when in imposed:
+        for i in components:
+            lo, hi = reg.state_lower[i] + half[i] + extent[i], reg.state_upper[i] - half[i] - extent[i]
+            if lo <= hi and not lo <= point[i] <= hi:
+                out.append((loc + (int(i),), (
+                    f"{what}'s {names[i]} = {point[i]:.4g} is too near a face of tube.rate.region.state "
+                    f"[{reg.state_lower[i]:.4g}, {reg.state_upper[i]:.4g}]: the tube there reaches "
+                    f"{extent[i]:.4g} (+ {half[i]:.2g} motion between nodes) from it, so {names[i]} must lie in "
+                    f"[{lo:.4g}, {hi:.4g}] at {when} (move the {what} or widen the region by "
+                    f"{max(lo - point[i], point[i] - hi):.3g})")))
+    if reg.error_lower is not None and loop.uses_reference:
+        bow = reg.acceleration * h * h / 8
+        need = pad + bow
+        short = [f"{names[i]} in [{reg.error_lower[i]:.4g}, {reg.error_upper[i]:.4g}] is "
+                 f"{reg.error_upper[i] - reg.error_lower[i]:.4g} wide and needs 2 x ({pad[i]:.4g} tube + "
+                 f"{bow[i]:.2g} bow between nodes) = {2 * need[i]:.4g}, "
+                 f"{2 * need[i] - (reg.error_upper[i] - reg.error_lower[i]):.3g} more "
+                 f"(e.g. {_widened(reg.error_lower[i], reg.error_upper[i], need[i])})"
+                 for i in np.flatnonzero(reg.error_upper - reg.error_lower < 2 * need)]
+        if short:
+            out.append((("tube", "rate", "region", "reference_error"), (
+                "the rate's region is too small for the tube: the tracking error x_ref - x must stay within "
+                "tube.rate.region.reference_error, but " + "; ".join(short) + "; widen the box or shrink the tube")))
+    return out
+
+
+def applied_problems(problem: OcpProblem, loop: ClosedLoop, erosion: Erosion) -> list[str]:
+    """Applied-input limits narrower than the tube's deviation of the input: no plan exists then."""
+    lines: list[str] = []
     for j, i in enumerate(problem.applied_bounded):
         half = 0.5 * (problem.applied_upper[i] - problem.applied_lower[i])
         dev = float(erosion.applied[j].max())

@@ -18,7 +18,7 @@ from .clearance import region_acceleration, region_bounds
 from .certify import certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
-from .diagnose import region_problems, relaxed_causes, violations
+from .diagnose import applied_problems, region_problems, relaxed_causes, violations
 from .errors import InputError, combine
 from .geometry import Obstacle, Workspace, every_set
 from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned, straight
@@ -32,6 +32,7 @@ from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_
 from .region import Region
 from .results import InputBounds, Result, load_result
 from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
+from .schema_errors import format_loc
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
 from .ocp_problem import Erosion, OcpProblem
 from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
@@ -182,35 +183,41 @@ def unstable_note(loop: ClosedLoop) -> str | None:
 
 
 def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
-                    tube: Tube) -> None:
-    """Refuse an unusable tube, an erosion the workspace cannot hold, and a start or goal inside an (inflated) set.
+                    tube: Tube) -> list[tuple[tuple, str, bool]]:
+    """Refuse an unusable tube; find an erosion the workspace cannot hold and a start or goal inside an (inflated) set.
+
+    Returns
+    -------
+    list of (location, message, from_depth)
+        The problems at their scenario fields; ``from_depth`` tells those the erosion depth
+        causes (a point inside a set itself is not one).
 
     Raises
     ------
     InputError
-        For a radius that overflows, a workspace narrower than twice the erosion, or naming the
-        point, every set it is inside and by how much, at the point's position in the file; with
-        an unstable linear closed loop, the messages say so (see :func:`unstable_note`).
+        For a radius that overflows (at ``feedback`` when the linear closed loop is unstable,
+        see :func:`unstable_note`).
     """
     T = float(s.horizon.T)
-    note = unstable_note(loop)
-    why = f"; {note}" if note else ""
     with np.errstate(over="ignore", invalid="ignore"):
         r_T = tube.agents.radius(T) if tube.split else np.asarray(tube.radius(T), float)
     if not np.all(np.isfinite(r_T)):
+        note = unstable_note(loop)
         sigma = ", ".join(f"{r.sigma:.4g}" for r in tube.agents.radii) if tube.split else f"{tube.radius.sigma:.4g}"
+        if note:
+            raise error_at(s, ("feedback",), f"{note}: the tube radius is not finite at T = {T:g} s")
         raise error_at(s, ("tube",), f"the tube radius is not finite at T = {T:g} s (contraction rate "
                                      f"c = {tube.contraction.rate:.4g} 1/s, sigma_P = {sigma}): "
-                                     f"expected a closed loop whose rate times the horizon stays moderate{why}")
+                                     f"expected a closed loop whose rate times the horizon stays moderate")
     modes = terminal_modes(s)
-    problems = []
+    problems: list[tuple[tuple, str, bool]] = []
     if workspace is not None:
         depth = float(tube.depth(workspace.name, T))
         narrow = np.flatnonzero(workspace.upper - workspace.lower <= 2 * depth)
         if narrow.size:
             axes = ", ".join(loop.state_names[workspace.axes[i]] for i in narrow)
-            problems.append(error_at(s, ("workspace",), f"the erosion at T, {depth:.4g}, leaves no room in the "
-                                                        f"workspace along {axes}{why}"))
+            problems.append((("workspace",), f"the erosion at T, {depth:.4g}, leaves no room in the workspace "
+                                             f"along {axes}", True))
     for loc, point, time_s in ((("start",), np.asarray(s.start, float), 0.0),
                                (("goal", "state"), np.asarray(s.goal.state, float), T)):
         for o in every_set(obstacles, workspace):
@@ -221,15 +228,30 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
             what = "the workspace" if o.shape == "workspace" else f"obstacle {o.name!r}"
             if d < 0:
                 where = "outside the workspace" if o.shape == "workspace" else f"inside obstacle {o.name!r}"
-                problems.append(error_at(s, loc, f"lies {where} by {-d:.4g}"))
+                problems.append((loc, f"lies {where} by {-d:.4g}", False))
             elif d < depth:
                 where = "outside the eroded workspace" if o.shape == "workspace" else \
                     f"inside the inflated obstacle {o.name!r}"
-                problems.append(error_at(
-                    s, loc, f"lies {where}: its distance {d:.4g} to {what} is below the erosion depth "
-                            f"{depth:.4g} at t = {time_s:g} s by {depth - d:.4g}{why}"))
-    if problems:
-        raise combine(problems)
+                problems.append((loc, f"lies {where}: its distance {d:.4g} to {what} is below the erosion depth "
+                                      f"{depth:.4g} at t = {time_s:g} s by {depth - d:.4g}", True))
+    return problems
+
+
+def setup_errors(s: Scenario, loop: ClosedLoop, problems: list[tuple[tuple, str, bool]],
+                 largest_depth: float) -> list[InputError]:
+    """The set-up problems as errors; those an unstable linear loop causes become one error at ``feedback``.
+
+    A mis-signed gain makes the tube grow like e^(ct), and then every depth check fails
+    with a huge depth: the cause is reported once, first, naming what it causes.
+    """
+    note = unstable_note(loop)
+    caused = [p for p in problems if p[2]]
+    if note is None or not caused:
+        return [error_at(s, loc, message) for loc, message, _ in problems]
+    fields = sorted({format_loc(loc) for loc, _, _ in caused})
+    cause = error_at(s, ("feedback",), f"{note}: its largest erosion depth, {largest_depth:.4g}, fails the checks "
+                                       f"of {', '.join(fields)}")
+    return [cause] + [error_at(s, loc, message) for loc, message, depth in problems if not depth]
 
 
 @dataclass(frozen=True)
@@ -306,7 +328,9 @@ def set_up(s: Scenario) -> Setup:
     Raises
     ------
     InputError
-        For an unusable tube, or a start or goal inside an obstacle or its inflated version.
+        For an unusable tube, a start or goal inside an obstacle or its inflated version, or a
+        rate region that leaves the tube no room (:func:`erosion_cli.diagnose.region_problems`),
+        all at once.
     """
     states = tuple(model_dimensions(s.model)[0])
     obstacles = build_obstacles(s, states)
@@ -320,11 +344,16 @@ def set_up(s: Scenario) -> Setup:
     cost = build_cost(s, loop)
     region = build_region(s, loop)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
-    check_endpoints(s, loop, obstacles, workspace, tube)
+    problems = check_endpoints(s, loop, obstacles, workspace, tube)
     problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
     note = unstable_note(loop)
-    return Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
-                 waypoint_guess(s, problem, loop), (note,) if note else ())
+    setup = Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
+                  waypoint_guess(s, problem, loop), (note,) if note else ())
+    erosion = setup.erosion()
+    problems += [(loc, message, True) for loc, message in region_problems(problem, loop, erosion)]
+    if problems:
+        raise combine(setup_errors(s, loop, problems, float(erosion.sets.max(initial=0.0))))
+    return setup
 
 
 def length_scale(problem: OcpProblem) -> float:
@@ -402,7 +431,7 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     except ValueError as exc:
         raise error_at(s, ("tube", "rate"), str(exc)) from None
     guesses, plan = initial_guesses(setup, warm)
-    causes = region_problems(setup.problem, setup.loop, setup.erosion()) + list(plan.blocked if plan else ())
+    causes = applied_problems(setup.problem, setup.loop, setup.erosion()) + list(plan.blocked if plan else ())
     if not causes:
         say(f"solving the eroded OCP ({solver.nlp.size} variables, {solver.settings.name}) ...")
     if causes:

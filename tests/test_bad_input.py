@@ -101,6 +101,7 @@ def test_a_region_without_tracking_errors_is_accepted_when_the_law_ignores_the_r
     data = yaml.safe_load((BAD / "reference_error_missing.yaml").read_text())
     data["feedback"] = {"type": "none"}
     data["obstacles"], data["workspace"] = [], None  # the open loop's tube is wider
+    data["tube"]["rate"]["region"]["state"].update(lower=[-2.0, -2.0, -3.2], upper=[4.0, 4.0, 3.2])  # and fits here
     path = tmp_path / "open_loop.yaml"
     path.write_text(yaml.safe_dump(data))
     result = runner.invoke(app, ["check", str(path)])

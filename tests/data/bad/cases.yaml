@@ -170,7 +170,35 @@ synthesize_uncontrollable.yaml:
   fragment: 'feedback.input_share: no gain meets the input share 0.5 at any rate tried'
 mis_signed_feedback.yaml:
   exit: 2
-  lines: 2
+  lines: 1
   fragment:
-    - "mis_signed_feedback.yaml:9:12: workspace: the erosion at T"
+    - "mis_signed_feedback.yaml:4:11: feedback: the closed loop is unstable: the spectral abscissa of A + B K is +4 1/s"
     - "with the law w = u + K (x - x_ref) stabilising gains are negative"
+    - "fails the checks of goal.state, workspace"
+three_mistakes.yaml:
+  exit: 2
+  lines: 3
+  fragment:
+    - "three_mistakes.yaml:4:43: model.mas: unknown key 'mas' (did you mean 'mass'?)"
+    - "three_mistakes.yaml:7:8: start: expected 4 values (px, py, vx, vy), found 3"
+    - "three_mistakes.yaml:11:15: tube.delta: Input should be less than 1"
+angle_in_degrees.yaml:
+  exit: 2
+  lines: 1
+  fragment: "angle_in_degrees.yaml:6:19: start[2]: theta = 90 is beyond ±2π = ±6.283: angles are in radians (degrees? 90° is 1.5708 rad)"
+goal_outside_region.yaml:
+  exit: 2
+  lines: 1
+  fragment: "goal_outside_region.yaml:7:16: goal.state[0]: goal's px = 2 lies outside tube.rate.region.state, [-1, 1.8] for px"
+goal_near_region_face.yaml:
+  exit: 2
+  lines: 1
+  fragment:
+    - "goal_near_region_face.yaml:7:16: goal.state[0]: goal's px = 2 is too near a face of tube.rate.region.state [-1, 2.3]"
+    - "so px must lie in [-0.3899, 1.69] at T"
+reference_error_too_small.yaml:
+  exit: 2
+  lines: 1
+  fragment:
+    - "reference_error_too_small.yaml:24:24: tube.rate.region.reference_error: the rate's region is too small for the tube"
+    - "px in [-0.4, 0.4] is 0.8 wide and needs 2 x (0.5568 tube + 0.00041 bow between nodes) = 1.114, 0.314 more"

@@ -1,6 +1,6 @@
-# The unicycle with a tracking-error region of +-0.4 while the tube grows to about 0.58: the tube
-# cannot stay inside the region where the sampled rate holds.
-name: region_too_small
+# The unicycle with a tracking-error region of +-0.4 while the tube grows to about 0.56: the tube
+# cannot stay inside the region where the sampled rate holds (found before any solve, with the margin).
+name: reference_error_too_small
 model: {type: unicycle}
 feedback: {type: unicycle_tracking, kx: 0.5, ky: 0.5, ktheta: 0.8}
 noise: {g: 0.04}
