@@ -142,6 +142,53 @@ def _face_sets(G: np.ndarray) -> list[tuple[int, ...]]:
             if np.linalg.matrix_rank(G[list(a)]) == size]
 
 
+class DegenerateHull(ValueError):
+    """Vertices whose convex hull has no interior (too few, or all on one line or plane)."""
+
+
+def hull_halfspaces(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The faces ``G z ≤ h`` of the convex hull of points, with outward unit normals.
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (k, d)
+        Points in d coordinates (d ≥ 1); points inside the hull are allowed and ignored.
+
+    Returns
+    -------
+    G : ndarray, shape (m, d)
+        Outward unit normals, one row per face (coplanar facets of the triangulated hull merged),
+        in lexicographic order.
+    h : ndarray, shape (m,)
+        Offsets: ``G_i z = h_i`` on face i.
+
+    Raises
+    ------
+    DegenerateHull
+        When the hull has no interior: fewer than d + 1 distinct points, or all of them on one
+        hyperplane (a line in 2-D, a plane in 3-D).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    points = np.asarray(vertices, float)
+    k, d = points.shape
+    spread = points - points.mean(axis=0)
+    scale = max(1.0, float(np.abs(points).max()))
+    rank = np.linalg.matrix_rank(spread, tol=1e-9 * scale) if k > 1 else 0
+    if rank < d:
+        flat = {0: "all at one point", 1: "all on one line", 2: "all in one plane"}.get(rank, f"in a {rank}-D subspace")
+        raise DegenerateHull(f"the {k} vertices are {flat}: a polytope in {d}-D needs at least {d + 1} vertices "
+                             f"not all on one {'line' if d == 2 else 'plane' if d == 3 else 'hyperplane'}")
+    if d == 1:
+        return np.array([[-1.0], [1.0]]), np.array([-points.min(), points.max()])
+    try:
+        equations = ConvexHull(points).equations  # rows (normal, offset): normal · z + offset <= 0 inside
+    except QhullError as exc:
+        raise DegenerateHull(f"the convex hull of the vertices cannot be formed: {str(exc).splitlines()[0]}") from None
+    faces = np.unique(np.round(equations / np.linalg.norm(equations[:, :d], axis=1, keepdims=True), 10), axis=0)
+    return faces[:, :d] + 0.0, 0.0 - faces[:, d]  # + 0.0: no negative zeros
+
+
 @dataclass(frozen=True)
 class Polytope:
     """A convex polytope ``{z : G z ≤ h}`` in coordinates ``axes`` (state indices).

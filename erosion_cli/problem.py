@@ -39,6 +39,7 @@ from .scenario import (
     UnicycleTracking,
     error_at,
     model_dimensions,
+    polytope_faces,
 )
 
 
@@ -184,7 +185,7 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
         elif isinstance(o, BoxObstacle):
             out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float)))
         elif isinstance(o, PolytopeObstacle):
-            out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float)))
+            out.append(Polytope(o.name, axes, *polytope_faces(o)))
     if s.separation is not None:
         agents = [tuple(state_names.index(a) for a in agent) for agent in s.separation.agents]
         for i, j in combinations(range(len(agents)), 2):

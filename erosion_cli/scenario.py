@@ -28,6 +28,7 @@ from pydantic import (
 from scipy.optimize import linprog
 
 from .errors import InputError, combine
+from .geometry import DegenerateHull, hull_halfspaces
 from .expressions import Binary, Call, Name, ParseError, Unary, name_problem, parse
 from .schema_errors import format_loc, schema_problems, yaml_position
 
@@ -242,13 +243,19 @@ class BoxObstacle(Strict):
 
 
 class PolytopeObstacle(Strict):
-    """A bounded convex polytope ``{z : G z ≤ h}`` in the named state coordinates."""
+    """A bounded convex polytope in the named state coordinates: ``{z : G z ≤ h}``, or the hull of ``vertices``.
+
+    Each row of ``G`` is a face's outward normal (``G z ≤ h`` inside); ``vertices``
+    (one point per row, at least d + 1 not on one hyperplane) give the same set
+    through their convex hull (:func:`polytope_faces`).
+    """
 
     name: str
     shape: Literal["polytope"]
     axes: list[str]
-    G: Matrix
-    h: list[FiniteFloat]
+    G: Matrix | None = None
+    h: list[FiniteFloat] | None = None
+    vertices: Matrix | None = None
 
 
 ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle, PolytopeObstacle], Field(discriminator="shape")]
@@ -673,8 +680,41 @@ def _matrix_problem(value: list, rows: int, cols: int, what: str) -> str | None:
     return None
 
 
+def polytope_faces(o: PolytopeObstacle) -> tuple[np.ndarray, np.ndarray]:
+    """``(G, h)`` of a checked polytope obstacle: as given, or the faces of its vertices' convex hull.
+
+    Raises
+    ------
+    DegenerateHull
+        For vertices without an interior (reported by :func:`dimension_problems` first).
+    """
+    if o.vertices is not None:
+        return hull_halfspaces(np.asarray(o.vertices, float))
+    return np.asarray(o.G, float), np.asarray(o.h, float)
+
+
+#: What every G, h message says: the sign convention that a wrong sign breaks.
+_OUTWARD = ("each row of G is a face's outward normal, so G z <= h holds inside (a row with the wrong sign "
+            "points inward; or give the corners as vertices: [[...], ...])")
+
+
 def _polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tuple, str]]:
-    """Shape, boundedness and a non-empty interior of ``{z : G z ≤ h}``."""
+    """Either G, h or vertices; shape, boundedness and a non-empty interior of ``{z : G z ≤ h}``."""
+    if o.vertices is not None:
+        if o.G is not None or o.h is not None:
+            return [(loc + ("vertices",), "give either vertices or G and h, not both")]
+        wrong = [(loc + ("vertices", i), f"expected {d} values (one per axis), found {len(v)}")
+                 for i, v in enumerate(o.vertices) if len(v) != d]
+        if wrong:
+            return wrong
+        try:
+            hull_halfspaces(np.asarray(o.vertices, float).reshape(-1, d))
+        except DegenerateHull as exc:
+            return [(loc + ("vertices",), f"{exc}")]
+        return []
+    if o.G is None or o.h is None:
+        return [(loc + ("G" if o.G is None else "h",), "a polytope needs G and h (G z <= h inside, one row per face) "
+                                                       "or vertices (its corners, one per row)")]
     m = len(o.G)
     if (p := _matrix_problem(o.G, m, d, f"one row per face, one column per axis ({d})")) or m == 0:
         return [(loc + ("G",), p or "expected at least one face")]
@@ -688,12 +728,13 @@ def _polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tu
     res = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[G, norms], b_ub=h,
                   bounds=[(None, None)] * d + [(None, 1e9)], method="highs")
     if res.status != 0 or -res.fun <= 1e-12:
-        return [(loc + ("h",), "the polytope {z : G z <= h} is empty or has no interior")]
+        return [(loc + ("h",), f"the polytope {{z : G z <= h}} is empty or has no interior; {_OUTWARD}")]
     for i in range(d):
         for sign in (1.0, -1.0):
             ray = linprog(-sign * np.eye(d)[i], A_ub=G, b_ub=h, bounds=[(None, None)] * d, method="highs")
             if ray.status == 3:
-                return [(loc + ("G",), f"the polytope is unbounded along {o.axes[i]}; expected a bounded obstacle")]
+                return [(loc + ("G",), f"the polytope is unbounded along {o.axes[i]}; expected a bounded obstacle: "
+                                       f"{_OUTWARD}")]
     return []
 
 

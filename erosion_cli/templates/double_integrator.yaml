@@ -44,7 +44,7 @@ cost:                                 # weights of guess |x - x_guess(t)|^2 + in
 
 obstacles:                            # kept clear with probability 1 - delta over the whole horizon
   - name: rock
-    shape: sphere                     # sphere, box (lower, upper) or polytope (G z <= h)
+    shape: sphere                     # sphere, box (lower, upper) or polytope (G z <= h, or vertices)
     axes: [px, py]                    # the state coordinates z the obstacle lives in
     center: [1.0, 0.1]                # m
     radius: 0.3                       # m
