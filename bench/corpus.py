@@ -24,7 +24,7 @@ import yaml
 
 import erosion_cli as er
 from erosion_cli.errors import ErosionError
-from erosion_cli.stats import paths_to_certify, round_up
+from erosion_cli.stats import paths_to_confirm, round_up
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -54,7 +54,7 @@ def feasible_row(path: Path, paths: int, seed: int, reference_s: float) -> tuple
     if result.status != "solved":
         return row + ["–", "–", result.status_reason[:60], "–"], False
     start = time.perf_counter()
-    v = er.validate(result, paths=max(paths, round_up(paths_to_certify(result.tube.delta))), seed=seed)
+    v = er.validate(result, paths=max(paths, round_up(paths_to_confirm(result.tube.delta))), seed=seed)
     ok = result.dense.min_clearance >= 0 and v.verdict != "violated"
     return row + [f"{v.collisions.count} / {v.paths}", f"{v.collisions.cp_upper:.2e}", v.verdict,
                   f"{time.perf_counter() - start:.1f}"], ok

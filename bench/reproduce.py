@@ -159,7 +159,7 @@ def update_docs_figures(names: list[str]) -> list[Path]:
 
 
 def ci_problems(result: Path) -> list[str]:
-    """What keeps a reproduced case from passing CI: not solved, not clear, not certified by the Monte Carlo."""
+    """What keeps a reproduced case from passing CI: not solved, not clear, not confirmed at 95 % by the Monte Carlo."""
     with h5py.File(result, "r") as f:
         out = []
         if _text(f.attrs["status"]) != "solved":
@@ -167,7 +167,7 @@ def ci_problems(result: Path) -> list[str]:
         if float(f["solver"].attrs["dense_min_clearance"]) < 0:
             out.append(f"dense clearance {float(f['solver'].attrs['dense_min_clearance']):+.3g}")
         for key in ("verdict", "tube_verdict"):
-            if _text(f["validation"].attrs[key]) != "certified":
+            if _text(f["validation"].attrs[key]) != "confirmed":
                 out.append(f"{key} {_text(f['validation'].attrs[key])!r}")
         return out
 

@@ -181,7 +181,8 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         Validated or not: ``snapshots``, ``tube`` and ``cost`` need ``result.validation``.
     out_dir : str or Path, optional
         Folder for ``<name>.png`` (created if missing).
-    style : {'default', 'paper'}
+    style : {'default', 'full', 'paper'}
+        ``full``: a 3-D scene with all three projections (the default draws the one of the largest spread).
     dpi : int
         Resolution of the written files.
     overwrite : bool

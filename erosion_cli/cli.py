@@ -209,8 +209,9 @@ def plot(
     times: str = typer.Option("1,3,5", "--times", help="Snapshot times in seconds, comma-separated, clipped to the horizon."),
     dpi: int = typer.Option(150, "--dpi", help="Resolution of the PNG files (and of the rasterised parts of the "
                             "PDFs), dots per inch."),
-    style: str = typer.Option("default", "--style", help="'default', or 'paper': single-column figures 3.5 in "
-                              "wide with small fonts and one-line titles."),
+    style: str = typer.Option("default", "--style", help="'default', 'full' (a 3-D scene with all three "
+                              "projections, not only the one of the largest spread), or 'paper': single-column "
+                              "figures 3.5 in wide with small fonts and one-line titles."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing figure files."),
     debug: Debug = False,
 ) -> None:
@@ -234,7 +235,7 @@ def plot(
 @app.command()
 def validate(
     results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`."),
-    paths: int = typer.Option(None, "-n", "--paths", help="Paths to simulate (default: enough to certify delta "
+    paths: int = typer.Option(None, "-n", "--paths", help="Paths to simulate (default: enough to confirm delta "
                               "at 95 % when nothing collides, about 3/delta)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random streams (same seed, same result)."),
     workers: int = typer.Option(None, "--workers", help="Worker processes (default: number of CPUs)."),

@@ -7,8 +7,9 @@ Five figures, each written as PNG (and PDF on request):
   for earlier), start and goal and, once validated, a sample of the stochastic
   paths; beside it, every set's distance to the nominal path against its
   erosion depth over time (the clearance panel). A 3-D scene adds its
-  projections on the three coordinate planes (with ``--style paper`` they
-  replace the 3-D view);
+  projection on the coordinate plane of the path's largest spread (``--style
+  full``: on all three planes; ``--style paper``: the three replace the 3-D
+  view). The workspace is always drawn, inside the view;
 * ``snapshots``: the sampled stochastic states at chosen times as point clouds
   around the nominal state, with the ball of the erosion depth at that time;
 * ``tube``: the sampled deviations ``‖X_t − x_t‖_P`` against the tube radius
@@ -21,8 +22,12 @@ Five figures, each written as PNG (and PDF on request):
   the applied inputs of the sampled paths.
 
 ``snapshots``, ``tube`` and ``cost`` need the ``/validation`` group written by
-``erosion validate``. Two styles: ``default`` and ``paper`` (single-column
-figures 3.5 in wide, small fonts, one-line titles).
+``erosion validate``. Three styles: ``default``, ``full`` (the default with
+every projection of a 3-D scene) and ``paper`` (single-column figures 3.5 in
+wide, small fonts, one-line titles).
+
+Words: a proof is *certified* (the LMI or interval certificate of the rate);
+a Monte-Carlo verdict is *confirmed at 95 %* (a statistical statement).
 
 Why a clearance panel: the erosion depth grows with time, so an obstacle
 inflated by its largest depth overlaps the early part of a plan that is clear
@@ -64,6 +69,7 @@ from .errors import InputError, OutputExists  # noqa: E402
 from .file_lock import exclusive  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
 from .outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
+from .stats import verdict_words  # noqa: E402
 from .results import Result, atomic_path, load_result  # noqa: E402
 from .validation_data import Validation  # noqa: E402
 from .tube import selector  # noqa: E402
@@ -104,7 +110,7 @@ class Style:
 
     Attributes
     ----------
-    name : {'default', 'paper'}
+    name : {'default', 'full', 'paper'}
     legend, panel, title : float
         Font sizes (points) of legends, panel titles and figure titles.
     line : float
@@ -125,9 +131,15 @@ class Style:
         """True for the single-column paper style (fixed width, constrained layout)."""
         return self.name == "paper"
 
+    @property
+    def full(self) -> bool:
+        """True for the default style with every projection of a 3-D scene."""
+        return self.name == "full"
+
 
 STYLES = {
     "default": Style("default", 8.5, 9.5, 10.5, 2.2, {}),
+    "full": Style("full", 8.5, 9.5, 10.5, 2.2, {}),
     "paper": Style("paper", 5.5, 6.5, 7.0, 1.2, {
         "font.size": 7, "axes.labelsize": 6.5, "xtick.labelsize": 6, "ytick.labelsize": 6,
         "legend.fontsize": 5.5, "axes.linewidth": 0.6, "lines.linewidth": 1.0, "grid.linewidth": 0.4,
@@ -138,7 +150,7 @@ STYLES = {
 
 
 def parse_style(text: str) -> Style:
-    """The style named ``text`` (``default`` or ``paper``).
+    """The style named ``text`` (``default``, ``full`` or ``paper``).
 
     Raises
     ------
@@ -441,9 +453,8 @@ def _plane_panel(ax, scene: Scene, dims: tuple[int, int], series: ClearanceSerie
                     linestyle=":", zorder=3)
         ax.scatter([point[dims[0]]], [point[dims[1]]], color=[colour], s=14 if style.paper else 40,
                    edgecolors="black", linewidths=0.6, zorder=6)
-    w = r.workspace
-    if w is not None and w.axes == scene.axes:
-        ax.add_patch(Polygon(rounded_box(w.lower[list(dims)], w.upper[list(dims)], 0.0), closed=True, fill=False,
+    if (box := _workspace_box(scene)) is not None:
+        ax.add_patch(Polygon(rounded_box(box[0][list(dims)], box[1][list(dims)], 0.0), closed=True, fill=False,
                              edgecolor="black", linestyle="--", linewidth=0.8))
     points = [r.plan.x[:, state], scene.start[list(dims)][None], scene.goal[list(dims)][None]]
     if v is not None:
@@ -469,10 +480,35 @@ def _ends(ax, start: np.ndarray, goal: np.ndarray, style: Style) -> None:
            gid="goal")
 
 
+def _workspace_box(scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
+    """The workspace's corners in the drawn coordinates, when it bounds exactly those (None otherwise)."""
+    w = scene.result.workspace
+    return (w.lower, w.upper) if w is not None and w.axes == scene.axes else None
+
+
+def _workspace_edges(ax, lower: np.ndarray, upper: np.ndarray) -> None:
+    """The twelve edges of the workspace box in a 3-D view, dashed."""
+    corners = np.array([[(lower, upper)[b][i] for i, b in enumerate(bits)]
+                        for bits in np.ndindex(2, 2, 2)])
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if np.count_nonzero(corners[a] != corners[b]) == 1:
+                ax.plot(*corners[[a, b]].T, color="black", linestyle="--", linewidth=0.8, alpha=0.6)
+
+
+def widest_plane(points: np.ndarray) -> tuple[int, int]:
+    """The coordinate plane of 3-D points (k, 3) in which they spread most: without their least-spread coordinate."""
+    drop = int(np.argmin(np.ptp(points, axis=0)))
+    return tuple(i for i in range(3) if i != drop)
+
+
 def _limits(ax, scene: Scene, dims, points: np.ndarray) -> None:
-    """Limits holding the obstacles grown by their largest depth and ``points`` (k, len(dims)), 5 % padded."""
+    """Limits holding the workspace, the obstacles grown by their largest depth and ``points`` (k, len(dims)),
+    5 % padded."""
     dims = list(dims)
     boxes = [tuple(b[dims] for b in extent(o, scene.depth[o.name])) for o in scene.obstacles]
+    if (box := _workspace_box(scene)) is not None:
+        boxes.append((box[0][dims], box[1][dims]))
     lo = np.min([points.min(axis=0)] + [b[0] for b in boxes], axis=0)
     hi = np.max([points.max(axis=0)] + [b[1] for b in boxes], axis=0)
     pad = 0.05 * float(np.max(hi - lo))
@@ -489,6 +525,8 @@ def _view_3d(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, style: 
     sampled paths, start and goal."""
     r, v, axes = scene.result, scene.validation, list(scene.axes)
     _draw_solid_obstacles(ax, scene)
+    if (box := _workspace_box(scene)) is not None:
+        _workspace_edges(ax, *box)
     points = [r.plan.x[:, axes]]
     if v is not None:
         sample = v.sample_paths[:MAX_CURVES][:, :, axes]
@@ -635,8 +673,10 @@ def scene_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     sampled paths, and the clearance of every set against its erosion depth.
 
     Layouts: 2-D: the scene beside (paper: above) the clearance panel. 3-D: the
-    3-D view and the clearance panel above the three projections (paper: the
-    projections and the clearance panel, 2 × 2).
+    3-D view beside the projection on the plane of the path's largest spread
+    (:func:`widest_plane`), above the clearance panel; ``full``: the 3-D view and
+    the clearance panel above the three projections; ``paper``: the three
+    projections and the clearance panel, 2 × 2.
     """
     r, v = scene.result, scene.validation
     series = clearance_series(r)
@@ -654,17 +694,19 @@ def scene_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
         grid = fig.add_gridspec(2, 2)
         plane_axes = [fig.add_subplot(grid[i // 2, i % 2]) for i in range(3)]
         strip = fig.add_subplot(grid[1, 1])
-    else:
+    elif style.full:
         fig = _figure(style, (15, 11.5), 0)
         grid = fig.add_gridspec(2, 3, height_ratios=[1.15, 1], hspace=0.16, wspace=0.3)
-        view = fig.add_subplot(grid[0, :2], projection="3d")
-        view.set_xlabel(scene.label(0))
-        view.set_ylabel(scene.label(1))
-        view.set_zlabel(scene.label(2))
-        _view_3d(view, scene, series, norm, style)
-        view.set_title("3-D view", fontsize=style.panel)
+        _view_panel(fig.add_subplot(grid[0, :2], projection="3d"), scene, series, norm, style)
         strip = fig.add_subplot(grid[0, 2])
         plane_axes = [fig.add_subplot(grid[1, i]) for i in range(3)]
+    else:
+        fig = _figure(style, (14, 11), 0)
+        grid = fig.add_gridspec(2, 2, height_ratios=[1.3, 1], hspace=0.2, wspace=0.15)
+        _view_panel(fig.add_subplot(grid[0, 0], projection="3d"), scene, series, norm, style)
+        planes = [widest_plane(r.plan.x[:, list(scene.axes)])]
+        plane_axes = [fig.add_subplot(grid[0, 1])]
+        strip = fig.add_subplot(grid[1, :])
     for ax, dims in zip(plane_axes, planes):
         _plane_panel(ax, scene, dims, series, norm, style)
         if three_d:
@@ -676,7 +718,9 @@ def scene_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     if not style.paper and not three_d:
         plane_axes[0].set_title("plan, each obstacle grown by its depth at its closest approach",
                                 fontsize=style.panel)
-    if not style.paper:  # the paper style's key is the time band of the clearance panel
+    if three_d and not style.paper and not style.full:  # the key of time: the clearance panel's time band
+        fig.subplots_adjust(bottom=0.15, top=0.93)
+    elif not style.paper:  # the paper style's key is the time band of the clearance panel
         fig.subplots_adjust(bottom=0.17 if three_d else 0.22, top=0.92 if three_d else 0.87)
         colourbar = fig.colorbar(ScalarMappable(norm, TIME_CMAP), ax=plane_axes if three_d else plane_axes[0],
                                  location="bottom", fraction=0.04, pad=0.17 if three_d else 0.1, aspect=40)
@@ -696,6 +740,15 @@ def scene_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
         fig.legend(handles=handles + set_handles, loc="lower center", ncol=3, **legend_kw)
     fig.suptitle(scene.title("plan and erosion", style), fontsize=style.title)
     return fig
+
+
+def _view_panel(view, scene: Scene, series: ClearanceSeries, norm: Normalize, style: Style) -> None:
+    """The 3-D view with its labels and title."""
+    view.set_xlabel(scene.label(0))
+    view.set_ylabel(scene.label(1))
+    view.set_zlabel(scene.label(2))
+    _view_3d(view, scene, series, norm, style)
+    view.set_title("3-D view", fontsize=style.panel)
 
 
 def _scene_handles(scene: Scene, style: Style) -> list:
@@ -734,7 +787,7 @@ def _collision_text(v: Validation, style: Style) -> str:
     if style.paper:
         return f"{c.count} collisions in {v.paths} paths (95 % upper bound {c.cp_upper:.2g}, Monte Carlo)"
     return (f"{c.count} collisions in {v.paths} simulated paths (95 % Clopper-Pearson upper bound "
-            f"{c.cp_upper:.3g}), Monte-Carlo verdict: {c.verdict}")
+            f"{c.cp_upper:.3g}), Monte-Carlo verdict: {verdict_words(c.verdict)}")
 
 
 def _at(t: float, grid: np.ndarray) -> int:
@@ -1022,7 +1075,7 @@ def inputs_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
                      f"(95 % upper bound {a.cp_upper:.2g}, Monte Carlo)")
         else:  # validate's count over every simulated path, at the grid times
             title = (f"{a.count} of {v.paths} simulated paths leave a limit at a grid time "
-                     f"(95 % upper bound {a.cp_upper:.3g}, Monte Carlo: {a.verdict}); "
+                     f"(95 % upper bound {a.cp_upper:.3g}, Monte Carlo: {verdict_words(a.verdict)}); "
                      f"{int(outside.sum())} of the {len(sampled)} stored sample paths")
     if style.paper:
         fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=style.legend, framealpha=0.9,

@@ -215,15 +215,15 @@ def bounds_text(s: stats.BinomialSummary) -> str:
 
 
 def verdict_line(label: str, s: stats.BinomialSummary, delta: float, rate_note: str) -> str:
-    if s.verdict == stats.CERTIFIED:
-        text = (f"CERTIFIED: P({label}) < delta = {delta:g} with 95 % confidence "
-                f"(upper bound {s.cp_upper:.3g})")
+    if s.verdict == stats.CONFIRMED:
+        text = (f"CONFIRMED at 95 %: P({label}) < delta = {delta:g} with 95 % confidence "
+                f"(upper bound {s.cp_upper:.3g}; Monte Carlo, not a proof)")
     elif s.verdict == stats.VIOLATED:
         text = (f"VIOLATED: P({label}) is ABOVE delta = {delta:g} with 95 % confidence "
                 f"(lower bound {s.cp_low:.3g} > {delta:g}); the plan does NOT meet its chance constraint")
     else:
-        needed = stats.paths_to_certify(delta)
-        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not certified "
+        needed = stats.paths_to_confirm(delta)
+        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not confirmed at 95 % "
                 f"(upper bound {s.cp_upper:.3g} >= {delta:g}"
                 + (f"; at least {needed} paths are needed" if s.paths < needed else "") + ")")
     return text + rate_note
@@ -244,9 +244,9 @@ def between_grid_lines(o: Validation) -> list[str]:
     ]
     for label, s, extra in (("collision", o.collisions, o.collision_bridge),
                             ("tube-exit", o.tube_exits, o.tube_exit_bridge)):
-        if s.verdict == stats.CERTIFIED and s.cp_upper + extra / o.paths >= o.delta:
+        if s.verdict == stats.CONFIRMED and s.cp_upper + extra / o.paths >= o.delta:
             lines.append(f"WARNING         the {label} upper bound {s.cp_upper:.3g} plus the estimated rate between "
-                         f"grid times {extra / o.paths:.3g} reaches delta = {o.delta:g}: the certification rests on "
+                         f"grid times {extra / o.paths:.3g} reaches delta = {o.delta:g}: the confirmation rests on "
                          "the grid; validate with more --substeps")
     return lines
 

@@ -587,9 +587,15 @@ _VALIDATION_DATASETS = ("sample_t", "nominal_fine_x", "sample_paths", "path_cost
              "terminal_deviation_cov")
 
 
+#: The verdict files written before 'confirmed' replaced it (a Monte-Carlo verdict is not a certificate).
+_FORMER_CONFIRMED = "certified"
+
+
 def _summary(a: dict, count: str, prefix: str, verdict: str, paths: int) -> stats.BinomialSummary:
+    found = str(a[verdict])
     return stats.BinomialSummary(int(a[count]), paths, float(a[f"{prefix}_rate"]), float(a[f"{prefix}_cp_low"]),
-                                 float(a[f"{prefix}_cp_upper"]), str(a[verdict]))
+                                 float(a[f"{prefix}_cp_upper"]),
+                                 stats.CONFIRMED if found == _FORMER_CONFIRMED else found)
 
 
 def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Validation:

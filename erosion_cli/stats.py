@@ -20,9 +20,18 @@ from scipy.special import betaincinv, stdtrit  # the quantiles of scipy.stats.be
 #: Confidence level of every bound and interval in a validation.
 CONFIDENCE = 0.95
 
-CERTIFIED = "certified"
+#: The verdicts of a Monte-Carlo count against its budget δ: statements at 95 % confidence, never proofs,
+#: so "confirmed", not "certified" (the word of a proof: an LMI or interval certificate).
+CONFIRMED = "confirmed"
 INCONCLUSIVE = "inconclusive"
 VIOLATED = "violated"
+#: A verdict as every output words it (the level is part of the word: a Monte-Carlo statement).
+_VERDICT_WORDS = {CONFIRMED: "confirmed at 95 %", VIOLATED: "violated at 95 %", INCONCLUSIVE: "inconclusive"}
+
+
+def verdict_words(verdict: str) -> str:
+    """``'confirmed at 95 %'``, ``'violated at 95 %'`` or ``'inconclusive'`` for a verdict of :func:`verdict`."""
+    return _VERDICT_WORDS.get(verdict, verdict)
 
 
 def _check_counts(k: int, n: int) -> None:
@@ -86,21 +95,21 @@ def verdict(k: int, n: int, delta: float, confidence: float = CONFIDENCE) -> str
 
     Returns
     -------
-    {'certified', 'inconclusive', 'violated'}
-        ``certified`` when the one-sided upper bound is below ``δ``,
+    {'confirmed', 'inconclusive', 'violated'}
+        ``confirmed`` (at the confidence level) when the one-sided upper bound is below ``δ``,
         ``violated`` when the one-sided lower bound is above ``δ``,
         ``inconclusive`` otherwise (the data are consistent with ``p ≤ δ`` but
-        too few paths were simulated to certify it, or the rate is close to δ).
+        too few paths were simulated to confirm it, or the rate is close to δ).
     """
     if cp_upper(k, n, confidence) < delta:
-        return CERTIFIED
+        return CONFIRMED
     if cp_lower(k, n, confidence) > delta:
         return VIOLATED
     return INCONCLUSIVE
 
 
-def paths_to_certify(delta: float, confidence: float = CONFIDENCE) -> int:
-    """Smallest N for which zero failures in N paths certify ``p < δ``.
+def paths_to_confirm(delta: float, confidence: float = CONFIDENCE) -> int:
+    """Smallest N for which zero failures in N paths confirm ``p < δ`` at the confidence level.
 
     That is the smallest N with ``1 − (1 − confidence)^{1/N} < δ``, i.e.
     ``N > log(1 − confidence) / log(1 − δ)`` (about ``3/δ`` at 95 %).
@@ -182,7 +191,7 @@ class BinomialSummary:
         ``count / paths``.
     cp_low, cp_upper : float
         One-sided 95 % lower and upper confidence bounds.
-    verdict : {'certified', 'inconclusive', 'violated'}
+    verdict : {'confirmed', 'inconclusive', 'violated'}
         Against ``δ``.
     """
 

@@ -21,7 +21,7 @@ from erosion_cli.figure_data import applied_inputs, clearance_series, held_inter
 from erosion_cli.geometry import Box, Polytope, Sphere
 from erosion_cli.outlines import projected_outline, rounded_box
 from erosion_cli.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
-                               scene_figure, snapshot_times)
+                               scene_figure, snapshot_times, widest_plane)
 from erosion_cli.results import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -249,21 +249,53 @@ def test_start_marker_is_the_scenarios_start(failed, style):
         plt.close(fig)
 
 
-def test_start_marker_in_every_projection(validated):
-    """A 3-D scene: the 3-D view and the three projections all put the start at the scenario's start."""
+@pytest.mark.parametrize("style", ["default", "full"])
+def test_start_marker_in_every_projection(validated, style):
+    """A 3-D scene: the 3-D view and its projections (default: the one of the largest spread; full: all three)
+    all put the start at the scenario's start."""
     result = load_result(validated)
     start = np.asarray(yaml.safe_load(result.scenario_text)["start"], float)[:3]
-    fig = scene_figure(build_scene(result, load_result(validated).validation))
+    fig = scene_figure(build_scene(result, load_result(validated).validation), STYLES[style])
     try:
         markers = {ax: c for ax in fig.axes for c in ax.collections if c.get_gid() == "start"}
-        assert len(markers) == 4
         planes = []
         for ax, marker in markers.items():
             if hasattr(marker, "_offsets3d"):
                 np.testing.assert_allclose(np.ravel(marker._offsets3d), start, atol=1e-12)
             else:
                 planes.append(marker.get_offsets()[0])
-        np.testing.assert_allclose(planes, [start[[0, 1]], start[[0, 2]], start[[1, 2]]], atol=1e-12)
+        shown = [(0, 1), (0, 2), (1, 2)] if style == "full" else [widest_plane(result.plan.x[:, :3])]
+        assert len(markers) == 1 + len(shown)
+        np.testing.assert_allclose(planes, [start[list(dims)] for dims in shown], atol=1e-12)
+    finally:
+        plt.close(fig)
+
+
+def test_widest_plane_drops_the_least_spread_coordinate():
+    t = np.linspace(0, 1, 50)
+    assert widest_plane(np.column_stack([t, 0.1 * t, 3 * t])) == (0, 2)
+    assert widest_plane(np.column_stack([0.0 * t, t, -t])) == (1, 2)
+    assert widest_plane(np.column_stack([t, 2 * t, np.sin(t) * 0.01])) == (0, 1)
+
+
+@pytest.mark.parametrize("style", ["default", "full", "paper"])
+def test_the_workspace_is_always_in_view(validated, style):
+    """Every space panel holds the whole workspace box (its faces were cut off when the path was far from them)."""
+    result = load_result(validated)
+    lower, upper = result.workspace.lower, result.workspace.upper
+    fig = scene_figure(build_scene(result, None), STYLES[style])
+    try:
+        panels = [ax for ax in fig.axes if any(c.get_gid() == "start" for c in ax.collections)]
+        assert panels
+        for ax in panels:
+            names = [ax.get_xlabel().split(" ")[0], ax.get_ylabel().split(" ")[0]]
+            limits = [ax.get_xlim(), ax.get_ylim()]
+            if hasattr(ax, "get_zlim"):
+                names.append(ax.get_zlabel().split(" ")[0])
+                limits.append(ax.get_zlim())
+            for name, (lo, hi) in zip(names, limits):
+                i = result.loop.state_names.index(name)
+                assert lo <= lower[i] and upper[i] <= hi, (style, name)
     finally:
         plt.close(fig)
 

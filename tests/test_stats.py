@@ -54,17 +54,17 @@ def test_bad_counts_raise():
 
 
 def test_verdicts():
-    assert stats.verdict(0, 100_000, 1e-4) == stats.CERTIFIED
+    assert stats.verdict(0, 100_000, 1e-4) == stats.CONFIRMED
     assert stats.verdict(0, 10_000, 1e-4) == stats.INCONCLUSIVE
-    assert stats.verdict(1, 100_000, 1e-4) == stats.CERTIFIED  # upper bound 4.7e-5
+    assert stats.verdict(1, 100_000, 1e-4) == stats.CONFIRMED  # upper bound 4.7e-5
     assert stats.verdict(10, 100_000, 1e-4) == stats.INCONCLUSIVE
     assert stats.verdict(50, 1000, 1e-3) == stats.VIOLATED
     assert stats.verdict(1, 10, 1e-3) == stats.VIOLATED  # lower bound 5.1e-3
 
 
 @pytest.mark.parametrize("delta", [1e-1, 1e-2, 1e-3, 1e-4, 1e-5])
-def test_paths_to_certify_is_the_smallest_that_certifies(delta):
-    n = stats.paths_to_certify(delta)
+def test_paths_to_confirm_is_the_smallest_that_confirms(delta):
+    n = stats.paths_to_confirm(delta)
     assert stats.cp_upper(0, n) < delta <= stats.cp_upper(0, n - 1)
     assert 2.9 / delta < n < 3.1 / delta
 
@@ -91,3 +91,15 @@ def test_mean_interval_matches_t_interval():
 def test_mean_interval_single_sample_is_unbounded():
     est = stats.mean_interval(2.0, 4.0, 1)
     assert est.mean == 2.0 and math.isinf(est.low) and math.isinf(est.high)
+
+
+def test_verdict_words_keep_certified_for_proofs():
+    from erosion_cli.report import verdict_line
+
+    k, n, delta = 0, 100_000, 1e-4
+    s = stats.BinomialSummary(k, n, k / n, stats.cp_lower(k, n), stats.cp_upper(k, n), stats.verdict(k, n, delta))
+    line = verdict_line("collision", s, delta, "")
+    assert s.verdict == "confirmed" and line.startswith("CONFIRMED at 95 %: P(collision) < delta = 0.0001")
+    assert "certif" not in line.lower() and "not a proof" in line
+    assert stats.verdict_words(s.verdict) == "confirmed at 95 %"
+    assert stats.verdict_words(stats.verdict(1000, n, delta)) == "violated at 95 %"

@@ -17,6 +17,7 @@ from erosion_cli import validation
 from erosion_cli.cli import app
 from erosion_cli.cost import CostModel
 from erosion_cli.models import make_closed_loop
+from erosion_cli.results import load_result
 
 DI = """
 name: {name}
@@ -135,7 +136,7 @@ def test_validate_writes_the_group_and_reports(copy_of):
         assert a["collision_cp_upper"] == pytest.approx(upper, rel=1e-10)
         assert a["collision_cp_low"] == pytest.approx(lower, rel=1e-10, abs=0)
         assert a["tube_exit_cp_upper"] == pytest.approx(beta.ppf(0.95, e + 1, 300 - e), rel=1e-10)
-        assert a["verdict"] == ("certified" if upper < 1e-2 else "violated" if lower > 1e-2 else "inconclusive")
+        assert a["verdict"] == ("confirmed" if upper < 1e-2 else "violated" if lower > 1e-2 else "inconclusive")
         assert "the pair [cp_low, cp_upper] is a 90 % two-sided interval" in a["cp_bounds"]
         # Independently (scipy's exact binomial interval): the pair is the two-sided 90 % interval.
         exact = binomtest(int(a["tube_exits"]), 300).proportion_ci(confidence_level=0.90, method="exact")
@@ -171,6 +172,23 @@ def test_validate_writes_the_group_and_reports(copy_of):
         assert f["validation"].attrs["paths"] == 250 and f["validation"].attrs["substeps"] == 2
         assert f["validation/sample_paths"].shape == (200, 81, 4)
         np.testing.assert_array_equal(f["nominal/x"][()], nominal)
+
+
+def test_a_monte_carlo_verdict_is_confirmed_never_certified(copy_of):
+    """'certified' is the word of a proof (the rate's certificate); a Monte-Carlo verdict is 'confirmed at 95 %'."""
+    path = copy_of("safe")
+    result = invoke("validate", path, "-n", 300, "--workers", 1, "--substeps", 2)
+    assert result.exit_code == 0, result.output
+    verdicts = [line for line in result.output.splitlines() if "verdict" in line.split("  ")[0]]
+    assert len(verdicts) == 2 and not any("CERTIFIED" in v.upper() for v in verdicts)
+    assert all(v[16:].startswith(("CONFIRMED at 95 %", "INCONCLUSIVE", "VIOLATED")) for v in verdicts)  # after the label
+    with h5py.File(path, "r") as f:
+        written = str(f["validation"].attrs["verdict"])
+        assert written in ("confirmed", "inconclusive", "violated")
+    # A file written before this wording ('certified' as a Monte-Carlo verdict) reads as 'confirmed'.
+    with h5py.File(path, "r+") as f:
+        f["validation"].attrs["verdict"] = "certified"
+    assert load_result(path).validation.collisions.verdict == "confirmed"
 
 
 def test_workers_do_not_change_the_result(copy_of):
@@ -347,7 +365,7 @@ def test_applied_limits_are_counted_and_judged(copy_of):
     assert "checked at the 81 grid times only" in result.output and "collisions, tube exits and applied inputs" in result.output
     with h5py.File(path, "r") as f:
         a = f["validation"].attrs
-        assert a["applied_violations"] == 0 and a["applied_verdict"] == "certified"
+        assert a["applied_violations"] == 0 and a["applied_verdict"] == "confirmed"
         assert a["applied_cp_upper"] == pytest.approx(1 - 0.05 ** (1 / 300))  # zero failures in 300 paths
         np.testing.assert_array_equal(a["applied_upper"], [np.inf, 50.0])
 
