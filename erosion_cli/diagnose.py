@@ -19,6 +19,7 @@ from .integrate import rk4_interval
 from .models import ClosedLoop
 from .ocp import Plan
 from .ocp_problem import Erosion, OcpProblem
+from .region import Region
 
 
 def violations(problem: OcpProblem, loop: ClosedLoop, plan: Plan, erosion: Erosion, rk4_steps: int) -> list[str]:
@@ -144,6 +145,20 @@ def applied_problems(problem: OcpProblem, loop: ClosedLoop, erosion: Erosion) ->
     return lines
 
 
+#: How a diagnosis that names the rate's region as the cause begins (no other fix is advised then).
+REGION_CAUSE = "the rate's region is the cause"
+
+
+def widened_region(region: Region) -> Region:
+    """The region with every box ten times its width about its centre, the motion bounds kept.
+
+    Only a relaxation: it poses the problem (the bounds between nodes stay those of the
+    declared region) to tell whether the region's boxes are what keeps a plan from existing.
+    """
+    centre, half = 0.5 * (region.lower + region.upper), 0.5 * (region.upper - region.lower)
+    return replace(region, lower=centre - 10 * half, upper=centre + 10 * half)
+
+
 def relaxed_causes(problem: OcpProblem, attempt: Callable[[OcpProblem], bool]) -> list[str]:
     """Name why a failed problem has no solution by solving relaxations of it.
 
@@ -158,8 +173,9 @@ def relaxed_causes(problem: OcpProblem, attempt: Callable[[OcpProblem], bool]) -
     -------
     list of str
         Empty when the problem without any obstacle is solvable (the obstacles are the cause,
-        named by the gaps); otherwise whether the input bounds (and the region) are too tight
-        for the horizon or the terminal equality cannot be reached at all.
+        named by the gaps); otherwise whether the input bounds are too tight for the horizon,
+        the rate's region is the cause (a wider one gives a plan: the only cause named then),
+        or the terminal equality cannot be reached at all.
     """
     free = replace(problem, sets=())
     if attempt(free):
@@ -173,6 +189,11 @@ def relaxed_causes(problem: OcpProblem, attempt: Callable[[OcpProblem], bool]) -
         return ["even without obstacles no plan reaches the goal within the input bounds"
                 + f" in T = {problem.t[-1]:g} s: the bounds are too tight for the horizon"
                 + " (widen inputs.lower/upper or inputs.applied, or lengthen horizon.T)"]
+    if problem.region is not None and attempt(replace(unbounded, region=widened_region(problem.region))):
+        return [f"{REGION_CAUSE}: even without obstacles and input bounds no trajectory keeps the "
+                "tube inside tube.rate.region and reaches the goal, but one does in a wider region (widen "
+                "tube.rate.region.state, input or reference_error where the plan must go; the rate is then "
+                "recomputed over the wider region)"]
     region = " and inside the rate's region" if problem.region is not None else ""
     return [f"the terminal equality cannot be met: even without obstacles and input bounds{region} no trajectory "
             f"reaches the goal's equality components at T = {problem.t[-1]:g} s (they are not steerable there; "

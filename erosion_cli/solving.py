@@ -18,7 +18,7 @@ from .clearance import region_acceleration, region_bounds
 from .certify import certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
-from .diagnose import applied_problems, region_problems, relaxed_causes, violations
+from .diagnose import REGION_CAUSE, applied_problems, region_problems, relaxed_causes, violations
 from .errors import InputError, combine
 from .geometry import Obstacle, Workspace, every_set
 from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned, straight
@@ -463,7 +463,10 @@ def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
     largest = {st.name: float(setup.tube.depth(st.name, setup.problem.t[-1])) for st in setup.problem.sets}
     lines = [ocp.reason] if ocp.reason else []
     if ocp.report.solves:  # the solver ran and failed: relaxations, and the constraints its last iterate violates
-        lines += relaxed_causes(setup.problem, lambda relaxed: _converges(setup, relaxed))
+        causes = relaxed_causes(setup.problem, lambda relaxed: _converges(setup, relaxed))
+        if any(c.startswith(REGION_CAUSE) for c in causes):  # the one fix: no gap or violation to chase
+            return tuple(lines + causes)
+        lines += causes
         lines += violations(setup.problem, setup.loop, ocp.plan, erosion, setup.settings.rk4_steps)
     lines += blocked_gaps(gaps(setup.obstacles, setup.workspace, setup.loop.state_names), largest)
     return tuple(lines)
