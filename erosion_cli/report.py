@@ -144,12 +144,24 @@ def solve_summary(result: Result) -> list[str]:
         *applied_input_lines(result),
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
-        f"{dense.substeps} substeps per interval; clear between nodes by construction, this is the witness)",
+        f"{dense.substeps} substeps per interval; {between_nodes_text(result.status, dense.clear)})",
         f"status          {result.status}" + (f": {result.status_reason}" if result.status_reason else ""),
     ]
     if report.solves > 1:
         lines += [f"attempt         {a}" for a in report.attempts]
     return lines
+
+
+def between_nodes_text(status: str, clear: bool) -> str:
+    """What the dense check says between the nodes: a witness of a verified plan, nothing more for any other.
+
+    Only a ``solved`` plan met the between-node margins and passed the replay,
+    so only there is clearance between nodes a property of the plan.
+    """
+    if status == "solved":
+        return "clear between nodes by construction, this is the witness"
+    where = "the nearest approach found" if clear else "it enters this inflated set"
+    return f"the plan is not verified (status {status}): nothing holds between nodes, {where}"
 
 
 def applied_input_lines(result: Result) -> list[str]:

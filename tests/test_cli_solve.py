@@ -57,6 +57,7 @@ def test_failed_solve_exits_3_and_writes_a_failed_file(tmp_path):
     result = runner.invoke(app, ["solve", str(path), "-o", str(out)])
     assert result.exit_code == 3
     assert "no verified plan" in result.stderr and "status = 'failed'" in result.stderr
+    assert "by construction" not in result.stdout and "the plan is not verified (status failed)" in result.stdout
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "failed"
         assert not f["solver"].attrs["success"]
