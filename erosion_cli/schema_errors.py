@@ -107,15 +107,45 @@ def _found(value: object) -> str:
     return type(value).__name__ if isinstance(value, (dict, list)) else repr(value)
 
 
-def _describe(error: dict, field_names: set[str], missing_siblings: list[str]) -> str:
-    """The message of one error (after its location was resolved)."""
+def selecting_tag(data: object, raw_loc: tuple, loc: tuple) -> tuple[str, str] | None:
+    """The ``key: value`` that selected the kind of the mapping holding ``loc``'s last key, if any.
+
+    ``raw_loc`` is pydantic's location, with the tags of discriminated unions
+    (``('tube', 'rate', 'lmi', 'samples')``); ``loc`` is the same without them
+    (:func:`field_path`). The tag is a value of the holding mapping that appears
+    in ``raw_loc`` but not in ``loc`` (``('method', 'lmi')``).
+    """
+    node = data
+    for key in loc[:-1]:
+        node = node[key]
+    if not isinstance(node, dict):
+        return None
+    tags = {str(k) for k in raw_loc[len(loc) - 1:-1] if k not in loc}
+    return next(((str(k), str(v)) for k, v in node.items() if isinstance(v, str) and v in tags), None)
+
+
+def _unknown_key(key: str, field_names: set[str], missing_siblings: list[str], tag: tuple[str, str] | None) -> str:
+    """The message for an unknown key: a missing sibling it may misspell first, then a field of another kind.
+
+    A key that is a field elsewhere in the schema (``samples`` under
+    ``method: lmi``) is never offered as its own correction.
+    """
+    hint = _suggestion(key, missing_siblings)
+    if not hint and key in field_names:  # a real field, of another section or of another kind than this one
+        owner = f"{tag[0]} {tag[1]!r}" if tag is not None else "this section"
+        return f"unknown key {key!r}: {owner} has no such field (it is one elsewhere in the schema); remove it"
+    hint = hint or _suggestion(key, field_names - {key})
+    return f"unknown key {key!r}{hint or ' (see the README for the fields)'}"
+
+
+def _describe(error: dict, field_names: set[str], missing_siblings: list[str],
+              tag: tuple[str, str] | None = None) -> str:
+    """The message of one error (after its location was resolved); ``tag`` selected the kind of its mapping."""
     kind, text, ctx = error["type"], error["msg"], error.get("ctx") or {}
     if kind == "missing":
         return "required field is missing"
     if kind == "extra_forbidden":
-        key = str(error["loc"][-1])
-        hint = _suggestion(key, missing_siblings) or _suggestion(key, field_names)
-        return f"unknown key {key!r}{hint or ' (see the README for the fields)'}"
+        return _unknown_key(str(error["loc"][-1]), field_names, missing_siblings, tag)
     if kind == "union_tag_invalid":
         expected = re.findall(r"'([^']*)'", ctx["expected_tags"])
         tag, key = str(ctx["tag"]), ctx["discriminator"].strip("'")
@@ -174,6 +204,7 @@ def schema_problems(errors: list[dict], data: object, root: yaml.Node | None, so
             continue
         siblings = [str(m[-1]) for m in missing if m[:-1] == loc[:-1]]
         line, column = yaml_position(root, loc, at_key=e["type"] == "extra_forbidden")
-        out.append(InputError(source, _describe(e, field_names, siblings), field=format_loc(loc) or "<root>",
+        tag = selecting_tag(data, tuple(e["loc"]), loc) if e["type"] == "extra_forbidden" else None
+        out.append(InputError(source, _describe(e, field_names, siblings, tag), field=format_loc(loc) or "<root>",
                               line=line, column=column))
     return out

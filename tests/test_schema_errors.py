@@ -66,3 +66,17 @@ def test_the_report_lists_at_most_twenty_problems():
     error = InputErrors(found)
     assert len(error.messages()) == 21 and error.messages()[-1] == "s.yaml: ... and 3 more problems"
     assert str(error).count("\n") == 20
+
+
+def test_a_field_of_another_kind_is_named_as_such_not_suggested_as_itself():
+    # method: lmi with the sampled method's fields left in (issue 25: "did you mean 'samples'?").
+    found = problems(lambda d: d["tube"].__setitem__("rate", {"method": "lmi", "samples": 2000, "seed": 0}))
+    assert [(p.field, p.message) for p in found] == [
+        (f"tube.rate.{key}", f"unknown key {key!r}: method 'lmi' has no such field (it is one elsewhere in the "
+                             "schema); remove it") for key in ("samples", "seed")]
+    # A field of another section, in a section without kinds.
+    found = problems(lambda d: d["horizon"].update(radius=1.0))
+    assert [(p.field, p.message) for p in found] == [
+        ("horizon.radius", "unknown key 'radius': this section has no such field (it is one elsewhere in the "
+                           "schema); remove it")]
+    assert all("did you mean" not in p.message for p in found)
