@@ -145,6 +145,7 @@ def solve_summary(result: Result) -> list[str]:
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
         f"{dense.substeps} substeps per interval; {between_nodes_text(result.status, dense.clear)})",
+        *premise_lines(result),
         f"status          {result.status}" + (f": {result.status_reason}" if result.status_reason else ""),
     ]
     if report.solves > 1:
@@ -162,6 +163,19 @@ def between_nodes_text(status: str, clear: bool) -> str:
         return "clear between nodes by construction, this is the witness"
     where = "the nearest approach found" if clear else "it enters this inflated set"
     return f"the plan is not verified (status {status}): nothing holds between nodes, {where}"
+
+
+def premise_lines(result: Result) -> list[str]:
+    """The premises re-checked on the plan after the solve, with their worst margins (none before any solve)."""
+    p = result.premises
+    if p is None:
+        return []
+    lines = [f"premise         {c.key:<18} worst margin {c.margin:+.3g} ({c.where} at t = {c.time:.3f} s)"
+             + (", an ESTIMATE" if c.estimate else "") + ("" if c.passed else ": FAILS") for c in p.checks]
+    if not result.loop.is_linear:
+        lines.append(f"integration     nodes within {p.node_error:.2g} and the replay within {p.replay_error:.2g} of "
+                     f"the reference ({p.reference})")
+    return lines
 
 
 def applied_input_lines(result: Result) -> list[str]:

@@ -34,7 +34,7 @@ from .results import InputBounds, Result, load_result
 from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
 from .schema_errors import format_loc
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
-from .ocp_problem import Erosion, OcpProblem
+from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
                    sigma_in_metric)
 
@@ -238,19 +238,20 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
 
 
 def setup_errors(s: Scenario, loop: ClosedLoop, problems: list[tuple[tuple, str, bool]],
-                 largest_depth: float) -> list[InputError]:
+                 largest_depth: float | None) -> list[InputError]:
     """The set-up problems as errors; those an unstable linear loop causes become one error at ``feedback``.
 
     A mis-signed gain makes the tube grow like e^(ct), and then every depth check fails
     with a huge depth: the cause is reported once, first, naming what it causes.
+    ``largest_depth`` is the largest erosion depth, or None when it could not be computed.
     """
     note = unstable_note(loop)
     caused = [p for p in problems if p[2]]
     if note is None or not caused:
         return [error_at(s, loc, message) for loc, message, _ in problems]
     fields = sorted({format_loc(loc) for loc, _, _ in caused})
-    cause = error_at(s, ("feedback",), f"{note}: its largest erosion depth, {largest_depth:.4g}, fails the checks "
-                                       f"of {', '.join(fields)}")
+    depth = "its erosion depth" if largest_depth is None else f"its largest erosion depth, {largest_depth:.4g},"
+    cause = error_at(s, ("feedback",), f"{note}: {depth} fails the checks of {', '.join(fields)}")
     return [cause] + [error_at(s, loc, message) for loc, message, depth in problems if not depth]
 
 
@@ -289,26 +290,29 @@ class Setup:
         """Extent of the unit tube along each state component, ``sqrt(diag P⁻¹)`` (n,)."""
         return np.sqrt(np.diag(np.linalg.inv(self.tube.contraction.metric)))
 
-    def erosion(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
-                scales: dict[str, float] | None = None) -> Erosion:
-        """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
+    def bounds(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
+               scales: dict[str, float] | None = None) -> TubeBounds:
+        """The tube's depth per set, extent per state and applied deviation at any times (or those of another
+        rule's radius and scales, with the tube's metric)."""
         K = _gain_matrix(self.loop)
         if radius is None and scales is None:
             tube = self.tube
-            return node_erosion(self.problem, tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
+            return TubeBounds(tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
         radius, scales = radius or self.tube.radius, scales or self.tube.scales
         applied = applied_input_scales(K, self.tube.contraction.metric)
-        return node_erosion(self.problem, self.depth(radius, scales),
-                            lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
-                            lambda t: np.outer(applied, np.asarray(radius(t), float)))
+        return TubeBounds(lambda name, times: scales[name] * np.asarray(radius(times), float),
+                          lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
+                          lambda t: np.outer(applied, np.asarray(radius(t), float)))
+
+    def erosion(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
+                scales: dict[str, float] | None = None) -> Erosion:
+        """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
+        return node_erosion(self.problem, self.bounds(radius, scales))
 
     def depth(self, radius: Callable[[np.ndarray], np.ndarray] | None = None,
               scales: dict[str, float] | None = None) -> Callable[[str, np.ndarray], np.ndarray]:
         """``depth(name, times)`` of every set, for the dense check."""
-        if radius is None and scales is None:
-            return self.tube.depth
-        radius, scales = radius or self.tube.radius, scales or self.tube.scales
-        return lambda name, times: scales[name] * np.asarray(radius(times), float)
+        return self.bounds(radius, scales).depth
 
 
 def _gain_matrix(loop: ClosedLoop) -> np.ndarray:
@@ -345,7 +349,12 @@ def set_up(s: Scenario) -> Setup:
     region = build_region(s, loop)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     problems = check_endpoints(s, loop, obstacles, workspace, tube)
-    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
+    try:
+        bounds = region_bounds(loop, region) if region is not None else None
+    except ValueError as exc:  # no problem can be built: report this with the problems found so far
+        problems.append((("tube", "rate", "region"), str(exc), False))
+        raise combine(setup_errors(s, loop, problems, None)) from None
+    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, bounds)
     note = unstable_note(loop)
     setup = Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
                   waypoint_guess(s, problem, loop), (note,) if note else ())
@@ -435,9 +444,9 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     if not causes:
         say(f"solving the eroded OCP ({solver.nlp.size} variables, {solver.settings.name}) ...")
     if causes:
-        ocp = not_solved(solver, guesses[-1], setup.depth(), "no plan exists: " + "; ".join(causes))
+        ocp = not_solved(solver, guesses[-1], setup.bounds(), "no plan exists: " + "; ".join(causes))
     else:
-        ocp = ocp_solve(solver, setup.erosion(), guesses, setup.depth())
+        ocp = ocp_solve(solver, setup.erosion(), guesses, setup.bounds())
     timings["ocp_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
     return make_result(s, setup, ocp, timings, diagnosis)
@@ -454,7 +463,7 @@ def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | Non
                   workspace=setup.workspace, cost=setup.cost,
                   inputs=InputBounds(p.input_lower, p.input_upper, p.applied_lower, p.applied_upper),
                   report=ocp.report, dense=ocp.dense, rk4_steps=setup.settings.rk4_steps, timings=dict(timings or {}),
-                  diagnosis=tuple(diagnosis), agents=setup.tube.agents)
+                  diagnosis=tuple(diagnosis), agents=setup.tube.agents, premises=ocp.premises)
 
 
 def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
@@ -480,7 +489,8 @@ def _converges(setup: Setup, relaxed: OcpProblem) -> bool:
     except ValueError:  # the relaxation cannot be posed: it tells nothing
         return True
     line = straight(relaxed.t, relaxed.start, relaxed.goal, setup.loop.p)
-    return solver.run(candidate.erosion(), solver.initial_vector(line), "relaxation").success
+    attempt = solver.run(candidate.erosion(), solver.initial_vector(line), "relaxation")
+    return attempt.success or attempt.acceptable
 
 
 def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:

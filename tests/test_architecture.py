@@ -11,8 +11,8 @@ PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
-                 "stats", "validation_data", "outlines", "agents", "workers"},
+                 "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
+                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers"},
     "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
