@@ -150,7 +150,7 @@ class Validation:
 
     @property
     def verdict(self) -> str:
-        """The collision verdict against δ: ``'confirmed'`` (at 95 %, a Monte-Carlo statement), ``'inconclusive'`` or ``'violated'``."""
+        """The collision verdict against δ: ``'confirmed'`` (at 95 %), ``'inconclusive'`` or ``'violated'``."""
         return self.collisions.verdict
 
     @property
