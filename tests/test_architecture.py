@@ -11,9 +11,9 @@ PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
-                 "stats", "validation_data", "outlines", "agents"},
-    "files": {"file_format", "results", "figure_data"},
+                 "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
+                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers"},
+    "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
     "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
