@@ -71,17 +71,19 @@ def covariance(A: np.ndarray, g: np.ndarray, t: np.ndarray | float) -> np.ndarra
     block[:n, :n], block[:n, n:], block[n:, n:] = -A, g @ g.T, A.T
     times = np.atleast_1d(np.asarray(t, float))
     out = np.empty((times.size, n, n))
-    for i, ti in enumerate(times):
-        F = expm(block * ti)
-        S = F[n:, n:].T @ F[:n, n:]
-        out[i] = (S + S.T) / 2
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow leaves inf/nan, which callers test for
+        for i, ti in enumerate(times):
+            F = expm(block * ti)
+            S = F[n:, n:].T @ F[:n, n:]
+            out[i] = (S + S.T) / 2
     return out[0] if np.ndim(t) == 0 else out
 
 
 def increment_covariance(A: np.ndarray, g: np.ndarray, h: float) -> np.ndarray:
     """``Cov Y_k(h) = ∫₀ʰ e^{−As} g gᵀ e^{−Aᵀs} ds = e^{−Ah} Σ(h) e^{−Aᵀh}``, shape (n, n)."""
-    E = expm(-A * h)
-    S = E @ covariance(A, g, h) @ E.T
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow leaves inf/nan, which callers test for
+        E = expm(-A * h)
+        S = E @ covariance(A, g, h) @ E.T
     return (S + S.T) / 2
 
 
@@ -214,7 +216,8 @@ def propagator_factor(A: np.ndarray, P: np.ndarray, h: float) -> float:
     M = L.T @ A @ np.linalg.inv(L.T)
     S = (M + M.T) / 2
     c = float(np.linalg.eigvalsh(S).max()) + 1e-9 * float(np.linalg.norm(S, 2))
-    return float(np.exp(max(c, 0.0) * h))
+    with np.errstate(over="ignore"):  # inf: no finite bound on this interval, a candidate best_parameters drops
+        return float(np.exp(max(c, 0.0) * h))
 
 
 def knot_indices(grid: int, segments: int) -> np.ndarray:
@@ -314,9 +317,15 @@ def best_parameters(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     Both are parameters of the bound chosen from (A, g, P, T, δ) alone, before any data, so every
     candidate gives a valid tube and so does the best. The radius returned is the last segment's value
     of :func:`gaussian_radius` with that (M, s) (before its running maximum): it scores metrics cheaply.
+    A grid whose covariances overflow floating point (``e^{A t}`` or ``e^{−A h}`` beyond 1e308, as for a
+    strongly unstable or very stiff loop) is no candidate; where no grid is, the radius is ``inf``.
     """
     A, g = np.ascontiguousarray(A, float), np.ascontiguousarray(g, float)
     last, increments = _final_covariances(A.tobytes(), g.tobytes(), A.shape[0], float(T), tuple(grids))
+    usable = np.isfinite(last).all(axis=(1, 2)) & np.isfinite(increments).all(axis=(1, 2))
+    if not usable.any():
+        return float("inf"), int(grids[0]), float(splits[0])
+    grids, last, increments = tuple(np.asarray(grids)[usable]), last[usable], increments[usable]
     M = np.repeat(np.asarray(grids, float), len(splits))  # row i: grids[i // len(splits)], splits[i % len(splits)]
     s = np.tile(np.asarray(splits, float), len(grids))
     mu = np.repeat(metric_weights(last, P), len(splits), axis=0)

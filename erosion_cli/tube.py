@@ -265,7 +265,8 @@ def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: 
         ``auto``: the bound with the smaller ``r(T)`` where both apply.
     A : ndarray, shape (n, n), or None
         The closed-loop matrix of a linear loop with additive noise; None where the Gaussian tube does
-        not apply (``not_linear`` says why).
+        not apply (``not_linear`` says why). Where its covariances overflow floating point, Theorem 1 is
+        used with that note (docs/theory.md §13.2).
     noise : ndarray, shape (n, m)
     P : ndarray, shape (n, n)
         The tube's metric.
@@ -275,6 +276,10 @@ def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: 
     if A is None:
         return replace(radius, requested=requested,
                        note=f"the gaussian bound does not apply: {not_linear}; Theorem 1 is used")
+    if not np.isfinite(best_parameters(A, noise, P, radius.T, radius.delta)[0]):
+        return replace(radius, requested=requested,
+                       note="the gaussian bound does not apply: its covariance over the horizon overflows floating "
+                            "point (a strongly unstable or very stiff loop); Theorem 1 is used")
     gaussian = gaussian_radius(A, noise, P, radius.T, radius.delta)
     out = replace(radius, gaussian=gaussian, requested=requested)
     if requested == "gaussian" or float(gaussian(radius.T)) < float(radius.theorem1(radius.T)):

@@ -86,6 +86,21 @@ def test_with_bound_uses_the_smaller_radius_only_under_auto():
     assert refused.bound == "theorem1" and "not linear" in refused.note
 
 
+def test_a_loop_whose_covariance_overflows_falls_back_to_theorem1():
+    # ẋ = 800 x: e^{800·5} overflows float64, so no grid of the Gaussian tube has a finite covariance; the
+    # Gaussian bound is dropped with its reason, never used with an inf or nan radius.
+    A, g, P = np.array([[800.0]]), np.array([[0.08]]), np.eye(1)
+    assert not np.isfinite(covariance(A, g, 5.0)).all()
+    theorem1 = TubeRadius(c=800.0, sigma=0.08, n=1, T=5.0, delta=1e-4, epsilon=0.9, window=0.01)
+    for requested in ("auto", "gaussian"):
+        out = with_bound(theorem1, requested, A, g, P)
+        assert out.bound == "theorem1" and out.gaussian is None and "overflows" in out.note
+    # Van Loan's block exponential has the eigenvalues ±800 for ẋ = -800 x as well: that stiff stable loop
+    # falls back too, while a moderately stable one keeps the Gaussian tube.
+    assert with_bound(theorem1, "gaussian", -A, g, P).bound == "theorem1"
+    assert with_bound(theorem1, "gaussian", -A / 100, g, P).bound == "gaussian"
+
+
 def test_auto_scores_the_metric_by_the_bound_it_uses():
     theorem1 = _setup("double_integrator_3d.yaml", bound="theorem1")
     auto = _setup("double_integrator_3d.yaml")
