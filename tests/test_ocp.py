@@ -118,13 +118,17 @@ def test_double_integrator_stored_tube_is_sound(stored_paper):
     x /= np.sqrt(np.einsum("ik,ij,jk->k", x, P, x))
     reach = np.linalg.norm(C @ x, axis=0).max()
     assert reach <= extent * (1 + 1e-12) and reach > 0.9 * extent
-    # The stored radius is docs/theory.md §2's for the stored parameters.
+    # Theorem 1's radius kept with the file is docs/theory.md §2's for the stored parameters; the radius in
+    # use is the exact Gaussian tube's, the smaller at T under tube.bound: auto (§13.2, re-derived from the
+    # file in test_gaussian_bound).
     assert res.tube.n == 6 and res.tube.delta == 1e-4 and res.tube.epsilon == 0.9 and res.tube.window == 0.01
     expected = radius_by_hand(res.plan.t, c, sigma, 6, 5.0, 1e-4, 0.9, 0.01)
-    np.testing.assert_allclose(res.radius, expected, rtol=1e-10)
+    np.testing.assert_allclose(res.tube.theorem1(res.plan.t), expected, rtol=1e-10)
+    assert res.tube.bound == "gaussian" and res.radius[-1] < expected[-1]
+    np.testing.assert_allclose(res.radius, res.tube(res.plan.t), rtol=1e-12)
     # The erosion in the position coordinates is r_P · (the extent of the unit P-ball along them).
-    np.testing.assert_allclose(res.erosion, expected * extent, rtol=1e-9)
-    assert res.erosion.max() == pytest.approx(0.465, abs=3e-3)
+    np.testing.assert_allclose(res.erosion, res.radius * extent, rtol=1e-9)
+    assert res.erosion.max() == pytest.approx(0.349, abs=3e-3)
 
 
 def test_unicycle_rate_is_certified_over_the_region(stored_paper):

@@ -14,7 +14,7 @@ from erosion_cli.synthesis import (
 )
 from erosion_cli.tube import ErosionObjective, applied_input_scales, selector, tube_radius
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, metric_gains
 
 A_DI = np.kron(np.array([[0.0, 1.0], [0.0, 0.0]]), np.eye(3))  # (px, py, pz, vx, vy, vz)
 B_DI = np.vstack([np.zeros((3, 3)), np.eye(3)])
@@ -175,7 +175,11 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     assert c.rate <= c.details["synthesis_rate_searched"]
     shares = independent_shares(K, P, c.rate)
     np.testing.assert_allclose(c.details["synthesis_input_share_achieved"], shares, rtol=1e-9)
-    assert stored.erosion.max() == pytest.approx(c.details["max_erosion"], rel=1e-9)
+    # The synthesis scores gains by Theorem 1's erosion in their metric (docs/theory.md §6); the tube in use
+    # is the exact Gaussian one, smaller at T under tube.bound: auto (§13.2).
+    extent = metric_gains(P, stored.loop.noise, np.hstack([np.eye(3), np.zeros((3, 3))]))[1]
+    assert c.details["max_erosion"] == pytest.approx(float(stored.tube.theorem1(stored.tube.T)) * extent, rel=1e-9)
+    assert stored.tube.bound == "gaussian" and stored.erosion.max() < c.details["max_erosion"]
 
 
 def test_tradeoff_figure_draws_the_synthesized_curve_and_the_given_gain(tmp_path):
