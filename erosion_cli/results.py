@@ -35,6 +35,7 @@ from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
 from .premises import PremiseCheck, Premises
 from .agents import AgentTubes
+from .gaussian_tube import GaussianRadius
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
@@ -533,7 +534,35 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
                     "window": radius.window, "n": radius.n, "T": radius.T, "rate": radius.c,
                     "branch": "c<0" if radius.c < 0 else "c>=0", "norm": "P-norm of /contraction/metric",
                     "erosion_scale": r.erosion_scale, "guarantee": r.guarantee,
-                    "split": "none"})
+                    "split": "none", "bound": radius.bound, "bound_requested": radius.requested,
+                    "bound_note": radius.note, "bound_statement": radius.statement(),
+                    "theorem1_radius_T": float(radius.theorem1(radius.T))})
+    _write_gaussian(tb, "gaussian", radius)
+
+
+def _write_gaussian(tb: h5py.Group, name: str, radius: TubeRadius) -> None:
+    """``/tube/<name>``: the Gaussian tube's parameters and step function (docs/theory.md §13), when computed."""
+    g = radius.gaussian
+    if g is None:
+        return
+    group = tb.create_group(name)
+    _set_attrs(group, {"knots": np.asarray(g.knots, dtype=np.int64), "values": np.asarray(g.values, float),
+                       "grid": g.grid, "split": g.split, "delta": g.delta, "T": g.T, "increment": g.increment,
+                       "factor": g.factor,
+                       "note": "r(t) = values[i] on [knots[i] h, knots[i+1] h), h = T/grid: Boole over grid intervals, "
+                               "split*delta/grid per grid point (Chernoff or chi-square dominance of Sigma at the "
+                               "segment's last grid point), (1-split)*delta/grid per increment (Doob or Levy: increment), "
+                               "factor e^(c+ h) with c = mu_P(A_cl); docs/theory.md section 13"})
+
+
+def _read_gaussian(group: h5py.Group | None) -> GaussianRadius | None:
+    """The Gaussian tube of :func:`_write_gaussian` (None where absent)."""
+    if group is None:
+        return None
+    return GaussianRadius(T=float(group.attrs["T"]), delta=float(group.attrs["delta"]), grid=int(group.attrs["grid"]),
+                          split=float(group.attrs["split"]), knots=np.asarray(group.attrs["knots"], dtype=np.int64),
+                          values=np.asarray(group.attrs["values"], float), increment=float(group.attrs["increment"]),
+                          factor=float(group.attrs["factor"]))
 
 
 def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
@@ -558,9 +587,13 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
                     "rate": np.array([x.c for x in radii]), "epsilon": np.array([x.epsilon for x in radii]),
                     "window": np.array([x.window for x in radii]), "T": radii[0].T,
                     "branch": ["c<0" if x.c < 0 else "c>=0" for x in radii],
+                    "bound": [x.bound for x in radii], "bound_requested": radii[0].requested,
+                    "bound_statement": [x.statement() for x in radii],
                     "norm": "row a of radius: the P_a-norm of agent a's states (agent_of_state == a), P_a the block "
                             "of /contraction/metric on them",
                     "guarantee": agent_guarantee(r.contraction.certified, r.status, a)})
+    for i, x in enumerate(radii):
+        _write_gaussian(tb, f"gaussian_{i}", x)
 
 
 def _write_sets(group: h5py.File, r: Result) -> None:
@@ -605,7 +638,7 @@ def write_validation_group(f: h5py.File, outcome: Validation) -> None:
         "cost_std": outcome.cost.std, "cost_deterministic": outcome.cost_deterministic,
         "cost_deterministic_fine": outcome.cost_deterministic_fine, "cost_gap_bound": outcome.cost_gap_bound,
         "cost_gap_rate": outcome.gap_rate, "delta": outcome.delta, "rate_certified": bool(outcome.rate_certified),
-        "rate_method": outcome.rate_method, "estimate_note": outcome.estimate_note,
+        "rate_method": outcome.rate_method, "tube_bound": outcome.tube_bound, "estimate_note": outcome.estimate_note,
         "sampler_note": EULER_NOTE if outcome.sampler == EULER_MARUYAMA else "exact in distribution on the grid",
         "replay_error": outcome.replay_error, "wall_time_s": outcome.wall_time_s,
         "screened_path_blocks": outcome.screened, "worker_peak_rss_mib": outcome.worker_peak_rss_mib,
@@ -688,6 +721,7 @@ def read_validation_group(path: Path, g: h5py.Group, name: str, p: int) -> Valid
         substeps=int(a["substeps"]), chunk_size=int(a["chunk_size"]), scheduler=str(a.get("scheduler", "none")),
         paths_note=str(a.get("paths_note", "")), sampler=str(a["sampler"]), step=float(a["step"]),
         delta=float(a["delta"]), rate_certified=bool(a["rate_certified"]), rate_method=str(a["rate_method"]),
+        tube_bound=str(a.get("tube_bound", "theorem1")),  # added within layout 1
         collisions=_summary(a, "collisions", "collision", "verdict", paths),
         tube_exits=_summary(a, "tube_exits", "tube_exit", "tube_verdict", paths),
         first_collision_times=data["first_collision_times"],
@@ -787,9 +821,12 @@ def _read(path: Path, f: h5py.File) -> Result:
     plan = Plan(nominal["t"][()], nominal["x"][()], nominal["u"][()], nominal["x_ref"][()])
     contraction = _read_contraction(path, con)
     split = _scalar(tb.attrs.get("split", "none")) == "agents"  # written within layout 1: absent means joint
+    # The bound was added within layout 1: a file without it used Theorem 1.
     tube = None if split else TubeRadius(
         c=float(tb.attrs["rate"]), sigma=float(tb.attrs["sigma"]), n=int(tb.attrs["n"]), T=float(tb.attrs["T"]),
-        delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]), window=float(tb.attrs["window"]))
+        delta=float(tb.attrs["delta"]), epsilon=float(tb.attrs["epsilon"]), window=float(tb.attrs["window"]),
+        gaussian=_read_gaussian(tb.get("gaussian")), bound=_scalar(tb.attrs.get("bound", "theorem1")),
+        requested=_scalar(tb.attrs.get("bound_requested", "theorem1")), note=_scalar(tb.attrs.get("bound_note", "")))
     obstacles: list[Obstacle] = []
     scales: dict[str, float] = {}
     for name, og in f["obstacles"].items():
@@ -879,8 +916,11 @@ def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.n
     states = tuple(tuple(int(i) for i in np.flatnonzero(owner == a)) for a in range(k))
     arrays = {key: np.asarray(tb.attrs[key]).reshape(-1) for key in ("rate", "sigma", "n", "epsilon", "window")}
     T, level = float(tb.attrs["T"]), float(tb.attrs["agent_delta"])
+    bounds = _strings(tb.attrs["bound"]) if "bound" in tb.attrs else ("theorem1",) * k
     radii = tuple(TubeRadius(c=float(arrays["rate"][a]), sigma=float(arrays["sigma"][a]), n=int(arrays["n"][a]), T=T,
-                             delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]))
+                             delta=level, epsilon=float(arrays["epsilon"][a]), window=float(arrays["window"][a]),
+                             gaussian=_read_gaussian(tb.get(f"gaussian_{a}")), bound=bounds[a],
+                             requested=_scalar(tb.attrs.get("bound_requested", "theorem1")))
                   for a in range(k))
     stored = tb["agent_details"].attrs if "agent_details" in tb else {}
     details = [{key: _scalar(value[a]) if np.ndim(value[a]) == 0 else np.asarray(value[a])

@@ -7,7 +7,12 @@ the form the OCP takes:
 ``none``
     No erosion: the nominal plan.
 ``erosion``
-    This tool's sound probabilistic tube (docs/theory.md §2–3).
+    This tool's sound probabilistic tube of paper Theorem 1 (docs/theory.md §2–3): the tube
+    ``tube.bound: theorem1`` designs.
+``gaussian``
+    Linear closed loops only: the sound exact Gaussian tube (docs/theory.md §13) at the same δ,
+    over the whole horizon, with the metric it certifies the smallest erosion with (``tube.bound:
+    gaussian``).
 ``gaussian-pointwise``
     Linear closed loops only: the exact Gaussian covariance ``Σ_k`` of the
     deviation at each node and a per-node quantile with Boole's inequality over
@@ -43,11 +48,11 @@ from .montecarlo import ou_transition
 from .models import make_closed_loop
 from .problem import open_loop, synthesis_problem
 from .solving import Tube, coordinate_sets, design_tube, erosion_objective
-from .scenario import Scenario, SynthesizeFeedback
+from .scenario import LmiRate, Scenario, SynthesizeFeedback
 from .synthesis import input_shares, synthesize, synthesized_contraction
 from .tube import selector, tube_radius
 
-RULES = ("none", "erosion", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with")
+RULES = ("none", "erosion", "gaussian", "gaussian-pointwise", "euclidean-shortcut", "synthesized", "compare-with")
 
 
 @dataclass(frozen=True)
@@ -64,7 +69,8 @@ class Tightening:
     guarantee : str
         What the rule promises, in words.
     loop, tube : ClosedLoop and Tube, or None
-        The rule's own closed loop and tube when it changes the gain (None: the scenario's).
+        The rule's own closed loop and tube when it changes the gain (None: the scenario's); a rule that keeps
+        the gain but bounds the tube its own way (``erosion``, ``gaussian``) brings only its tube.
     """
 
     rule: str
@@ -112,6 +118,36 @@ def gaussian_pointwise(t: np.ndarray, delta: float, loop: ClosedLoop, obstacles:
                       f"P(collision at a node) <= delta by Boole over the {N + 1} nodes; nothing between nodes")
 
 
+def bound_tube(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obstacle],
+               workspace: Workspace | None) -> Tube:
+    """The scenario's tube as ``tube.bound: <bound>`` designs it: the same gain, and on a linear loop whose
+    rate is an LMI its own metric, scored by that bound (docs/theory.md §13.4); otherwise the design's metric."""
+    if s.tube.bound == bound:
+        return design
+    spec = s.model_copy(update={"tube": s.tube.model_copy(update={"bound": bound})})
+    keep = isinstance(s.feedback, SynthesizeFeedback) or not isinstance(s.tube.rate, LmiRate)
+    return design_tube(spec, loop, obstacles, workspace, None, design.contraction if keep else None)
+
+
+def bound_rule(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obstacle],
+               workspace: Workspace | None) -> Tightening:
+    """Rules ``erosion`` (Theorem 1) and ``gaussian`` (the exact Gaussian tube of a linear loop): the tool's
+    own tube with that bound, each with the metric it certifies the smallest erosion with."""
+    tube = bound_tube(bound, s, loop, design, obstacles, workspace)
+    radius = tube.radius
+    if radius.bound != bound:  # the Gaussian tube does not apply: with_bound fell back to Theorem 1
+        raise ValueError(radius.note)
+    if bound == "gaussian":
+        guarantee = (f"P(collision over [0, T]) <= delta (certified, gaussian bound: exact covariance, "
+                     f"M = {radius.gaussian.grid} intervals)")
+    else:
+        kind = {"lmi": "certified", "interval": "rate certified over the region",
+                "sampled": "conditional on the sampled contraction rate",
+                "declared": "conditional on the declared contraction rate"}[tube.contraction.method]
+        guarantee = f"P(collision over [0, T]) <= delta ({kind}, theorem1 bound)"
+    return Tightening(bound if bound == "gaussian" else "erosion", radius, dict(tube.scales), guarantee, tube=tube)
+
+
 def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
     """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound unless P = I, §3.5)."""
     c = float(design.contraction.details.get("fastest_rate", design.contraction.rate))
@@ -146,7 +182,10 @@ def synthesized(s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obs
     A, B = open_loop(s)
     _, objective = erosion_objective(s, loop.n, loop.noise, obstacles, workspace)
     given = synthesis_problem(s, A, B, objective, share=0.5)
-    share = float(input_shares(given, loop.parameters["K"], design.contraction.metric, design.contraction.rate).max())
+    # The synthesis measures input shares on Theorem 1's tube (input_shares), so the given gain's share is taken
+    # the same way, in the metric Theorem 1 designs for it (the erosion row), not in a metric scored by another bound.
+    reference = bound_tube("theorem1", s, loop, design, obstacles, workspace).contraction
+    share = float(input_shares(given, loop.parameters["K"], reference.metric, reference.rate).max())
     if not 0 < share < 1:
         raise ValueError(f"the scenario's gain uses a share {share:.3g} of the applied range; expected one in (0, 1)")
     problem = synthesis_problem(s, A, B, objective, share=share)
@@ -154,7 +193,8 @@ def synthesized(s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obs
     new_loop = _with_gain(loop, "synthesized", result.design.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None, synthesized_contraction(problem, result))
     return Tightening("synthesized", tube.radius, dict(tube.scales),
-                      f"P(collision over [0, T]) <= delta (certified); gain synthesized at the given gain's "
+                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); gain synthesized "
+                      f"at the given gain's "
                       f"input share {share:.3f}", new_loop, tube)
 
 
@@ -165,7 +205,8 @@ def compare_with(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], works
     new_loop = _with_gain(loop, "linear", s.feedback.compare_with.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None)
     return Tightening("compare-with", tube.radius, dict(tube.scales),
-                      "P(collision over [0, T]) <= delta (certified); the compare_with gain", new_loop, tube)
+                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); the compare_with "
+                      "gain", new_loop, tube)
 
 
 def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
@@ -174,11 +215,9 @@ def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
     if rule == "none":
         return Tightening("none", _zero, dict(design.scales), "none")
     if rule == "erosion":
-        kind = {"lmi": "certified", "interval": "rate certified over the region",
-                "sampled": "conditional on the sampled contraction rate",
-                "declared": "conditional on the declared contraction rate"}[design.contraction.method]
-        return Tightening("erosion", design.radius, dict(design.scales),
-                          f"P(collision over [0, T]) <= delta ({kind})")
+        return bound_rule("theorem1", s, loop, design, obstacles, workspace)
+    if rule == "gaussian":
+        return bound_rule("gaussian", s, loop, design, obstacles, workspace)
     if rule == "gaussian-pointwise":
         return gaussian_pointwise(np.linspace(0.0, float(s.horizon.T), s.horizon.intervals + 1), s.tube.delta,
                                   loop, obstacles, workspace)

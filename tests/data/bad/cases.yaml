@@ -170,11 +170,14 @@ synthesize_uncontrollable.yaml:
   fragment: 'feedback.input_share: no gain meets the input share 0.5 at any rate tried'
 mis_signed_feedback.yaml:
   exit: 2
+  # under tube.bound auto the exact Gaussian tube is the smaller at T for this unstable loop, and its radius
+  # at t = 0 (the increment term times e^{c h}, docs/theory.md §13.1) already exceeds the start's distance 1
+  # to the workspace, so the start is among the checks the depth fails.
   lines: 1
   fragment:
     - "mis_signed_feedback.yaml:4:11: feedback: the closed loop is unstable: the spectral abscissa of A + B K is +4 1/s"
     - "with the law w = u + K (x - x_ref) stabilising gains are negative"
-    - "fails the checks of goal.state, workspace"
+    - "fails the checks of goal.state, start, workspace"
 three_mistakes.yaml:
   exit: 2
   lines: 3
