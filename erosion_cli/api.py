@@ -136,7 +136,11 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     seed : int
         Seed of the random streams: the same seed gives the same counts.
     workers : int, optional
-        Processes (default: all cores).
+        Processes (default: all cores); 1 simulates in this process. They are
+        spawned and each first re-runs the main script: call this under
+        ``if __name__ == "__main__":`` in a script (an unguarded call is refused
+        at once, naming its line). A script read from stdin is simulated in this
+        process, with a notice. The results do not depend on ``workers``.
     substeps : int
         Fine simulation steps per control interval.
     force : bool
@@ -155,7 +159,10 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     Raises
     ------
     InputError
-        For a plan that is not ``'solved'`` (without ``force``) or a bad option.
+        For a plan that is not ``'solved'`` (without ``force``), a bad option, or a call outside the
+        ``__main__`` guard of a script that worker processes would re-run.
+    WorkerStartError
+        When worker processes die or do not start (the message says why).
     """
     from .validation import ValidationOptions, run_validation
 
@@ -174,7 +181,8 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         Validated or not: ``snapshots``, ``tube`` and ``cost`` need ``result.validation``.
     out_dir : str or Path, optional
         Folder for ``<name>.png`` (created if missing).
-    style : {'default', 'paper'}
+    style : {'default', 'full', 'paper'}
+        ``full``: a 3-D scene with all three projections (the default draws the one of the largest spread).
     dpi : int
         Resolution of the written files.
     overwrite : bool
@@ -189,10 +197,11 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
     Raises
     ------
     OutputExists
-        If a figure file exists and ``overwrite`` is False (checked before drawing).
+        If a figure file exists and ``overwrite`` is False: checked before drawing, and again
+        with the writes under the folder's write lock (another process may have written them meanwhile).
     """
-    from .errors import OutputExists
-    from .plots import check_dpi, draw_figure, figure_choice, parse_style, save_figure
+    from .plots import (check_dpi, draw_figure, figure_choice, figure_folder_lock, parse_style, refuse_existing,
+                        save_figure)
 
     chosen, dpi = parse_style(style), check_dpi(dpi)
     scene, names, _ = figure_choice(result)
@@ -200,11 +209,11 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(str(out), "exists and is not a folder")
-        existing = [str(out / f"{n}.png") for n in names if (out / f"{n}.png").exists()]
-        if existing and not overwrite:
-            raise OutputExists(f"{', '.join(existing)}: exist(s); pass overwrite=True to replace")
+        refuse_existing([out / f"{n}.png" for n in names], overwrite)
     figures = {name: draw_figure(scene, name, style=chosen) for name in names}
     if out_dir is not None:
-        for name, fig in figures.items():
-            save_figure(fig, Path(out_dir) / f"{name}.png", True, dpi, chosen, close=False)
+        with figure_folder_lock(out):
+            refuse_existing([out / f"{n}.png" for n in names], overwrite)  # another writer may have been faster
+            for name, fig in figures.items():
+                save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
     return figures

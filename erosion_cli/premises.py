@@ -25,7 +25,7 @@ tube's statement rests on is measured there, from the tube's own extent:
   estimate, an accurate integration and not a bound.
 
 With IPOPT, :func:`erosion_cli.ocp.solve` adds **screened pairs**: every pairwise
-separation's node rule at every node (docs/theory.md §13.1), its margin the least
+separation's node rule at every node (docs/theory.md §14.1), its margin the least
 slack in the pair's coordinates, at the node's time.
 
 Every margin is ``≥ 0`` exactly when its premise holds; no tolerance is allowed

@@ -1,4 +1,4 @@
-"""Pairwise separations only where a pair can meet: screening and constraint generation (docs/theory.md §13).
+"""Pairwise separations only where a pair can meet: screening and constraint generation (docs/theory.md §14).
 
 A swarm of k agents has k(k−1)/2 separations at every node, and most pairs are
 far apart at most nodes. The OCP therefore carries a separation's rows only at

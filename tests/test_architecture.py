@@ -10,11 +10,10 @@ from .conftest import ROOT
 PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
-                 "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "screening", "premises",
-                 "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
-                 "stats", "validation_data", "outlines", "agents"},
-    "files": {"file_format", "results", "figure_data"},
+                 "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
+                 "clearance", "screening", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
+                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers"},
+    "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
     "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
