@@ -16,11 +16,13 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from .errors import InputError
 from .results import Result
-from .scenario import Scenario, parse_scenario
+from .scenario import Origin, Scenario, parse_scenario
+from .schema_errors import format_loc
 from .scenario import load_scenario as _load_file
 from .validation_data import Validation
 
@@ -34,7 +36,8 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
         A :class:`~pathlib.Path` is a file. A ``str`` is a file name when it is
         one line ending in ``.yaml`` or ``.yml`` or naming an existing file, and
         YAML text otherwise. A mapping holds the scenario's sections as the
-        file would (``{"name": ..., "model": {...}, ...}``).
+        file would (``{"name": ..., "model": {...}, ...}``); numpy arrays and
+        scalars, and tuples, are accepted wherever the file has lists and numbers.
 
     Returns
     -------
@@ -47,7 +50,7 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
         For a missing file, invalid YAML or any schema error (with the field and, for text, the line).
     """
     if isinstance(source, Mapping):
-        return parse_scenario(yaml.safe_dump(dict(source), sort_keys=False), "<dict>")
+        return parse_scenario(yaml.safe_dump(plain(source), sort_keys=False), "<dict>")
     if isinstance(source, Path):
         return _load_file(source)
     if isinstance(source, str):
@@ -58,15 +61,72 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
     raise TypeError(f"load_scenario takes a path, YAML text or a dict, not {type(source).__name__}")
 
 
-def _merged(base: dict, changes: Mapping) -> dict:
-    """``base`` with ``changes`` merged in: mappings recursively, anything else replaced."""
-    out = dict(base)
+def plain(value):
+    """``value`` with numpy arrays and scalars as lists and numbers, tuples as lists, mappings as dicts (for YAML).
+
+    Anything with ``tolist`` (numpy, and arrays of libraries that follow it) becomes what that returns.
+    """
+    if isinstance(value, Mapping):
+        return {key: plain(v) for key, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, (str, bytes)):
+        return value
+    if isinstance(value, (np.ndarray, np.generic)) or hasattr(value, "tolist"):
+        return plain(value.tolist())
+    return value
+
+
+def _is_named_list(value) -> bool:
+    """A list of mappings that all have a ``name`` (the obstacles): overrides address its entries by name."""
+    return isinstance(value, list) and all(isinstance(v, dict) and "name" in v for v in value)
+
+
+def _merged(base: dict, changes: Mapping, loc: tuple, call: str) -> tuple[dict, dict]:
+    """``base`` with ``changes`` merged in, and the location of every changed field -> ``call``.
+
+    Mappings merge recursively; a mapping given for a list of named entries (``obstacles``) merges
+    into the entries it names; anything else replaces the value.
+    """
+    out, changed = dict(base), {}
     for key, value in changes.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
-            out[key] = _merged(out[key], value)
+        here, old = loc + (key,), out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, dict):
+            out[key], inner = _merged(old, value, here, call)
+        elif isinstance(value, Mapping) and _is_named_list(old) and old:
+            out[key], inner = _merged_by_name(old, value, here, call)
         else:
-            out[key] = value
-    return out
+            out[key], inner = value, {here: call}
+        changed.update(inner)
+    return out, changed
+
+
+def _merged_by_name(entries: list, changes: Mapping, loc: tuple, call: str) -> tuple[list, dict]:
+    """Named entries (obstacles) with the changes of ``{name: {field: value}}`` merged into the entries named.
+
+    Raises
+    ------
+    InputError
+        For a name that no entry has (with the names there are, and the closest one), or a change
+        that is not a mapping of fields.
+    """
+    import difflib
+
+    names = [e["name"] for e in entries]
+    out, changed = list(entries), {}
+    for name, change in changes.items():
+        if name not in names:
+            close = difflib.get_close_matches(str(name), [str(n) for n in names], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InputError(call, f"no entry named {name!r}{hint}; the names are {', '.join(map(repr, names))}",
+                             field=format_loc(loc))
+        if not isinstance(change, Mapping):
+            raise InputError(call, f"{name!r}: expected a mapping of the fields to change, found "
+                                   f"{type(change).__name__}", field=format_loc(loc))
+        i = names.index(name)
+        out[i], inner = _merged(entries[i], change, loc + (i,), call)
+        changed.update(inner)
+    return out, changed
 
 
 def with_overrides(scenario: Scenario, **overrides) -> Scenario:
@@ -74,17 +134,27 @@ def with_overrides(scenario: Scenario, **overrides) -> Scenario:
 
     Each keyword names a top-level section; a dict is merged into that section
     (recursively), any other value replaces it: ``with_overrides(s,
-    horizon={"intervals": 100}, tube={"delta": 1e-4})``.
+    horizon={"intervals": 100}, tube={"delta": 1e-4})``. Obstacles are changed
+    by name: ``with_overrides(s, obstacles={"pillar": {"center": [1.0, 2.0]}})``
+    (a list replaces them all). numpy arrays are accepted wherever lists are.
 
     Raises
     ------
     InputError
-        When the changed scenario is not valid (an unknown section included).
+        When the changed scenario is not valid (an unknown section included). A problem in a
+        changed field names the override (``lab.yaml, overridden by with_overrides(tube=...)``);
+        one in a field the override left alone is reported at its line in the file.
     """
     data = yaml.safe_load(scenario.text) if scenario.text.strip() else scenario.model_dump(mode="json", exclude_none=True)
-    changed = _merged(data, overrides)
-    return parse_scenario(yaml.safe_dump(changed, sort_keys=False), f"{scenario.source} with overrides "
-                                                                     f"{', '.join(sorted(overrides))}")
+    base = scenario.origin or Origin(scenario.source, scenario._root, {})
+    changed_data, changed = dict(data), dict(base.changed)
+    for key, value in overrides.items():
+        changed_data, inner = _merged(changed_data, {key: plain(value)}, (),
+                                       f"{base.source}, overridden by with_overrides({key}=...)")
+        changed.update(inner)
+    origin = Origin(base.source, base.root, changed)
+    return parse_scenario(yaml.safe_dump(changed_data, sort_keys=False),
+                          f"{base.source} with overrides {', '.join(sorted(overrides))}", origin)
 
 
 def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str | Path | None = None,

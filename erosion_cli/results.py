@@ -32,6 +32,7 @@ from .expressions import ParseError
 from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, every_set
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
+from .display import html_table
 from .ocp import Plan, SolverReport
 from .agents import AgentTubes
 from .tube import TubeRadius, applied_input_scales
@@ -166,7 +167,7 @@ class InputBounds:
         return self.applied_lower, self.applied_upper
 
 
-@dataclass
+@dataclass(repr=False)
 class Result:
     """A solve's result: what ``erosion solve`` writes and ``load_result`` reads back.
 
@@ -311,6 +312,25 @@ class Result:
     def guarantee(self) -> str:
         """What the plan is guaranteed to do (``tube/guarantee``): ``'certified'``, conditional on the rate, or none."""
         return guarantee_text(self.contraction.certified, self.status)
+
+    def _summary(self) -> list[tuple[str, object]]:
+        """The rows of :meth:`__repr__` and :meth:`_repr_html_`."""
+        plan, c = self.plan, self.contraction
+        rows = [("status", self.status + (f" ({self.status_reason})" if self.status_reason else "")),
+                ("guarantee", self.guarantee), ("objective J_d", f"{self.objective:.6g}"),
+                ("plan", f"{plan.t.size - 1} intervals over {plan.t[-1] - plan.t[0]:g} s, {self.loop.n} states "
+                         f"({', '.join(self.loop.state_names)}), {self.loop.p} inputs"),
+                ("contraction", f"c = {c.rate:.4g} 1/s, {c.kind}"),
+                ("erosion", f"max {self.erosion.max():.4g} at delta = {self.delta:g}"),
+                ("validation", "none (erosion_cli.validate(result))" if self.validation is None
+                 else self.validation.headline)]
+        return rows + ([("file", str(self.path))] if self.path is not None else [])
+
+    def __repr__(self) -> str:
+        return f"Result({self.name!r}: " + "; ".join(f"{k} {v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        return html_table(f"Result {self.name}", self._summary())
 
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
         """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.

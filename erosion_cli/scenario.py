@@ -9,6 +9,7 @@ field path, what was found and what was expected.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
@@ -25,9 +26,10 @@ from pydantic import (
 )
 from scipy.optimize import linprog
 
+from .display import html_table
 from .errors import InputError, combine
 from .expressions import ParseError, name_problem, parse
-from .schema_errors import format_loc, schema_problems, yaml_position
+from .schema_errors import format_loc, parse_loc, schema_problems, yaml_position
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -400,6 +402,7 @@ class Scenario(Strict):
     _source: str = PrivateAttr(default="<scenario>")
     _text: str = PrivateAttr(default="")
     _root: yaml.Node | None = PrivateAttr(default=None)
+    _origin: "Origin | None" = PrivateAttr(default=None)
 
     name: str
     description: str = ""
@@ -427,6 +430,32 @@ class Scenario(Strict):
     def text(self) -> str:
         """The YAML text it was parsed from (stored in the result file)."""
         return self._text
+
+    @property
+    def origin(self) -> "Origin | None":
+        """Where its fields come from when some were changed from Python (:func:`erosion_cli.with_overrides`)."""
+        return self._origin
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in type(self).model_fields:
+            raise TypeError(f"a Scenario cannot be changed in place (scenario.{name} = ...); make a changed copy "
+                            f"with erosion_cli.with_overrides(scenario, {name}=...), which validates it again")
+        super().__setattr__(name, value)
+
+    def _summary(self) -> list[tuple[str, object]]:
+        """The rows of :meth:`__repr__` and :meth:`_repr_html_`."""
+        return [("model", f"{self.model.type}, feedback {self.feedback.type}"), ("start", self.start),
+                ("goal", f"{self.goal.state} ({self.goal.terminal})"),
+                ("horizon", f"T = {self.horizon.T:g} s, {self.horizon.intervals} intervals"),
+                ("obstacles", ", ".join(o.name for o in self.obstacles) or "none"),
+                ("tube", f"delta = {self.tube.delta:g}, rate method {self.tube.rate.method}"),
+                ("source", self.source)]
+
+    def __repr__(self) -> str:
+        return f"Scenario({self.name!r}: " + "; ".join(f"{k} {v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        return html_table(f"Scenario {self.name}", self._summary())
 
     @field_validator("obstacles")
     @classmethod
@@ -504,7 +533,45 @@ def load_text(path: Path) -> str:
         raise InputError(str(path), "is not UTF-8 text, expected a YAML scenario file") from None
 
 
-def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
+@dataclass(frozen=True)
+class Origin:
+    """Where the fields of a scenario changed from Python come from, for messages that point at them.
+
+    Attributes
+    ----------
+    source : str
+        The file (or ``<text>``, ``<dict>``) the scenario was first read from.
+    root : yaml.Node or None
+        Its YAML node tree (positions of the fields that were not changed).
+    changed : dict
+        Location of every changed field (``("tube", "delta")``, ``("obstacles", 1, "center")``) -> where
+        messages say it comes from, e.g. ``lab.yaml, overridden by with_overrides(tube=...)``.
+    """
+
+    source: str
+    root: yaml.Node | None
+    changed: dict
+
+    def locate(self, loc: tuple) -> tuple[str, int | None, int | None]:
+        """``(source, line, column)`` of the field at ``loc``: the override that set it, or its place in the file.
+
+        A location inside a changed field, or one that contains it (a section that a change made
+        invalid), is the override's; the others are in the file, at their line and column.
+        """
+        for where, call in self.changed.items():
+            if loc[:len(where)] == where or where[:len(loc)] == loc:
+                return call, None, None
+        line, column = yaml_position(self.root, loc) if self.root is not None else (None, None)
+        return self.source, line, column
+
+
+def _relocated(problem: InputError, origin: Origin) -> InputError:
+    """``problem`` (found in the text of a scenario with overrides) at its place: the override or the file."""
+    source, line, column = origin.locate(parse_loc(problem.field))
+    return InputError(source, problem.message, field=problem.field, line=line, column=column)
+
+
+def parse_scenario(text: str, source: str = "<scenario>", origin: Origin | None = None) -> Scenario:
     """Parse and validate scenario YAML text.
 
     Parameters
@@ -513,6 +580,8 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
         The YAML document.
     source : str
         File name used in error messages.
+    origin : Origin, optional
+        For a scenario changed from Python: errors then point at the override or at the original file.
 
     Returns
     -------
@@ -546,8 +615,9 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise combine(schema_problems(exc.errors(), data, root, source, _field_names())) from None
-    scenario._source, scenario._text, scenario._root = source, text, root
+        problems = schema_problems(exc.errors(), data, root, source, _field_names())
+        raise combine([_relocated(p, origin) for p in problems] if origin is not None else problems) from None
+    scenario._source, scenario._text, scenario._root, scenario._origin = source, text, root, origin
     problems = dimension_problems(scenario)
     if problems:
         raise combine([error_at(scenario, loc, message) for loc, message in problems])
@@ -566,6 +636,9 @@ def error_at(s: Scenario, loc: tuple, message: str) -> InputError:
     message : str
         What was found and what was expected.
     """
+    if s._origin is not None:
+        source, line, column = s._origin.locate(tuple(loc))
+        return InputError(source, message, field=format_loc(loc), line=line, column=column)
     line, column = yaml_position(s._root, loc) if s._root is not None else (None, None)
     return InputError(s._source, message, field=format_loc(loc), line=line, column=column)
 

@@ -62,6 +62,16 @@ def format_loc(loc: tuple) -> str:
     return out
 
 
+def parse_loc(field: str | None) -> tuple:
+    """The location of a dotted field path such as ``obstacles[2].radius`` (the inverse of :func:`format_loc`).
+
+    ``None``, ``""`` and ``"<root>"`` are the document itself, ``()``.
+    """
+    if not field or field == "<root>":
+        return ()
+    return tuple(int(index) if index else key for key, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", field))
+
+
 def field_path(data: object, loc: tuple, kind: str) -> tuple[tuple, tuple | None]:
     """The location of the file's field that a pydantic location points at.
 

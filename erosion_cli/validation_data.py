@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import stats
+from .display import html_table
 
 ESTIMATE_NOTE = (
     "All probabilities and costs in this group are Monte-Carlo estimates from {paths} simulated paths "
@@ -41,7 +42,7 @@ CP_BOUNDS_NOTE = (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Validation:
     """Everything a validation found: what ``erosion validate`` reports and writes to ``/validation``.
 
@@ -176,6 +177,30 @@ class Validation:
             return (f"some agent a leaves its own tube, ||X_a - x_a||_(P_a) > r_a(t) at some grid time "
                     f"(any of {self.agents} per-agent tubes)")
         return "||X - x||_P > r_P(t) at some grid time"
+
+    @property
+    def headline(self) -> str:
+        """One line: the paths, the collision count with its upper bound and verdict, labelled as an estimate."""
+        c = self.collisions
+        return (f"Monte-Carlo estimate from {self.paths} paths: {c.count} collisions (95 % upper bound "
+                f"{c.cp_upper:.3g} against delta = {self.delta:g}: {c.verdict})")
+
+    def _summary(self) -> list[tuple[str, object]]:
+        """The rows of :meth:`__repr__` and :meth:`_repr_html_` (Monte-Carlo estimates, labelled so)."""
+        rows = [("collisions", self.headline)]
+        for what, s in (("tube exits", self.tube_exits), ("applied-input exits", self.applied)):
+            if s is not None:
+                rows.append((what, f"{s.count} (95 % upper bound {s.cp_upper:.3g}: {s.verdict})"))
+        return rows + [("mean cost", f"{self.cost.mean:.6g}, 95 % interval [{self.cost.low:.6g}, {self.cost.high:.6g}]"
+                                     f" (J_d = {self.cost_deterministic:.6g})"),
+                       ("simulation", f"{self.sampler}, step {self.step:g} s, seed {self.seed}, {self.workers} "
+                                      f"worker(s), {self.wall_time_s:.3g} s")]
+
+    def __repr__(self) -> str:
+        return f"Validation({self.name!r}: " + "; ".join(f"{k} {v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        return html_table(f"Validation of {self.name} (Monte-Carlo estimates)", self._summary())
 
     @property
     def estimate_note(self) -> str:

@@ -60,9 +60,9 @@ def test_overrides_merge_into_sections_and_are_validated():
     changed = erosion_cli.with_overrides(s, horizon={"intervals": 50}, tube={"delta": 1e-4})
     assert changed.horizon.intervals == 50 and changed.horizon.T == s.horizon.T
     assert changed.tube.delta == 1e-4 and changed.tube.epsilon == s.tube.epsilon
-    with pytest.raises(erosion_cli.InputError, match="with overrides horizon") as caught:
+    with pytest.raises(erosion_cli.InputError, match=r"overridden by with_overrides\(horizon=\.\.\.\)") as caught:
         erosion_cli.with_overrides(s, horizon={"intervals": -3})
-    assert "horizon.intervals" in str(caught.value)
+    assert "horizon.intervals" in str(caught.value) and caught.value.line is None  # no line of a text never seen
 
 
 def test_the_readme_minimal_scenario_solves_and_is_clear(tmp_path):
