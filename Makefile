@@ -1,19 +1,25 @@
 # Quick start: `make demo` (install, then solve, validate and plot the default scenario)
-# and `make test` (install, run the test suite). Both work on a fresh machine.
+# and `make test` (install with the test extras, run the test suite). Both work on a fresh machine.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
 SCENARIO ?= scenarios/double_integrator_3d.yaml
 RESULTS := results
 
 .PHONY: install demo test bench bench-readme reproduce reproduce-ci clean
 
+# The package and its dependencies only; the test extras (pytest, hypothesis, dask, cvxpy, ...) on top for `make test`.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e .
 	touch $(STAMP)
+
+$(TEST_STAMP): $(STAMP)
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(TEST_STAMP)
 
 install: $(STAMP)
 
@@ -22,8 +28,9 @@ demo: $(STAMP)
 	$(BIN)/erosion solve $(SCENARIO) -o $(RESULTS)/demo.h5 --overwrite
 	$(BIN)/erosion validate $(RESULTS)/demo.h5
 	$(BIN)/erosion plot $(RESULTS)/demo.h5 -o figures/demo --overwrite
+	@echo "next: source $(VENV)/bin/activate  (puts erosion on the PATH), then: erosion check scenarios/unicycle.yaml"
 
-test: $(STAMP)
+test: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q
 
 # One table of solve and validate times against the baseline and the random-number floor (issue 15);

@@ -145,7 +145,8 @@ def with_overrides(scenario: Scenario, **overrides) -> Scenario:
         changed field names the override (``lab.yaml, overridden by with_overrides(tube=...)``);
         one in a field the override left alone is reported at its line in the file.
     """
-    data = yaml.safe_load(scenario.text) if scenario.text.strip() else scenario.model_dump(mode="json", exclude_none=True)
+    data = (yaml.safe_load(scenario.text) if scenario.text.strip()
+            else scenario.model_dump(mode="json", exclude_none=True))
     base = scenario.origin or Origin(scenario.source, scenario._root, {})
     changed_data, changed = dict(data), dict(base.changed)
     for key, value in overrides.items():

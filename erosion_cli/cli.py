@@ -232,6 +232,29 @@ def plot(
 
 
 @app.command()
+def export(
+    results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`."),
+    output: Path = typer.Option(..., "-o", "--output", help="File to write."),
+    fmt: str = typer.Option("csv", "--format", help="csv (one row per node, comment lines with the law, K and P), "
+                            "npz (numpy arrays) or json."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
+    force: bool = typer.Option(False, "--force", help="Export a plan whose status is not 'solved' (no guarantee)."),
+    debug: Debug = False,
+) -> None:
+    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (README: Running
+    the plan)."""
+
+    def body() -> int:
+        from .export import export_plan
+
+        written = export_plan(results, output, fmt, overwrite=overwrite, force=force)
+        typer.echo(f"written         {written}")
+        return 0
+
+    _run(body, debug=debug)
+
+
+@app.command()
 def validate(
     results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`."),
     paths: int = typer.Option(None, "-n", "--paths", help="Paths to simulate (default: enough to certify delta "
@@ -243,7 +266,8 @@ def validate(
     force: bool = typer.Option(False, "--force", help="Validate a file whose optimisation failed."),
     scheduler: str = typer.Option(None, "--scheduler", help="Run the chunks on a Dask cluster: a scheduler "
                                   "address (tcp://host:8786) or local:N to start N local workers (needs "
-                                  "pip install 'erosion-cli\\[cluster]'). Same counts as a local run."),
+                                  "the cluster extra: pip install -e '.\\[cluster]' in the clone). Same counts as a "
+                                  "local run."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a validation the file already holds."),
     as_json: Json = False,
     quiet: Quiet = False,

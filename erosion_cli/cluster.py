@@ -14,7 +14,7 @@ recomputes the same chunk from the same seed and replaces the lost result:
 nothing is counted twice.
 
 ``dask`` and ``distributed`` are an optional extra
-(``pip install 'erosion-cli[cluster]'``); this module imports them only
+(``pip install -e '.[cluster]'`` in a clone, or ``pip install dask distributed``); this module imports them only
 when a cluster is used.
 """
 
@@ -32,7 +32,8 @@ if TYPE_CHECKING:  # the optional extra is imported at run time only
     from distributed import Client
 
 #: Message for a ``--scheduler`` given without the optional extra.
-INSTALL_HINT = "install the cluster extra: pip install 'erosion-cli[cluster]'"
+INSTALL_HINT = ("install the cluster extra: pip install -e '.[cluster]' in the clone of erosion, or "
+                "pip install 'dask>=2024.8.0' 'distributed>=2024.8.0'")
 
 #: Prefix of a scheduler spec that starts a local cluster: ``local:N`` for N workers.
 LOCAL_PREFIX = "local:"

@@ -332,6 +332,54 @@ class Result:
     def _repr_html_(self) -> str:
         return html_table(f"Result {self.name}", self._summary())
 
+    def to_xarray(self):
+        """The plan (and its validation, if any) as an :class:`xarray.Dataset` with labelled axes and units.
+
+        Needs xarray (``pip install xarray``). Coordinates: ``t`` (node times, s), ``t_interval`` (start of
+        each hold interval), ``state``, ``input`` (names) and, after a validation, ``t_fine`` and ``path``.
+        Variables: ``x`` (t, state), ``u`` and ``x_ref`` (t_interval, ·), ``radius`` and ``erosion`` (t),
+        ``K`` (input, state_j) for a linear law, ``metric`` (state, state_j); after a validation
+        ``nominal_fine_x``, ``sample_paths`` and the running costs. Every variable has the ``description``
+        and ``units`` of the result file; Monte-Carlo figures are labelled as estimates. The dataset
+        holds numbers and strings only, so ``ds.to_netcdf(...)`` writes it.
+        """
+        import xarray as xr
+
+        loop, plan = self.loop, self.plan
+        context = file_format.Context(loop.model, loop.state_names, loop.input_names,
+                                      file_format.set_axes_units(loop.model, loop.state_names,
+                                                                 sorted({a for st in self.sets for a in st.axes})))
+
+        def var(dims: tuple, data, path: str | None, description: str = "", units: str = ""):
+            if path is not None:
+                description, units = file_format.describe(path, context)
+            return xr.Variable(dims, np.asarray(data), {"description": description, "units": units})
+
+        radius_dims = ("agent", "t") if self.agents is not None else ("t",)
+        data = {"x": var(("t", "state"), plan.x, "nominal/x"), "u": var(("t_interval", "input"), plan.u, "nominal/u"),
+                "x_ref": var(("t_interval", "state"), plan.x_ref, "nominal/x_ref"),
+                "radius": var(radius_dims, self.radius, "tube/radius"),
+                "erosion": var(("t",), self.erosion, "tube/erosion"),
+                "metric": var(("state", "state_j"), self.contraction.metric, "contraction/metric")}
+        if "K" in loop.parameters:
+            data["K"] = var(("input", "state_j"), np.asarray(loop.parameters["K"], float), "closed_loop/K")
+        coords = {"t": var(("t",), plan.t, "nominal/t"), "t_interval": var(("t_interval",), plan.t[:-1],
+                                                                           "nominal/t_interval"),
+                  "state": list(loop.state_names), "state_j": list(loop.state_names), "input": list(loop.input_names)}
+        attrs = {"name": self.name, "status": self.status, "guarantee": self.guarantee, "delta": self.delta,
+                 "objective_J_d": self.objective, "contraction_rate": self.contraction.rate,
+                 "contraction_kind": self.contraction.kind}
+        v = self.validation
+        if v is not None:
+            coords["t_fine"] = var(("t_fine",), v.sample_t, "validation/sample_t")
+            for name, dims in (("nominal_fine_x", ("t_fine", "state")), ("sample_paths", ("path", "t_fine", "state")),
+                               ("running_cost_mean", ("t_fine",)), ("running_cost_std", ("t_fine",)),
+                               ("running_cost_nominal", ("t_fine",))):
+                data[name] = var(dims, getattr(v, name), f"validation/{name}")
+            attrs.update({"validation": v.headline, "validation_kind": "Monte-Carlo estimate",
+                          "validation_note": v.estimate_note})
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
         """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.
 

@@ -155,7 +155,7 @@ def test_without_the_extra_the_message_says_what_to_install(solved, monkeypatch)
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` now raises ImportError
     result = invoke("validate", solved, "-n", 100, "--scheduler", "local:2")
     assert result.exit_code == 2
-    assert "install the cluster extra: pip install 'erosion-cli[cluster]'" in result.output
+    assert "install the cluster extra: pip install -e '.[cluster]' in the clone of erosion" in result.output
 
 
 @pytest.mark.parametrize("args, message", [

@@ -92,3 +92,22 @@ def test_summaries_are_short_and_say_what_matters(validated):
         assert all(w in text for w in words), text
         assert html.startswith("<b>") and "<table>" in html
     assert str(validated.validation) == repr(validated.validation)  # print(validation) is the summary too
+
+
+def test_to_xarray_labels_the_plan_and_survives_a_netcdf_file(validated, tmp_path):
+    xr = pytest.importorskip("xarray")
+    ds = validated.to_xarray()
+    plan = validated.plan
+    np.testing.assert_array_equal(ds["x"].sel(state="py").values, plan.x[:, 1])
+    np.testing.assert_array_equal(ds["u"].sel(input="uy").values, plan.u[:, 1])
+    np.testing.assert_array_equal(ds["t_interval"].values, plan.t[:-1])
+    np.testing.assert_allclose(ds["radius"].interp(t=1.234).item(),
+                               np.interp(1.234, plan.t, validated.radius))  # linear interpolation by label
+    assert ds["x"].attrs["units"] == "px m, py m, vx m/s, vy m/s" and ds["t"].attrs["units"] == "s"
+    K = ds["K"].sel(input="ux", state_j="vx").item()
+    assert K == -5.0  # kd of the README's scenario
+    assert ds.sizes["path"] == validated.validation.sample_paths.shape[0]
+    assert ds.attrs["validation_kind"] == "Monte-Carlo estimate" and ds.attrs["guarantee"] == "certified"
+    ds.to_netcdf(tmp_path / "plan.nc", engine="scipy")
+    with xr.open_dataset(tmp_path / "plan.nc", engine="scipy") as back:
+        np.testing.assert_array_equal(back["x_ref"].values, plan.x_ref)
