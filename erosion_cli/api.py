@@ -159,7 +159,7 @@ def with_overrides(scenario: Scenario, **overrides) -> Scenario:
 
 
 def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str | Path | None = None,
-          progress: Callable[[str], None] | None = None, **overrides) -> Result:
+          progress: bool | Callable[[str], None] | None = None, **overrides) -> Result:
     """Contraction rate, tube, eroded OCP and its solution: ``erosion solve`` without the file.
 
     Parameters
@@ -167,8 +167,8 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     scenario : Scenario, or anything :func:`load_scenario` takes
     warm_start : Result, str or Path, optional
         Start the solver from this plan (same states and inputs; another grid is interpolated).
-    progress : callable, optional
-        Called with a short line as each stage starts.
+    progress : bool or callable, optional
+        A callable is called with a short line as each stage starts; True prints those lines on stderr.
     **overrides
         Sections to change first, as in :func:`with_overrides`.
 
@@ -191,11 +191,20 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     if overrides:
         s = with_overrides(s, **overrides)
     warm = warm_start_guess(s, warm_start) if warm_start is not None else None
-    return run_solve(s, warm, notify=progress)
+    notify = progress if callable(progress) else _print_line if progress else None
+    return run_solve(s, warm, notify=notify)
+
+
+def _print_line(line: str) -> None:
+    """One progress line on stderr, at once (a notebook shows it while the cell runs)."""
+    import sys
+
+    print(line, file=sys.stderr, flush=True)
 
 
 def validate(result: Result, paths: int | None = None, seed: int = 0, workers: int | None = None, *,
-             substeps: int = 10, force: bool = False, progress: bool = False) -> Validation:
+             substeps: int = 10, force: bool = False,
+             progress: bool | Callable[[int, int], None] = False) -> Validation:
     """Monte-Carlo simulation of the stochastic closed loop with the plan; attached to the result.
 
     Parameters
@@ -212,8 +221,10 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
         Fine simulation steps per control interval.
     force : bool
         Validate a plan whose status is not ``'solved'``.
-    progress : bool
-        A progress bar on stderr when it is a terminal.
+    progress : bool or callable
+        True: a bar on stderr when it is a terminal, else tqdm-style lines on stderr (a notebook, a
+        log), one per tenth of the paths. A callable is called with ``(paths done, paths in all)``
+        after each chunk of 2000 paths and nothing is printed.
 
     Returns
     -------
@@ -235,8 +246,8 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     return result.validation
 
 
-def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "default", dpi: int = 150,
-         overwrite: bool = False) -> dict:
+def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list[str] | None = None,
+         times=None, ax=None, style: str = "default", dpi: int = 150, overwrite: bool = False) -> dict:
     """The figures of a result, as matplotlib Figures; also written as PNG files to ``out_dir`` if given.
 
     Parameters
@@ -245,6 +256,16 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         Validated or not: ``snapshots``, ``tube`` and ``cost`` need ``result.validation``.
     out_dir : str or Path, optional
         Folder for ``<name>.png`` (created if missing).
+    which : str or list of str, optional
+        The figures to draw, among ``scene``, ``snapshots``, ``tube``, ``cost`` and ``inputs``
+        (default: every one the result can have).
+    times : sequence of float, optional
+        Snapshot times, seconds; a time given beyond the horizon T is drawn at T, with a warning
+        (default: 1, 3 and 5 s, clipped to T).
+    ax : matplotlib Axes, optional
+        Draw the main panel of the one figure ``which`` names (``scene``: the plan in its first two
+        drawn coordinates; ``tube``: deviations in P against r_P(t); ``cost``: the running cost) into
+        this Axes instead of a new figure; not with ``out_dir`` (save ``ax.figure`` yourself).
     style : {'default', 'paper'}
     dpi : int
         Resolution of the written files.
@@ -254,19 +275,40 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
     Returns
     -------
     dict
-        ``{name: matplotlib.figure.Figure}`` for the figures the result can have, among
-        ``scene``, ``snapshots``, ``tube``, ``cost`` and ``inputs``; close them when done.
+        ``{name: matplotlib.figure.Figure}`` for the figures drawn (with ``ax``: ``{name: ax.figure}``);
+        close the new ones when done.
 
     Raises
     ------
+    InputError
+        For an unknown or unavailable figure (naming why), bad times, or ``ax`` with other than one
+        figure of ``scene``, ``tube``, ``cost``.
     OutputExists
         If a figure file exists and ``overwrite`` is False (checked before drawing).
     """
+    import warnings
+
     from .errors import OutputExists
-    from .plots import check_dpi, draw_figure, figure_choice, parse_style, save_figure
+    from .plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
+                        parse_style, save_figure, select_figures)
 
     chosen, dpi = parse_style(style), check_dpi(dpi)
-    scene, names, _ = figure_choice(result)
+    scene, available, skipped = figure_choice(result)
+    names = select_figures(which, available, skipped)
+    note = None
+    if times is None:
+        times = DEFAULT_TIMES
+    else:
+        times = check_times(times)
+        note = clamp_note(times, float(result.plan.t[-1])) if "snapshots" in names else None
+    if note:
+        warnings.warn(note, UserWarning, stacklevel=2)
+    if ax is not None:
+        if len(names) != 1 or out_dir is not None:
+            raise InputError("ax", f"draws one figure's panel and writes no file: pass which='scene', 'tube' or "
+                                   f"'cost' and no out_dir (found which={which!r}, out_dir={out_dir!r})")
+        draw_panel(scene, names[0], ax, chosen)
+        return {names[0]: ax.figure}
     if out_dir is not None:
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
@@ -274,7 +316,7 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         existing = [str(out / f"{n}.png") for n in names if (out / f"{n}.png").exists()]
         if existing and not overwrite:
             raise OutputExists(f"{', '.join(existing)}: exist(s); pass overwrite=True to replace")
-    figures = {name: draw_figure(scene, name, style=chosen) for name in names}
+    figures = {name: draw_figure(scene, name, times, style=chosen) for name in names}
     if out_dir is not None:
         for name, fig in figures.items():
             save_figure(fig, Path(out_dir) / f"{name}.png", True, dpi, chosen, close=False)

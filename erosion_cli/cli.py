@@ -206,7 +206,10 @@ def plot(
     results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`, validated or not."),
     output: Path = typer.Option(..., "-o", "--output", help="Folder for the figures (created if missing)."),
     pdf: bool = typer.Option(False, "--pdf", help="Also write every figure as PDF."),
-    times: str = typer.Option("1,3,5", "--times", help="Snapshot times in seconds, comma-separated, clipped to the horizon."),
+    times: str = typer.Option(None, "--times", help="Snapshot times in seconds, comma-separated (default 1,3,5, "
+                              "clipped to the horizon T); a time given beyond T is drawn at T, with a note."),
+    which: str = typer.Option(None, "--which", help="Comma-separated figures to draw (default: all the result "
+                              "can have): scene, snapshots, tube, cost, inputs."),
     dpi: int = typer.Option(150, "--dpi", help="Resolution of the PNG files (and of the rasterised parts of the "
                             "PDFs), dots per inch."),
     style: str = typer.Option("default", "--style", help="'default', or 'paper': single-column figures 3.5 in "
@@ -218,10 +221,12 @@ def plot(
     (snapshots, tube and cost need `erosion validate`)."""
 
     def body() -> int:
-        from .plots import make_figures, parse_times
+        from .plots import DEFAULT_TIMES, make_figures, parse_times
 
-        report = make_figures(results, output, times=parse_times(times), pdf=pdf, overwrite=overwrite, dpi=dpi,
-                              style=style)
+        chosen = None if which is None else [w.strip() for w in which.split(",") if w.strip()]
+        report = make_figures(results, output, times=DEFAULT_TIMES if times is None else parse_times(times),
+                              pdf=pdf, overwrite=overwrite, dpi=dpi, style=style, which=chosen,
+                              note_clamped=times is not None)
         for note in report.skipped:
             typer.echo(f"note: {note}", err=True)
         for path in report.written:
@@ -378,7 +383,8 @@ def compare(
         if unknown or not chosen:
             raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
         s = load_scenario(scenario)
-        results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
+        results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers),
+                              notify=out.progress)
         out.report(compare_table(results, s.tube.delta))
         out.emit(compare_object(results, str(scenario), s.tube.delta))
         return 0

@@ -11,6 +11,7 @@ import tempfile
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -53,12 +54,15 @@ class RuleResult:
 
 
 def compare(s: Scenario, rules: tuple[str, ...] = RULES,
-            options: ValidationOptions = ValidationOptions()) -> list[RuleResult]:
+            options: ValidationOptions = ValidationOptions(),
+            notify: Callable[[str], None] | None = None) -> list[RuleResult]:
     """Solve and validate ``s`` under each rule.
 
     Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
     are left out with their reason as the guarantee and no validation.
+    ``notify`` is called with a short line as each rule's solve and validation start.
     """
+    say = notify or (lambda _: None)
     if s.tube.split == "agents":
         raise error_at(s, ("tube", "split"), "erosion compare's rules inflate the sets by one radius; with agents "
                                              "every agent has its own tube: compare the scenario with split: none")
@@ -81,6 +85,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             # scenario's.
             row_loop, row_tube = tg.loop or loop, tg.tube or design
             row = replace(setup, loop=row_loop, tube=row_tube)
+            say(f"rule {rule} ({rules.index(rule) + 1} of {len(rules)}): solving ...")
             start = time.perf_counter()
             row_solver = solver if tg.loop is None else build_solver(row)
             sol = ocp_solve(row_solver, row.erosion(tg.radius, tg.scales), guesses, row.depth(tg.radius, tg.scales))
@@ -91,6 +96,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
                 # so tube exits are counted against the tool's own tube for every rule.
                 path = Path(folder) / f"{rule}.h5"
                 make_result(s, row, sol).save(path)
+                say(f"rule {rule}: validating ...")
                 validation = run_validation(path, options)
             guarantee = tg.guarantee if sol.status == "solved" else f"none: no verified plan ({sol.status})"
             out.append(RuleResult(rule, guarantee, depth, sol.status == "solved", sol.report.return_status,

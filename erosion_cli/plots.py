@@ -35,8 +35,11 @@ the depth it keeps.
 
 from __future__ import annotations
 
+import difflib
 import math
+import os
 import re
+import sys
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +47,10 @@ from typing import TYPE_CHECKING
 
 import matplotlib
 
-matplotlib.use("Agg")
+# Files are drawn without a display; a backend the user chose (pyplot imported first, as in a notebook, or
+# MPLBACKEND, as Jupyter sets it) is kept: switching to Agg would stop a notebook from showing its figures.
+if "matplotlib.pyplot" not in sys.modules and "MPLBACKEND" not in os.environ:
+    matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
@@ -183,14 +189,70 @@ def parse_times(text: str) -> tuple[float, ...]:
         values = tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError:
         raise InputError("--times", f"expected comma-separated times in seconds, found {text!r}") from None
+    return check_times(values, "--times")
+
+
+def check_times(times, where: str = "times") -> tuple[float, ...]:
+    """Snapshot times (s) as a tuple, checked: at least one, each finite and non-negative.
+
+    Raises
+    ------
+    InputError
+        Naming ``where`` (``--times``, or the API's ``times``).
+    """
+    try:
+        values = tuple(float(t) for t in np.atleast_1d(np.asarray(times, dtype=float)))
+    except (TypeError, ValueError):
+        raise InputError(where, f"expected times in seconds, found {times!r}") from None
     if not values or any(not math.isfinite(v) or v < 0 for v in values):
-        raise InputError("--times", f"expected non-negative times in seconds, found {text!r}")
+        raise InputError(where, f"expected non-negative times in seconds, found {times!r}")
     return values
 
 
 def snapshot_times(times: tuple[float, ...], T: float) -> list[float]:
     """Times clipped to the horizon ``[0, T]``, sorted, without repeats."""
     return sorted({min(t, T) for t in times})
+
+
+def clamp_note(times: tuple[float, ...], T: float, where: str = "times") -> str | None:
+    """A sentence naming the snapshot times beyond the horizon ``T`` (they are drawn at ``T``), or None."""
+    beyond = [t for t in times if t > T]
+    if not beyond:
+        return None
+    return (f"{where} {', '.join(f'{t:g}' for t in beyond)} s beyond the horizon T = {T:g} s: "
+            f"the snapshot is drawn at T")
+
+
+def _skip_reason(name: str, skipped: list[str]) -> str:
+    """Why :func:`figure_choice` left out figure ``name``: its note (``"tube, cost: skipped, <why>"``)."""
+    for note in skipped:
+        head, found, why = note.partition(": skipped, ")
+        if found and name in head.split(", "):
+            return why
+    return "the result sets no applied-input limits" if name == "inputs" else "the result has no data for it"
+
+
+def select_figures(which, available: list[str], skipped: list[str], where: str = "which") -> list[str]:
+    """The figures ``which`` names (a name or a list of names; None: every available one), in :data:`FIGURES` order.
+
+    ``where`` is the option named in errors (``which``, or ``--which``).
+
+    Raises
+    ------
+    InputError
+        For an unknown name (with the closest one) or a figure the result cannot have (with the reason).
+    """
+    if which is None:
+        return list(available)
+    names = [which] if isinstance(which, str) else list(which)
+    for name in names:
+        if name not in FIGURES:
+            close = difflib.get_close_matches(str(name), FIGURES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InputError(where, f"unknown figure {name!r}{hint}; expected some of {', '.join(FIGURES)}")
+        if name not in available:
+            raise InputError(where, f"{name!r} cannot be drawn: {_skip_reason(name, skipped)}")
+    return [n for n in FIGURES if n in names]
 
 
 def _p_norm(dev: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -850,10 +912,15 @@ def snapshots_figure(scene: Scene, times: list[float], style: Style = STYLES["de
 
 def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     """Sampled deviations against the tube radius and against the erosion depth."""
+    return _tube_panels(scene, style, _tube_series(scene, style))
+
+
+def _tube_series(scene: Scene, style: Style) -> list:
+    """The two panels' data: ``(values (k, M), bound (N+1,), what, bound label, y label)`` each."""
     r, v = scene.result, scene.validation
     dev = v.sample_paths - v.nominal_fine_x[None]
     if r.agents is not None:
-        return _agent_tube_figure(scene, style, dev)
+        return _agent_tube_series(scene, dev)
     P = r.contraction.metric
     sets = [(o.axes, r.scales[o.name]) for o in r.obstacles]
     if r.workspace is not None:
@@ -861,17 +928,16 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     scale_set = max(sets, key=lambda s: s[1])[0] if sets else tuple(range(r.loop.n))
     C = selector(scale_set, r.loop.n)
     names = tuple(r.loop.state_names[i] for i in scale_set)
-    series = [
+    return [
         (_p_norm(dev, P), r.radius, r"$\|X_t - x_t\|_P$", r"tube radius $r_P(t)$",
          "deviation, metric P" if style.paper else "deviation in the metric P (state units)"),
         (np.linalg.norm(dev @ C.T, axis=-1), r.erosion, rf"$\|X_t - x_t\|$ in {', '.join(names)}",
          "erosion depth", f"deviation in {', '.join(names)} ({scene.unit(names)})"),
     ]
-    return _tube_panels(scene, style, series)
 
 
-def _agent_tube_figure(scene: Scene, style: Style, dev: np.ndarray) -> Figure:
-    """The tube figure of per-agent tubes: every agent against its own radius, and the widest set's depth."""
+def _agent_tube_series(scene: Scene, dev: np.ndarray) -> list:
+    """The tube panels of per-agent tubes: every agent against its own radius, and the widest set's depth."""
     r, v = scene.result, scene.validation
     a = r.agents
     radius = a.radius(v.sample_t)  # (k, M)
@@ -879,42 +945,46 @@ def _agent_tube_figure(scene: Scene, style: Style, dev: np.ndarray) -> Figure:
                     for i, (m, c) in enumerate(zip(a.states, a.contractions))], axis=0)
     widest = max(r.sets, key=lambda st: float(r.depth(st.name, r.plan.t[-1:])[0]))
     names = tuple(r.loop.state_names[i] for i in widest.axes)
-    series = [
+    return [
         (ratio, np.ones_like(r.plan.t), r"$\max_a \|X_a - x_a\|_{P_a} / r_a(t)$", "each agent's own tube",
          "largest agent's deviation / its radius"),
         (np.linalg.norm(dev @ widest.selector(r.loop.n).T, axis=-1), r.depth(widest.name, r.plan.t),
          f"deviation in {widest.name}'s coordinates", f"erosion depth of {widest.name}",
          f"deviation in {', '.join(names)} ({scene.unit(names)})"),
     ]
-    return _tube_panels(scene, style, series)
+
+
+def _tube_panel(ax, scene: Scene, style: Style, values: np.ndarray, bound: np.ndarray, what: str,
+                bound_label: str, ylabel: str) -> None:
+    """One panel of the tube figure: sampled values (k, M) on the fine grid against their bound at the nodes."""
+    r, v = scene.result, scene.validation
+    ax.add_collection(LineCollection([np.column_stack([v.sample_t, d]) for d in values[:MAX_CURVES * 2]],
+                                     color=SAMPLE, linewidth=0.4, alpha=0.3, rasterized=True))
+    ax.plot(v.sample_t, values.max(axis=0), color="black", linewidth=style.line * 0.45,
+            label=f"largest of the {len(values)} sampled")
+    ax.plot(r.plan.t, bound, color=OBSTACLE, linewidth=style.line, label=bound_label)
+    ax.set_xlim(v.sample_t[0], v.sample_t[-1])
+    ax.set_ylim(0, 1.1 * max(float(bound.max()), float(values.max())))
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    handles, _ = ax.get_legend_handles_labels()
+    handles = [Line2D([], [], color=SAMPLE, linewidth=0.8, label=f"sampled {what}")] + handles
+    if style.paper:
+        ax.legend(handles=handles, loc="upper left", fontsize=style.legend, framealpha=0.9)
+    else:
+        ax.set_xlabel("time t (s)")
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2,
+                  fontsize=style.legend, framealpha=0.9)
 
 
 def _tube_panels(scene: Scene, style: Style, series: list) -> Figure:
     """The two panels of the tube figure: sampled values against their bound."""
-    r, v = scene.result, scene.validation
     fig = _figure(style, (13, 5.2), 4.2)
     panels = fig.subplots(2, 1, sharex=True) if style.paper else fig.subplots(1, 2)
-    for ax, (values, bound, what, bound_label, ylabel) in zip(panels, series):
-        ax.add_collection(LineCollection([np.column_stack([v.sample_t, d]) for d in values[:MAX_CURVES * 2]],
-                                         color=SAMPLE, linewidth=0.4, alpha=0.3, rasterized=True))
-        ax.plot(v.sample_t, values.max(axis=0), color="black", linewidth=style.line * 0.45,
-                label=f"largest of the {len(values)} sampled")
-        ax.plot(r.plan.t, bound, color=OBSTACLE, linewidth=style.line, label=bound_label)
-        ax.set_xlim(v.sample_t[0], v.sample_t[-1])
-        ax.set_ylim(0, 1.1 * max(float(bound.max()), float(values.max())))
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        handles, _ = ax.get_legend_handles_labels()
-        handles = [Line2D([], [], color=SAMPLE, linewidth=0.8, label=f"sampled {what}")] + handles
-        if style.paper:
-            ax.legend(handles=handles, loc="upper left", fontsize=style.legend, framealpha=0.9)
-        else:
-            ax.set_xlabel("time t (s)")
-            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2,
-                      fontsize=style.legend, framealpha=0.9)
+    for ax, item in zip(panels, series):
+        _tube_panel(ax, scene, style, *item)
     panels[-1].set_xlabel("time t (s)")
-    exits = f"{v.tube_exits.count} of {v.paths} paths leave the tube (δ allows {r.delta * v.paths:.3g})"
-    panels[0].set_title(exits, fontsize=style.panel)
+    panels[0].set_title(_exits_text(scene), fontsize=style.panel)
     panels[1].set_title("in the obstacle coordinates" if style.paper else
                         "deviation in the obstacle coordinates against the erosion depth", fontsize=style.panel)
     fig.suptitle(scene.title("probabilistic tube", style), fontsize=style.title)
@@ -923,14 +993,16 @@ def _tube_panels(scene: Scene, style: Style, series: list) -> Figure:
     return fig
 
 
-def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
-    """Deterministic running cost against the Monte-Carlo mean, its 95 % band and the spread."""
-    v = scene.validation
+def _exits_text(scene: Scene) -> str:
+    """The tube exits among the sampled paths against what δ allows."""
+    r, v = scene.result, scene.validation
+    return f"{v.tube_exits.count} of {v.paths} paths leave the tube (δ allows {r.delta * v.paths:.3g})"
+
+
+def _running_cost_panel(ax, v: Validation, style: Style) -> None:
+    """The running cost of the deterministic path against the Monte-Carlo mean, its 95 % band and ± 1 std."""
     t, mean, std = v.sample_t, v.running_cost_mean, v.running_cost_std
     half = 1.96 * std / math.sqrt(v.paths)
-    fig = _figure(style, (13, 5.2), 4.4)
-    ax, hist = fig.subplots(2, 1, height_ratios=[1.3, 1]) if style.paper else \
-        fig.subplots(1, 2, width_ratios=[1.6, 1])
     ax.fill_between(t, mean - std, mean + std, color=MEAN, alpha=0.12, linewidth=0, label="mean ± 1 std")
     ax.fill_between(t, mean - half, mean + half, color=MEAN, alpha=0.35, linewidth=0,
                     label=r"95 % CI of the mean (± 1.96 std/$\sqrt{N}$)")
@@ -943,6 +1015,15 @@ def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=style.legend, framealpha=0.9)
     ax.set_title("running cost", fontsize=style.panel)
+
+
+def cost_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
+    """Deterministic running cost against the Monte-Carlo mean, its 95 % band and the spread."""
+    v = scene.validation
+    fig = _figure(style, (13, 5.2), 4.4)
+    ax, hist = fig.subplots(2, 1, height_ratios=[1.3, 1]) if style.paper else \
+        fig.subplots(1, 2, width_ratios=[1.6, 1])
+    _running_cost_panel(ax, v, style)
     hist.hist(v.path_costs_sample, bins=40, color=SAMPLE, alpha=0.7,
               label=f"{len(v.path_costs_sample)} sampled paths")
     hist.axvline(v.cost_deterministic, color=OBSTACLE, linewidth=style.line * 0.9,
@@ -1098,8 +1179,43 @@ def draw_figure(scene: Scene, name: str, times: tuple[float, ...] = DEFAULT_TIME
     raise ValueError(f"unknown figure {name!r}, expected one of {', '.join(FIGURES)}")
 
 
+#: The figures whose main panel :func:`draw_panel` draws into a given Axes, and what that panel shows.
+PANELS = {"scene": "the plan in the first two drawn coordinates, each obstacle grown by its depth at its closest "
+                   "approach",
+          "tube": "the sampled deviations in the metric P against the tube radius r_P(t)",
+          "cost": "the running cost of the deterministic path against the Monte-Carlo mean"}
+
+
+def draw_panel(scene: Scene, name: str, ax, style: Style = STYLES["default"]) -> None:
+    """The main panel of figure ``name`` (one of :data:`PANELS`) drawn into the matplotlib Axes ``ax``.
+
+    Raises
+    ------
+    InputError
+        For a figure without such a panel, or a 3-D Axes (the panels are planar).
+    """
+    if name not in PANELS:
+        raise InputError("ax", f"draws one panel of {', '.join(PANELS)}; {name!r} has several of equal rank: "
+                               "leave out ax to get its figure")
+    if getattr(ax, "name", "") == "3d":
+        raise InputError("ax", "expected a planar Axes; the panels are 2-D (the scene's is its first projection)")
+    r = scene.result
+    with plt.rc_context(style.rc):
+        if name == "scene":
+            norm = Normalize(float(r.plan.t[0]), float(r.plan.t[-1]))
+            _plane_panel(ax, scene, (0, 1), clearance_series(r), norm, style)
+            ax.set_title(f"{r.name}: plan, obstacles grown by their depth at the closest approach",
+                         fontsize=style.panel)
+        elif name == "tube":
+            _tube_panel(ax, scene, style, *_tube_series(scene, style)[0])
+            ax.set_title(_exits_text(scene), fontsize=style.panel)
+        else:
+            _running_cost_panel(ax, scene.validation, style)
+
+
 def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ...] = DEFAULT_TIMES,
-                 pdf: bool = False, overwrite: bool = False, dpi: int = DPI, style: str = "default") -> PlotReport:
+                 pdf: bool = False, overwrite: bool = False, dpi: int = DPI, style: str = "default",
+                 which: str | list[str] | None = None, note_clamped: bool = True) -> PlotReport:
     """Draw the figures of a result file into a folder.
 
     Parameters
@@ -1118,10 +1234,15 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
         Resolution of the PNG files (and of the rasterised parts of the PDFs), dots per inch.
     style : {'default', 'paper'}
         ``paper``: figures exactly PAPER_WIDTH inches wide, small fonts, one-line titles.
+    which : str or list of str, optional
+        The figures to draw (default: every one the result can have).
+    note_clamped : bool
+        Add a note for snapshot times beyond the horizon (off for the default times).
 
     Returns
     -------
     PlotReport
+        The files written, and notes: the figures skipped and why, snapshot times beyond the horizon.
 
     Raises
     ------
@@ -1138,6 +1259,9 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
     if outdir.exists() and not outdir.is_dir():
         raise InputError(str(outdir), "exists and is not a folder")
     scene, names, skipped = figure_choice(result)
+    names = select_figures(which, names, skipped, "--which")
+    note = clamp_note(times, float(result.plan.t[-1]), "--times") if note_clamped and "snapshots" in names else None
+    skipped = skipped + ([note] if note else [])
     suffixes = (".png", ".pdf") if pdf else (".png",)
     targets = [outdir / f"{name}{s}" for name in names for s in suffixes]
     existing = [str(p) for p in targets if p.exists()]

@@ -9,14 +9,11 @@ the file (atomically).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Iterator
 
 import h5py
 import numpy as np
@@ -28,6 +25,7 @@ from .contraction import metric_measure
 from .cost import CostModel
 from .errors import InputError, OutputExists
 from .models import ClosedLoop
+from .progress import Progress, reporter
 from .results import Result, load_result, update_file, write_validation_group
 from .tube import sigma_in_metric
 from .validation_data import Validation
@@ -155,23 +153,9 @@ def cost_gap_bound(loop: ClosedLoop, cost: CostModel, metric: np.ndarray, sigma_
     return 0.5 * L * integral + 0.5 * L_T * at_T, c
 
 
-# --------------------------------------------------------------------- progress
-@contextlib.contextmanager
-def progress_bar(total: int, enabled: bool) -> Iterator[Callable[[int], None]]:
-    """A transient rich progress bar on stderr (off when stderr is not a terminal); yields ``advance(paths)``."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    show = enabled and sys.stderr.isatty()
-    with Progress(TextColumn("simulating paths"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=Console(stderr=True), transient=True, disable=not show) as bar:
-        task = bar.add_task("paths", total=total)
-        yield lambda n: bar.advance(task, n)
-
-
 # -------------------------------------------------------------------------- run
 def run_validation(source: str | Path | Result, options: ValidationOptions = ValidationOptions(),
-                   progress: bool = False) -> Validation:
+                   progress: Progress = False) -> Validation:
     """Simulate a stored plan and summarise; nothing is written.
 
     Parameters
@@ -179,8 +163,9 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
     source : str, Path or Result
         Result file written by ``erosion solve``, or a result already in memory.
     options : ValidationOptions
-    progress : bool
-        Show a progress bar on stderr (only when it is a terminal).
+    progress : bool or callable
+        True: a bar on stderr when it is a terminal, tqdm-style lines otherwise; a callable gets
+        ``(paths done, paths in all)`` after each chunk (:func:`erosion_cli.progress.reporter`).
 
     Raises
     ------
@@ -206,14 +191,14 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
     if scheduler is None:
         workers = min(options.workers or os.cpu_count() or 1, len(chunks.sizes))
         start = time.perf_counter()
-        with progress_bar(paths, progress) as advance:
+        with reporter(paths, progress) as advance:
             total = mc.run_chunks(sim, chunks, workers, advance)
         wall = time.perf_counter() - start
     else:
         with cluster.connect(scheduler) as client:
             workers = cluster.worker_count(client)
             start = time.perf_counter()
-            with progress_bar(paths, progress) as advance:
+            with reporter(paths, progress) as advance:
                 total = cluster.run_on_cluster(client, sim, chunks, advance)
             wall = time.perf_counter() - start
     return summarise(stored, sim, total, options, paths, note, workers, wall)
@@ -285,7 +270,7 @@ def existing_validation(path: str | Path) -> str | None:
 
 
 def validate_file(path: str | Path, options: ValidationOptions = ValidationOptions(),
-                  progress: bool = False, command_line: str = "python api") -> Validation:
+                  progress: Progress = False, command_line: str = "python api") -> Validation:
     """Run the validation and write ``/validation`` into the result file.
 
     ``command_line`` is stored with it (``/validation.command_line``).

@@ -16,7 +16,7 @@ LAYERS = {
     "files": {"file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export",
+    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export", "progress",
                  "json_report", "templates"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }

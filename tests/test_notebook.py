@@ -4,6 +4,7 @@ point at the override, short summaries, figures one at a time, progress, xarray.
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -111,3 +112,99 @@ def test_to_xarray_labels_the_plan_and_survives_a_netcdf_file(validated, tmp_pat
     ds.to_netcdf(tmp_path / "plan.nc", engine="scipy")
     with xr.open_dataset(tmp_path / "plan.nc", engine="scipy") as back:
         np.testing.assert_array_equal(back["x_ref"].values, plan.x_ref)
+
+
+# ------------------------------------------------------------------------------ figures
+def test_plot_draws_the_figures_named_in_order(validated):
+    import matplotlib.pyplot as plt
+
+    figures = er.plot(validated, which=["cost", "scene"])
+    assert list(figures) == ["scene", "cost"]
+    for fig in figures.values():
+        plt.close(fig)
+    with pytest.raises(er.InputError, match=r"unknown figure 'tub' \(did you mean 'tube'\?\)"):
+        er.plot(validated, which="tub")
+    bare = er.solve(_minimal())  # not validated
+    with pytest.raises(er.InputError, match=r"'tube' cannot be drawn: .*no /validation group"):
+        er.plot(bare, which="tube")
+
+
+def test_a_snapshot_time_beyond_the_horizon_warns(validated):
+    import matplotlib.pyplot as plt
+
+    T = float(validated.plan.t[-1])
+    with pytest.warns(UserWarning, match=rf"times 10 s beyond the horizon T = {T:g} s"):
+        figures = er.plot(validated, which="snapshots", times=np.array([0.5, 2.0, 10.0]))
+    plt.close(figures["snapshots"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the default times (1, 3, 5 s) are clipped to T = 4 s without a warning
+        plt.close(er.plot(validated, which="snapshots")["snapshots"])
+    with pytest.raises(er.InputError, match="non-negative"):
+        er.plot(validated, which="snapshots", times=[-1.0])
+
+
+def test_plot_into_a_given_axes_draws_the_main_panel(validated):
+    import matplotlib.pyplot as plt
+
+    fig, (left, middle, right) = plt.subplots(1, 3)
+    assert er.plot(validated, which="tube", ax=left) == {"tube": fig}
+    radius = next(line for line in left.get_lines() if line.get_label() == r"tube radius $r_P(t)$")
+    np.testing.assert_array_equal(radius.get_ydata(), validated.radius)
+    er.plot(validated, which="cost", ax=middle)
+    nominal = next(line for line in middle.get_lines() if line.get_label() == "deterministic path")
+    np.testing.assert_array_equal(nominal.get_ydata(), validated.validation.running_cost_nominal)
+    er.plot(validated, which="scene", ax=right)
+    assert right.get_xlabel().startswith("px") and right.get_ylabel().startswith("py")
+    assert len(fig.axes) == 3  # nothing added beside the user's axes
+    for which in (None, "snapshots"):
+        with pytest.raises(er.InputError, match="ax"):
+            er.plot(validated, which=which, ax=left)
+    plt.close(fig)
+
+
+def test_importing_the_figures_keeps_the_users_backend_and_figures():
+    """A notebook has pyplot and its backend before erosion draws: switching to Agg would stop it showing figures."""
+    import subprocess
+    import sys
+
+    code = ("import matplotlib; matplotlib.use('svg'); import matplotlib.pyplot as plt; fig = plt.figure(); "
+            "import erosion_cli.plots; assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
+            "assert plt.fignum_exists(fig.number)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+
+
+def test_the_cli_notes_a_clamped_time_and_draws_only_the_figures_named(validated, tmp_path):
+    from typer.testing import CliRunner
+
+    from erosion_cli.cli import app
+
+    path = tmp_path / "r.h5"
+    validated.save(path)
+    done = CliRunner().invoke(app, ["plot", str(path), "-o", str(tmp_path / "figs"), "--which", "snapshots",
+                                    "--times", "0.5,2,10", "--dpi", "40"])
+    assert done.exit_code == 0, done.output
+    assert "note: --times 10 s beyond the horizon T = 4 s" in done.stderr
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["snapshots.png"]
+
+
+# ----------------------------------------------------------------------------- progress
+def test_progress_reaches_a_callback_chunk_by_chunk():
+    result = er.solve(_minimal())
+    seen = []
+    er.validate(result, paths=4500, workers=1, progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(2000, 4500), (4000, 4500), (4500, 4500)]  # chunks of 2000, in order
+
+
+def test_progress_without_a_terminal_prints_tqdm_style_lines(capsys):
+    from erosion_cli.progress import reporter, text_line
+
+    assert text_line("simulating paths", 12000, 30000, 5.0) == \
+        "simulating paths:  40%|████      | 12000/30000 [00:05<00:08, 2.4e+03 paths/s]"
+    with reporter(4500, True) as advance:  # pytest's stderr is not a terminal
+        for n in (2000, 2000, 500):
+            advance(n)
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split("|")[0] for line in lines] == ["simulating paths:  44%", "simulating paths:  89%",
+                                                      "simulating paths: 100%"]
+    assert "|██████████| 4500/4500 [" in lines[-1] and lines[-1].endswith(" paths/s]")
