@@ -16,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from .errors import InputError
@@ -50,7 +49,7 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
         For a missing file, invalid YAML or any schema error (with the field and, for text, the line).
     """
     if isinstance(source, Mapping):
-        return parse_scenario(yaml.safe_dump(plain(source), sort_keys=False), "<dict>")
+        return parse_scenario(yaml.safe_dump(_yaml_ready(source), sort_keys=False), "<dict>")
     if isinstance(source, Path):
         return _load_file(source)
     if isinstance(source, str):
@@ -61,19 +60,17 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
     raise TypeError(f"load_scenario takes a path, YAML text or a dict, not {type(source).__name__}")
 
 
-def plain(value):
+def _yaml_ready(value):
     """``value`` with numpy arrays and scalars as lists and numbers, tuples as lists, mappings as dicts (for YAML).
 
     Anything with ``tolist`` (numpy, and arrays of libraries that follow it) becomes what that returns.
     """
     if isinstance(value, Mapping):
-        return {key: plain(v) for key, v in value.items()}
+        return {key: _yaml_ready(v) for key, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, (str, bytes)):
-        return value
-    if isinstance(value, (np.ndarray, np.generic)) or hasattr(value, "tolist"):
-        return plain(value.tolist())
+        return [_yaml_ready(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars (a 0-d array's tolist is a number)
+        return _yaml_ready(value.tolist())
     return value
 
 
@@ -150,7 +147,7 @@ def with_overrides(scenario: Scenario, **overrides) -> Scenario:
     base = scenario.origin or Origin(scenario.source, scenario._root, {})
     changed_data, changed = dict(data), dict(base.changed)
     for key, value in overrides.items():
-        changed_data, inner = _merged(changed_data, {key: plain(value)}, (),
+        changed_data, inner = _merged(changed_data, {key: _yaml_ready(value)}, (),
                                        f"{base.source}, overridden by with_overrides({key}=...)")
         changed.update(inner)
     origin = Origin(base.source, base.root, changed)

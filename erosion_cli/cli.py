@@ -384,7 +384,7 @@ def compare(
             raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
         s = load_scenario(scenario)
         results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers),
-                              notify=out.progress)
+                              notify=out.progress, progress=not quiet)
         out.report(compare_table(results, s.tube.delta))
         out.emit(compare_object(results, str(scenario), s.tube.delta))
         return 0

@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from .ocp import solve as ocp_solve
+from .progress import Progress
 from .solving import build_solver, initial_guesses, make_result, set_up
 from .scenario import Scenario, error_at
 from .tightening import RULES, tightening
@@ -55,12 +56,13 @@ class RuleResult:
 
 def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             options: ValidationOptions = ValidationOptions(),
-            notify: Callable[[str], None] | None = None) -> list[RuleResult]:
+            notify: Callable[[str], None] | None = None, progress: Progress = False) -> list[RuleResult]:
     """Solve and validate ``s`` under each rule.
 
     Rules that do not apply (``gaussian-pointwise`` on a nonlinear closed loop)
     are left out with their reason as the guarantee and no validation.
-    ``notify`` is called with a short line as each rule's solve and validation start.
+    ``notify`` is called with a short line as each rule's solve and validation start; ``progress``
+    reports each validation's paths (:func:`erosion_cli.progress.reporter`).
     """
     say = notify or (lambda _: None)
     if s.tube.split == "agents":
@@ -97,7 +99,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
                 path = Path(folder) / f"{rule}.h5"
                 make_result(s, row, sol).save(path)
                 say(f"rule {rule}: validating ...")
-                validation = run_validation(path, options)
+                validation = run_validation(path, options, progress)
             guarantee = tg.guarantee if sol.status == "solved" else f"none: no verified plan ({sol.status})"
             out.append(RuleResult(rule, guarantee, depth, sol.status == "solved", sol.report.return_status,
                                   sol.report.objective, elapsed, validation))
