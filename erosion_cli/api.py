@@ -163,7 +163,8 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     ----------
     scenario : Scenario, or anything :func:`load_scenario` takes
     warm_start : Result, str or Path, optional
-        Start the solver from this plan (same states and inputs; another grid is interpolated).
+        Start the solver from this plan (same states and inputs; another grid is interpolated,
+        another horizon stretched in time).
     progress : bool or callable, optional
         A callable is called with a short line as each stage starts; True prints those lines on stderr.
     **overrides

@@ -138,7 +138,8 @@ def solve(
     output: Path = typer.Option(..., "-o", "--output", help="Result file to write (HDF5)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing result file."),
     warm_start: Path = typer.Option(None, "--warm-start", help="Start the solver from the plan stored in this "
-                                    "result file (same states and inputs; another grid is interpolated)."),
+                                    "result file (same states and inputs; another grid is interpolated, another horizon "
+                                    "stretched in time)."),
     as_json: Json = False,
     quiet: Quiet = False,
     debug: Debug = False,

@@ -452,7 +452,11 @@ def _converges(setup: Setup, relaxed: OcpProblem) -> bool:
 
 
 def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:
-    """The plan of a result (or result file) as an initial guess for scenario s (``erosion solve --warm-start``).
+    """The plan of a result (or result file) as an initial guess for scenario s (``warm_start=``, ``--warm-start``).
+
+    A plan of another grid is interpolated onto the scenario's nodes; a plan of another horizon is
+    stretched in time first (node k of the stored plan at ``t_k T / T_stored``): only a guess, its
+    path kept and its speeds not.
 
     Raises
     ------
@@ -463,11 +467,13 @@ def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:
     path = stored.path or stored.name
     states, inputs = model_dimensions(s.model)
     if list(stored.loop.state_names) != list(states) or list(stored.loop.input_names) != list(inputs):
-        raise InputError(str(path), f"--warm-start: its states {list(stored.loop.state_names)} and inputs "
+        raise InputError(str(path), f"warm start: its states {list(stored.loop.state_names)} and inputs "
                                     f"{list(stored.loop.input_names)} differ from the scenario's {states} and {inputs}")
-    t = np.linspace(0.0, float(s.horizon.T), s.horizon.intervals + 1)
+    T = float(s.horizon.T)
+    t = np.linspace(0.0, T, s.horizon.intervals + 1)
     plan = stored.plan
-    if abs(float(plan.t[-1]) - float(t[-1])) > 1e-9 * max(1.0, float(t[-1])):
-        raise InputError(str(path), f"--warm-start: its horizon {plan.t[-1]:g} s differs from the scenario's "
-                                    f"{t[-1]:g} s")
-    return from_plan(f"warm start from {path}", t, plan.t, plan.x, plan.u, plan.x_ref)
+    T_stored = float(plan.t[-1])
+    label = f"warm start from {path}"
+    if abs(T_stored - T) > 1e-9 * max(1.0, T):
+        label += f" (its horizon {T_stored:g} s stretched to {T:g} s)"
+    return from_plan(label, t, plan.t * (T / T_stored), plan.x, plan.u, plan.x_ref)

@@ -208,3 +208,25 @@ def test_progress_without_a_terminal_prints_tqdm_style_lines(capsys):
     assert [line.split("|")[0] for line in lines] == ["simulating paths:  44%", "simulating paths:  89%",
                                                       "simulating paths: 100%"]
     assert "|██████████| 4500/4500 [" in lines[-1] and lines[-1].endswith(" paths/s]")
+
+
+# --------------------------------------------------------------------------- warm start
+def test_a_warm_start_of_another_horizon_is_stretched_in_time(validated):
+    """A 4 s plan starts a 5 s solve: node k at t_k 5/4, the stored path unchanged, and the solve uses it first."""
+    from erosion_cli.solving import warm_start_guess
+
+    longer = er.with_overrides(er.load_scenario(_minimal()), horizon={"T": 5.0})
+    guess = warm_start_guess(longer, validated)
+    plan = validated.plan
+    np.testing.assert_array_equal(guess.x, plan.x)
+    np.testing.assert_array_equal(guess.u, plan.u)
+    np.testing.assert_array_equal(guess.x_ref, plan.x_ref)
+    assert "its horizon 4 s stretched to 5 s" in guess.label
+    finer = warm_start_guess(er.with_overrides(longer, horizon={"intervals": 80}), validated)
+    np.testing.assert_allclose(finer.x[::2], plan.x, rtol=0, atol=1e-12)  # every second node is a stored one
+    result = er.solve(longer, warm_start=validated)
+    assert result.status == "solved" and result.report.attempts[0].startswith(guess.label)
+    other = er.load_scenario(SCENARIOS / "unicycle.yaml")
+    with pytest.raises(er.InputError, match=r"warm start: its states") as caught:
+        warm_start_guess(other, validated)
+    assert "--warm-start" not in str(caught.value)
