@@ -90,7 +90,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             say(f"rule {rule} ({rules.index(rule) + 1} of {len(rules)}): solving ...")
             start = time.perf_counter()
             row_solver = solver if tg.loop is None else build_solver(row)
-            sol = ocp_solve(row_solver, row.erosion(tg.radius, tg.scales), guesses, row.depth(tg.radius, tg.scales))
+            sol = ocp_solve(row_solver, row.erosion(tg.radius, tg.scales), guesses, row.bounds(tg.radius, tg.scales))
             elapsed = time.perf_counter() - start
             validation = None
             if sol.status == "solved":
