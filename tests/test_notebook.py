@@ -114,6 +114,38 @@ def test_to_xarray_labels_the_plan_and_survives_a_netcdf_file(validated, tmp_pat
         np.testing.assert_array_equal(back["x_ref"].values, plan.x_ref)
 
 
+def test_every_array_of_to_xarray_is_the_stored_one(validated, tmp_path):
+    """Each variable and coordinate of ``to_xarray()`` of a *loaded* file equals the HDF5 dataset it names, read
+    with h5py directly (not through load_result), with the same dimension labels and the file's units."""
+    xr = pytest.importorskip("xarray")
+    import h5py
+
+    path = validated.save(tmp_path / "plan.h5").path
+    ds = er.load_result(path).to_xarray()
+    stored = {"x": "nominal/x", "u": "nominal/u", "x_ref": "nominal/x_ref", "radius": "tube/radius",
+              "erosion": "tube/erosion", "metric": "contraction/metric", "K": "closed_loop/K",
+              "nominal_fine_x": "validation/nominal_fine_x", "sample_paths": "validation/sample_paths",
+              "running_cost_mean": "validation/running_cost_mean", "running_cost_std": "validation/running_cost_std",
+              "running_cost_nominal": "validation/running_cost_nominal",
+              "t": "nominal/t", "t_interval": "nominal/t_interval", "t_fine": "validation/sample_t"}
+    assert set(ds.data_vars) | {"t", "t_interval", "t_fine"} == set(stored)
+    with h5py.File(path, "r") as f:
+        for name, where in stored.items():
+            np.testing.assert_array_equal(ds[name].values, f[where][()], err_msg=name)
+            assert ds[name].attrs["units"] == f[where].attrs.get("units", ""), name
+            labels = f[where].attrs.get("DIMENSION_LABELS")
+            if labels is not None and all(labels):  # the file labels only its own axes (t, t_interval, ...)
+                assert ds[name].dims[:len(labels)] == tuple(labels), name
+        names = {k: list(f["nominal"].attrs[k]) for k in ("state_names", "input_names")}
+    assert list(ds["state"].values) == list(ds["state_j"].values) == names["state_names"]
+    assert list(ds["input"].values) == names["input_names"]
+    # Label-based selection returns the column the names say: x[:, "vy"] is the file's fourth column.
+    np.testing.assert_array_equal(ds["x"].sel(state="vy").values, validated.plan.x[:, 3])
+    assert ds.sizes == {"t": 41, "t_interval": 40, "state": 4, "state_j": 4, "input": 2,
+                        "t_fine": validated.validation.sample_t.size,
+                        "path": validated.validation.sample_paths.shape[0]}  # the stored subset of the 300
+
+
 # ------------------------------------------------------------------------------ figures
 def test_plot_draws_the_figures_named_in_order(validated):
     import matplotlib.pyplot as plt
