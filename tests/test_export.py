@@ -8,6 +8,7 @@ import re
 import subprocess
 import sys
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -48,6 +49,10 @@ def test_the_csv_reads_back_with_loadtxt_to_the_stored_plan(result_file, tmp_pat
     np.testing.assert_array_equal(table[:-1, names.index("x_ref_px"):], stored.plan.x_ref)
     np.testing.assert_array_equal(table[:, 1:1 + n], stored.plan.x)
     np.testing.assert_array_equal(column["r_P"], stored.radius)
+    with h5py.File(result_file, "r") as f:  # the file itself, not through load_result
+        np.testing.assert_array_equal(table[:-1, names.index("u_ux"):names.index("u_ux") + p], f["nominal/u"][()])
+        np.testing.assert_array_equal(table[:-1, names.index("x_ref_px"):], f["nominal/x_ref"][()])
+        np.testing.assert_array_equal(column["t"], f["nominal/t"][()])
     assert np.isnan(table[-1, names.index("u_ux"):]).all()  # nothing is held after t_N
     header = out.read_text()
     K = json.loads(re.search(r"^# K \(rows ux, uy; columns px, py, vx, vy\): (.*)$", header, re.M).group(1))
