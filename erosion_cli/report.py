@@ -144,13 +144,25 @@ def solve_summary(result: Result) -> list[str]:
         *applied_input_lines(result),
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
-        f"{dense.substeps} substeps per interval; clear between nodes by construction, this is the witness)",
+        f"{dense.substeps} substeps per interval; {between_nodes_text(result.status, dense.clear)})",
         *premise_lines(result),
         f"status          {result.status}" + (f": {result.status_reason}" if result.status_reason else ""),
     ]
     if report.solves > 1:
         lines += [f"attempt         {a}" for a in report.attempts]
     return lines
+
+
+def between_nodes_text(status: str, clear: bool) -> str:
+    """What the dense check says between the nodes: a witness of a verified plan, nothing more for any other.
+
+    Only a ``solved`` plan met the between-node margins and passed the replay,
+    so only there is clearance between nodes a property of the plan.
+    """
+    if status == "solved":
+        return "clear between nodes by construction, this is the witness"
+    where = "the nearest approach found" if clear else "it enters this inflated set"
+    return f"the plan is not verified (status {status}): nothing holds between nodes, {where}"
 
 
 def premise_lines(result: Result) -> list[str]:
@@ -229,15 +241,15 @@ def bounds_text(s: stats.BinomialSummary) -> str:
 
 
 def verdict_line(label: str, s: stats.BinomialSummary, delta: float, rate_note: str) -> str:
-    if s.verdict == stats.CERTIFIED:
-        text = (f"CERTIFIED: P({label}) < delta = {delta:g} with 95 % confidence "
-                f"(upper bound {s.cp_upper:.3g})")
+    if s.verdict == stats.CONFIRMED:
+        text = (f"CONFIRMED at 95 %: P({label}) < delta = {delta:g} with 95 % confidence "
+                f"(upper bound {s.cp_upper:.3g}; Monte Carlo, not a proof)")
     elif s.verdict == stats.VIOLATED:
         text = (f"VIOLATED: P({label}) is ABOVE delta = {delta:g} with 95 % confidence "
                 f"(lower bound {s.cp_low:.3g} > {delta:g}); the plan does NOT meet its chance constraint")
     else:
-        needed = stats.paths_to_certify(delta)
-        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not certified "
+        needed = stats.paths_to_confirm(delta)
+        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not confirmed at 95 % "
                 f"(upper bound {s.cp_upper:.3g} >= {delta:g}"
                 + (f"; at least {needed} paths are needed" if s.paths < needed else "") + ")")
     return text + rate_note
@@ -258,9 +270,9 @@ def between_grid_lines(o: Validation) -> list[str]:
     ]
     for label, s, extra in (("collision", o.collisions, o.collision_bridge),
                             ("tube-exit", o.tube_exits, o.tube_exit_bridge)):
-        if s.verdict == stats.CERTIFIED and s.cp_upper + extra / o.paths >= o.delta:
+        if s.verdict == stats.CONFIRMED and s.cp_upper + extra / o.paths >= o.delta:
             lines.append(f"WARNING         the {label} upper bound {s.cp_upper:.3g} plus the estimated rate between "
-                         f"grid times {extra / o.paths:.3g} reaches delta = {o.delta:g}: the certification rests on "
+                         f"grid times {extra / o.paths:.3g} reaches delta = {o.delta:g}: the confirmation rests on "
                          "the grid; validate with more --substeps")
     return lines
 

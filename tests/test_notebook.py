@@ -117,7 +117,7 @@ def test_to_xarray_labels_the_plan_and_survives_a_netcdf_file(validated, tmp_pat
 def test_every_array_of_to_xarray_is_the_stored_one(validated, tmp_path):
     """Each variable and coordinate of ``to_xarray()`` of a *loaded* file equals the HDF5 dataset it names, read
     with h5py directly (not through load_result), with the same dimension labels and the file's units."""
-    xr = pytest.importorskip("xarray")
+    pytest.importorskip("xarray")
     import h5py
 
     path = validated.save(tmp_path / "plan.h5").path
