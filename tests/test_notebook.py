@@ -77,6 +77,20 @@ def test_override_errors_point_at_the_override_and_other_errors_at_the_file(tmp_
     assert caught.value.file.endswith("with_overrides(tube=...)") and caught.value.file.startswith(str(path))
 
 
+def test_a_schema_error_and_a_dimension_error_of_two_overrides_are_reported_together(tmp_path):
+    """One run reports every problem (main's checks of the sections that parsed), each at its own override."""
+    path = tmp_path / "lab.yaml"
+    path.write_text(yaml.safe_dump(_minimal(), sort_keys=False))
+    s = er.load_scenario(path)
+    with pytest.raises(er.InputError) as caught:
+        er.with_overrides(s, tube={"delta": 2.0}, start=[0.0, 0.0, 0.0])
+    problems = {p.field: p for p in getattr(caught.value, "problems", (caught.value,))}
+    assert set(problems) == {"tube.delta", "start"}
+    assert problems["tube.delta"].file == f"{path}, overridden by with_overrides(tube=...)"
+    assert problems["start"].file == f"{path}, overridden by with_overrides(start=...)"
+    assert "expected 4 values" in problems["start"].message
+
+
 def test_a_scenario_is_not_changed_in_place():
     s = er.load_scenario(_minimal())
     with pytest.raises(TypeError, match=r"with_overrides\(scenario, horizon=\.\.\.\)"):
