@@ -319,11 +319,11 @@ def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(str(out), "exists and is not a folder")
-        refuse_existing([out / f"{n}.png" for n in names], overwrite)
+        refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")
     figures = {name: draw_figure(scene, name, times, style=chosen) for name in names}
     if out_dir is not None:
         with figure_folder_lock(out):
-            refuse_existing([out / f"{n}.png" for n in names], overwrite)  # another writer may have been faster
+            refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")  # another writer may have been faster
             for name, fig in figures.items():
                 save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
     return figures

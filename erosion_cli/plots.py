@@ -1333,12 +1333,15 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
     return PlotReport(written, skipped)
 
 
-def refuse_existing(targets: list[Path], overwrite: bool) -> None:
-    """Raise :class:`OutputExists` naming the figure files of ``targets`` that exist, unless ``overwrite``."""
+def refuse_existing(targets: list[Path], overwrite: bool, option: str = "--overwrite") -> None:
+    """Raise :class:`OutputExists` naming the figure files of ``targets`` that exist, unless ``overwrite``.
+
+    ``option`` is how the caller replaces them: the CLI's flag, or the API's ``overwrite=True``.
+    """
     existing = [str(p) for p in targets if p.exists()]
     if existing and not overwrite:
         raise OutputExists(f"{', '.join(existing)}: {'exists' if len(existing) == 1 else 'exist'}; "
-                           f"pass --overwrite to replace")
+                           f"pass {option} to replace")
 
 
 def figure_folder_lock(outdir: Path):

@@ -175,6 +175,19 @@ def test_plot_draws_the_figures_named_in_order(validated):
         er.plot(bare, which="tube")
 
 
+def test_plot_into_a_folder_refuses_existing_files_with_the_api_keyword(validated, tmp_path):
+    import matplotlib.pyplot as plt
+
+    for fig in er.plot(validated, tmp_path, which="tube").values():
+        plt.close(fig)
+    before = (tmp_path / "tube.png").read_bytes()
+    with pytest.raises(er.OutputExists, match=r"tube\.png: exists; pass overwrite=True to replace"):
+        er.plot(validated, tmp_path, which="tube")
+    assert (tmp_path / "tube.png").read_bytes() == before
+    for fig in er.plot(validated, tmp_path, which="tube", overwrite=True).values():
+        plt.close(fig)
+
+
 def test_a_snapshot_time_beyond_the_horizon_warns(validated):
     import matplotlib.pyplot as plt
 
