@@ -30,7 +30,7 @@ import numpy as np
 
 from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_bound, lmi_contraction, \
     spectral_abscissa
-from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric
+from .tube import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric, with_bound
 
 
 class AgentSplitError(ValueError):
@@ -248,10 +248,19 @@ def _agent_selectors(selectors: dict[str, np.ndarray], states: tuple[int, ...]) 
     return out
 
 
+def _design_agent(A_a: np.ndarray, objective: str, problem: ErosionObjective) -> tuple[Contraction, TubeRadius]:
+    """One agent's certified contraction of its block ``A_a`` (n_a, n_a) and its tube with ``problem.bound``."""
+    c = lmi_contraction(A_a, objective, problem)
+    eps, w = resolve_bound(problem.epsilon, problem.window, c.rate, problem.n, problem.T, problem.delta)
+    theorem1 = TubeRadius(c=c.rate, sigma=sigma_in_metric(problem.noise, c.metric), n=problem.n, T=problem.T,
+                          delta=problem.delta, epsilon=eps, window=w)
+    return c, with_bound(theorem1, problem.bound, A_a, problem.noise, c.metric)
+
+
 def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[int, ...]],
                        selectors: dict[str, np.ndarray], objective: str, T: float, delta: float,
                        epsilon: float | str, window: float | str,
-                       names: tuple[str, ...]) -> tuple[Contraction, AgentTubes, float]:
+                       names: tuple[str, ...], bound: str = "theorem1") -> tuple[Contraction, AgentTubes, float]:
     """Every agent's certified contraction (its LMI) and its tube at δ/k; identical agents are solved once.
 
     Parameters
@@ -271,6 +280,8 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         The bound's free parameters, resolved per agent.
     names : tuple of str
         State names.
+    bound : {'theorem1', 'gaussian', 'auto'}
+        ``tube.bound``, per agent (each agent's block is linear with additive noise).
 
     Returns
     -------
@@ -297,13 +308,9 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
         key = (A_a.shape, A_a.tobytes(), (g_a @ g_a.T).tobytes(),
                tuple(sorted((C.T @ C).tobytes() for C in parts)))
         if key not in designed:
-            n_a = len(states)
-            problem = ErosionObjective(noise=g_a, n=n_a, T=T, delta=level, epsilon=epsilon, window=window,
-                                       selectors=parts or [np.eye(n_a)])
-            c = lmi_contraction(A_a, objective, problem)
-            eps, w = resolve_bound(epsilon, window, c.rate, n_a, T, level)
-            designed[key] = (c, TubeRadius(c=c.rate, sigma=sigma_in_metric(g_a, c.metric), n=n_a, T=T,
-                                           delta=level, epsilon=eps, window=w))
+            problem = ErosionObjective(noise=g_a, n=len(states), T=T, delta=level, epsilon=epsilon, window=window,
+                                       selectors=parts or [np.eye(len(states))], bound=bound, A=A_a)
+            designed[key] = _design_agent(A_a, objective, problem)
         contractions.append(designed[key][0])
         radii.append(designed[key][1])
     states = tuple(blocks)

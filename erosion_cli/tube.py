@@ -1,18 +1,21 @@
-"""Probabilistic-tube radius and erosion depth (docs/theory.md §2–3).
+"""Probabilistic-tube radius and erosion depth (docs/theory.md §2–3, §13).
 
 With ``μ(D_x f) ≤ c`` in the norm of a metric ``P`` and ``σ_P`` bounding the
 noise in that metric, ``P(‖X_t − x_t‖_P ≤ r(t) ∀ t ≤ T) ≥ 1 − δ`` for the radius
-below. The erosion in a set of coordinates ``z = C x`` is the extent of that
+below (Theorem 1); for a linear loop with additive noise, also for the exact
+Gaussian tube of :mod:`erosion_cli.gaussian_tube`, in the same metric. The erosion in a set of coordinates ``z = C x`` is the extent of that
 ellipsoid along them, ``r(t) · sqrt(λmax(C P⁻¹ Cᵀ))``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+from .gaussian_tube import GaussianRadius, best_parameters, gaussian_radius
 
 if TYPE_CHECKING:  # annotations only: contraction.py and agents.py import this module
     from .agents import AgentTubes
@@ -183,9 +186,13 @@ def selector(axes: list[int] | tuple[int, ...], n: int) -> np.ndarray:
     return C
 
 
+#: The tube bounds of ``tube.bound``: paper Theorem 1 (docs/theory.md §2) and the exact Gaussian tube (§13).
+BOUNDS = ("theorem1", "gaussian")
+
+
 @dataclass(frozen=True)
 class TubeRadius:
-    """Everything the radius depends on besides time.
+    """Everything the radius depends on besides time, for the bound in use.
 
     Attributes
     ----------
@@ -196,7 +203,16 @@ class TubeRadius:
     n : int
         State dimension.
     T, delta, epsilon, window : float
-        As in :func:`tube_radius`.
+        As in :func:`tube_radius` (Theorem 1's parameters).
+    gaussian : GaussianRadius or None
+        The exact Gaussian tube of a linear loop in the same metric at the same δ (docs/theory.md §13),
+        when it was computed (``tube.bound: gaussian`` or ``auto`` on a linear loop).
+    bound : {'theorem1', 'gaussian'}
+        The bound ``r(t)`` is: both bound ``P(∃ t ≤ T: ‖X_t − x_t‖_P > r(t)) ≤ δ``, one is used.
+    requested : {'theorem1', 'gaussian', 'auto'}
+        What ``tube.bound`` asked for.
+    note : str
+        Why the Gaussian bound does not apply (empty where it does, or was not asked for).
     """
 
     c: float
@@ -206,15 +222,89 @@ class TubeRadius:
     delta: float
     epsilon: float
     window: float
+    gaussian: GaussianRadius | None = None
+    bound: str = "theorem1"
+    requested: str = "theorem1"
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.bound not in BOUNDS or (self.bound == "gaussian" and self.gaussian is None):
+            raise ValueError(f"bound must be one of {BOUNDS} (gaussian with its radius), got {self.bound!r}")
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
-        """``r_P(t)`` in the metric's norm, for a time or an array of times (s)."""
+        """``r_P(t)`` of the bound in use, in the metric's norm, for a time or an array of times (s)."""
+        return self.gaussian(t) if self.bound == "gaussian" else self.theorem1(t)
+
+    def theorem1(self, t: np.ndarray | float) -> np.ndarray:
+        """Theorem 1's radius at times t (s), whichever bound is in use."""
         return tube_radius(t, self.c, self.sigma, self.n, self.T, self.delta, self.epsilon, self.window)
+
+    def statement(self) -> str:
+        """What the bound in use proves, in words (``/tube`` attribute ``bound_statement``)."""
+        if self.bound == "gaussian":
+            return ("proof for this linear loop with additive noise: P(exists t <= T: ||X_t - x_t||_P > r(t)) <= delta "
+                    "from the exact covariance of its Gaussian deviation (docs/theory.md section 13); it does not "
+                    "use the contraction rate")
+        return ("paper Theorem 1: P(exists t <= T: ||X_t - x_t||_P > r(t)) <= delta given the contraction rate in "
+                "the metric P (a proof when the rate is certified)")
+
+    def using(self, bound: str) -> TubeRadius:
+        """The same tube with ``bound`` in use (``'gaussian'`` needs its radius)."""
+        return replace(self, bound=bound)
+
+
+def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: np.ndarray, P: np.ndarray,
+               not_linear: str = "") -> TubeRadius:
+    """Theorem 1's radius with the bound ``tube.bound`` asks for (docs/theory.md §13.2).
+
+    Parameters
+    ----------
+    radius : TubeRadius
+        Theorem 1's radius (its ``bound`` is ``'theorem1'``).
+    requested : {'theorem1', 'gaussian', 'auto'}
+        ``auto``: the bound with the smaller ``r(T)`` where both apply.
+    A : ndarray, shape (n, n), or None
+        The closed-loop matrix of a linear loop with additive noise; None where the Gaussian tube does
+        not apply (``not_linear`` says why). Where its covariances overflow floating point, Theorem 1 is
+        used with that note (docs/theory.md §13.2).
+    noise : ndarray, shape (n, m)
+    P : ndarray, shape (n, n)
+        The tube's metric.
+    """
+    if requested == "theorem1":
+        return radius
+    if A is None:
+        return replace(radius, requested=requested,
+                       note=f"the gaussian bound does not apply: {not_linear}; Theorem 1 is used")
+    if not np.isfinite(best_parameters(A, noise, P, radius.T, radius.delta)[0]):
+        return replace(radius, requested=requested,
+                       note="the gaussian bound does not apply: its covariance over the horizon overflows floating "
+                            "point (a strongly unstable or very stiff loop); Theorem 1 is used")
+    gaussian = gaussian_radius(A, noise, P, radius.T, radius.delta)
+    out = replace(radius, gaussian=gaussian, requested=requested)
+    if requested == "gaussian" or float(gaussian(radius.T)) < float(radius.theorem1(radius.T)):
+        return out.using("gaussian")
+    return out
 
 
 @dataclass(frozen=True)
 class ErosionObjective:
-    """What the erosion depends on besides (c, P): used to score candidate metrics."""
+    """What the erosion depends on besides (c, P): used to score candidate metrics.
+
+    Attributes
+    ----------
+    noise : ndarray, shape (n, m)
+    n : int
+    T, delta : float
+    epsilon, window : float or 'auto'
+        Theorem 1's parameters.
+    selectors : list of ndarray, shape (d, n)
+        The distinct coordinate maps of the sets.
+    bound : {'theorem1', 'gaussian', 'auto'}
+        ``tube.bound``: the radius a candidate metric is scored by (docs/theory.md §13.4).
+    A : ndarray, shape (n, n), or None
+        The closed-loop matrix of a linear loop, for the Gaussian score; None scores by Theorem 1.
+    """
 
     noise: np.ndarray
     n: int
@@ -223,16 +313,30 @@ class ErosionObjective:
     epsilon: float | str
     window: float | str
     selectors: list[np.ndarray]
+    bound: str = "theorem1"
+    A: np.ndarray | None = None
 
     def radius_per_sigma(self, c: float) -> float:
         """``f(c) = r_P(T) / σ_P``: the radius at T for σ_P = 1, with ε and Δt resolved at ``c`` (1/s)."""
         eps, window = resolve_bound(self.epsilon, self.window, c, self.n, self.T, self.delta)
         return float(tube_radius(self.T, c, 1.0, self.n, self.T, self.delta, eps, window))
 
+    @property
+    def scores_gaussian(self) -> bool:
+        """Whether candidate metrics are scored by the Gaussian tube too (a linear loop, ``bound`` not theorem1)."""
+        return self.bound != "theorem1" and self.A is not None
+
+    def radius_at_T(self, c: float, P: np.ndarray) -> float:
+        """``r(T)`` in the P-norm of the bound :func:`with_bound` would use for the metric ``P`` of rate ``c``."""
+        theorem1 = sigma_in_metric(self.noise, P) * self.radius_per_sigma(c)
+        if not self.scores_gaussian:
+            return theorem1
+        gaussian = best_parameters(self.A, self.noise, P, self.T, self.delta)[0]
+        return gaussian if self.bound == "gaussian" else min(theorem1, gaussian)
+
     def max_erosion(self, c: float, P: np.ndarray) -> float:
-        """Largest erosion over the horizon and over the obstacle coordinate sets."""
-        r_T = sigma_in_metric(self.noise, P) * self.radius_per_sigma(c)
-        return r_T * max(erosion_scale(P, C) for C in self.selectors)
+        """Largest erosion over the horizon and over the obstacle coordinate sets (both radii grow in time)."""
+        return self.radius_at_T(c, P) * max(erosion_scale(P, C) for C in self.selectors)
 
 
 @dataclass(frozen=True)
