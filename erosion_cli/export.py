@@ -82,6 +82,8 @@ def plan_facts(r: Result) -> dict:
     units = file_format.Context(loop.model, loop.state_names, loop.input_names)
     radius = ("tube radius r_P(t_k): ||X_t - x_t||_P <= r_P(t) for all t with probability >= 1 - delta "
               f"(delta = {r.delta:g}, P = metric), guarantee: {r.guarantee}")
+    if r.tube is not None:
+        radius += f", bound: {r.tube.bound} ({r.tube.statement()})"
     if r.agents is not None:
         radius = f"one row per agent, each in its own metric at level delta/k; guarantee: {r.guarantee}"
     return {"format": "erosion-plan", "version": 1, "name": r.name, "status": r.status, "guarantee": r.guarantee,

@@ -58,6 +58,9 @@ def test_the_csv_reads_back_with_loadtxt_to_the_stored_plan(result_file, tmp_pat
     K = json.loads(re.search(r"^# K \(rows ux, uy; columns px, py, vx, vy\): (.*)$", header, re.M).group(1))
     np.testing.assert_array_equal(K, stored.loop.parameters["K"])
     assert "w(t) = u_k + K (x(t) - x_ref_k)" in header and "guarantee: certified" in header
+    with h5py.File(result_file, "r") as f:  # the radius's line names the bound the file says is in use
+        bound, statement = f["tube"].attrs["bound"], f["tube"].attrs["bound_statement"]
+    assert f"bound: {bound} ({statement})" in re.search(r"^# r_P: (.*)$", header, re.M).group(1)
 
 
 def test_npz_and_json_hold_the_same_arrays(result_file, tmp_path):
