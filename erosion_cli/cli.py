@@ -138,7 +138,8 @@ def solve(
     output: Path = typer.Option(..., "-o", "--output", help="Result file to write (HDF5)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing result file."),
     warm_start: Path = typer.Option(None, "--warm-start", help="Start the solver from the plan stored in this "
-                                    "result file (same states and inputs; another grid is interpolated)."),
+                                    "result file (same states and inputs; another grid is interpolated, another horizon "
+                                    "stretched in time)."),
     as_json: Json = False,
     quiet: Quiet = False,
     debug: Debug = False,
@@ -208,7 +209,10 @@ def plot(
     results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`, validated or not."),
     output: Path = typer.Option(..., "-o", "--output", help="Folder for the figures (created if missing)."),
     pdf: bool = typer.Option(False, "--pdf", help="Also write every figure as PDF."),
-    times: str = typer.Option("1,3,5", "--times", help="Snapshot times in seconds, comma-separated, clipped to the horizon."),
+    times: str = typer.Option(None, "--times", help="Snapshot times in seconds, comma-separated (default 1,3,5, "
+                              "clipped to the horizon T); a time given beyond T is drawn at T, with a note."),
+    which: str = typer.Option(None, "--which", help="Comma-separated figures to draw (default: all the result "
+                              "can have): scene, snapshots, tube, cost, inputs."),
     dpi: int = typer.Option(150, "--dpi", help="Resolution of the PNG files (and of the rasterised parts of the "
                             "PDFs), dots per inch."),
     style: str = typer.Option("default", "--style", help="'default', 'full' (a 3-D scene with all three "
@@ -221,14 +225,39 @@ def plot(
     (snapshots, tube and cost need `erosion validate`)."""
 
     def body() -> int:
-        from .plots import make_figures, parse_times
+        from .plots import DEFAULT_TIMES, make_figures, parse_times
 
-        report = make_figures(results, output, times=parse_times(times), pdf=pdf, overwrite=overwrite, dpi=dpi,
-                              style=style)
+        chosen = None if which is None else [w.strip() for w in which.split(",") if w.strip()]
+        report = make_figures(results, output, times=DEFAULT_TIMES if times is None else parse_times(times),
+                              pdf=pdf, overwrite=overwrite, dpi=dpi, style=style, which=chosen,
+                              note_clamped=times is not None)
         for note in report.skipped:
             typer.echo(f"note: {note}", err=True)
         for path in report.written:
             typer.echo(f"written         {path}")
+        return 0
+
+    _run(body, debug=debug)
+
+
+@app.command()
+def export(
+    results: Path = typer.Argument(..., help="Result file (HDF5) written by `erosion solve`."),
+    output: Path = typer.Option(..., "-o", "--output", help="File to write."),
+    fmt: str = typer.Option("csv", "--format", help="csv (one row per node, comment lines with the law, K and P), "
+                            "npz (numpy arrays) or json."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
+    force: bool = typer.Option(False, "--force", help="Export a plan whose status is not 'solved' (no guarantee)."),
+    debug: Debug = False,
+) -> None:
+    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (README: Running
+    the plan)."""
+
+    def body() -> int:
+        from .export import export_plan
+
+        written = export_plan(results, output, fmt, overwrite=overwrite, force=force)
+        typer.echo(f"written         {written}")
         return 0
 
     _run(body, debug=debug)
@@ -246,7 +275,8 @@ def validate(
     force: bool = typer.Option(False, "--force", help="Validate a file whose optimisation failed."),
     scheduler: str = typer.Option(None, "--scheduler", help="Run the chunks on a Dask cluster: a scheduler "
                                   "address (tcp://host:8786) or local:N to start N local workers (needs "
-                                  "pip install 'erosion-cli\\[cluster]'). Same counts as a local run."),
+                                  "the cluster extra: pip install -e '.\\[cluster]' in the clone). Same counts as a "
+                                  "local run."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a validation the file already holds."),
     as_json: Json = False,
     quiet: Quiet = False,
@@ -357,7 +387,8 @@ def compare(
         if unknown or not chosen:
             raise InputError("--rules", f"unknown rule(s) {unknown}; expected some of {', '.join(RULES)}")
         s = load_scenario(scenario)
-        results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers))
+        results = run_compare(s, chosen, ValidationOptions(paths=paths, seed=seed, workers=workers),
+                              notify=out.progress, progress=not quiet)
         out.report(compare_table(results, s.tube.delta))
         out.emit(compare_object(results, str(scenario), s.tube.delta))
         return 0

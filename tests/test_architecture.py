@@ -12,11 +12,11 @@ LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
-                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers"},
+                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers", "display"},
     "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
+    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export", "progress",
                  "json_report", "templates"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }
