@@ -23,6 +23,12 @@ The events a grid-only check misses are estimated with it:
 * tube ball ``‖y‖ ≤ r_P(t)`` (inside; metric coordinates): the tangent plane at
   the point nearest to the midpoint, distances measured radially: an estimate.
 
+An obstacle that moves (a translation ``o(t)``, linear within a step unless a
+breakpoint falls inside it) is met in its own frame: ``C X − o(t)`` given its two
+grid values is the same bridge shifted by a linear function of time, which is a
+bridge between the shifted ends, so the estimates above apply to the ends
+``C X_0 − o(t_0)`` and ``C X_1 − o(t_1)``.
+
 These are estimates under the bridge approximation, not bounds of the
 simulated process; the report labels them so.
 """
@@ -34,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import Box, ConstraintSet, PairSeparation, Polytope, Sphere, Workspace
+from .motion import Motion
 
 OUTSIDE_BALL = "outside-ball"
 OUTSIDE_POLYTOPE = "outside-polytope"
@@ -111,6 +118,8 @@ class BridgeSet:
     G, h : ndarray, shapes (m, d), (m,)
         Faces ``G z ≤ h`` with unit rows (outside-polytope), or the faces of the
         box ``G z ≤ h`` that must hold (inside-box).
+    motion : Motion or None
+        The set's translation ``o(t)`` when it moves.
     """
 
     kind: str
@@ -120,15 +129,22 @@ class BridgeSet:
     radius: float = 0.0
     G: np.ndarray | None = None
     h: np.ndarray | None = None
+    motion: Motion | None = None
 
     @property
     def sigma_max(self) -> float:
         """Largest standard deviation rate of z in any direction, units / sqrt(s)."""
         return float(np.sqrt(max(np.linalg.eigvalsh(self.S).max(), 0.0)))
 
-    def crossing(self, X0: np.ndarray, X1: np.ndarray, dt: float) -> np.ndarray:
-        """Estimated probability (k,) that the step from states X0 to X1 (n, k) enters the forbidden side."""
+    def crossing(self, X0: np.ndarray, X1: np.ndarray, dt: float, t0: np.ndarray | None = None,
+                 t1: np.ndarray | None = None) -> np.ndarray:
+        """Estimated probability (k,) that the step from states X0 to X1 (n, k) enters the forbidden side.
+
+        ``t0``, ``t1`` (k,): the times of the two ends, needed when the set moves.
+        """
         Z0, Z1 = self.C @ X0, self.C @ X1
+        if self.motion is not None:
+            Z0, Z1 = Z0 - self.motion.offset(t0), Z1 - self.motion.offset(t1)
         if self.kind == OUTSIDE_BALL:
             return ball_crossing(Z0, Z1, self.center, self.radius, self.S, dt)
         var = np.einsum("fi,ij,fj->f", self.G, self.S, self.G)[:, None]
@@ -157,14 +173,15 @@ def bridge_sets(sets: list[ConstraintSet], noise: np.ndarray) -> list[BridgeSet]
             h = np.concatenate([np.asarray(o.upper, float), -np.asarray(o.lower, float)])
             out.append(BridgeSet(INSIDE_BOX, C, S, G=G, h=h))
         elif isinstance(o, Sphere):
-            out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.asarray(o.center, float), radius=float(o.radius)))
+            out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.asarray(o.center, float), radius=float(o.radius),
+                                 motion=o.motion))
         elif isinstance(o, PairSeparation):
             # C gives (p_i − p_j)/√2, in which the forbidden set is the ball of radius D/√2 about 0.
             out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.zeros(C.shape[0]),
                                  radius=o.distance_min / np.sqrt(2.0)))
         elif isinstance(o, (Box, Polytope)):
             G, h = _unit_faces(*o.halfspaces())
-            out.append(BridgeSet(OUTSIDE_POLYTOPE, C, S, G=G, h=h))
+            out.append(BridgeSet(OUTSIDE_POLYTOPE, C, S, G=G, h=h, motion=o.motion))
         else:
             raise TypeError(f"no crossing estimate for {type(o).__name__}")
     return out

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gaps import Gap, blocked_gaps, gaps
+from .gaps import Gap, blocked_gaps, gap_times, gaps
+from .geometry import moves
 from .models import ClosedLoop
 from .report import agent_tube_lines, describe_method, rate_detail_lines, synthesis_lines
 from .scenario import Scenario
@@ -59,7 +60,7 @@ def run_check(s: Scenario) -> CheckReport:
     loop, obstacles, workspace, tube = setup.loop, setup.obstacles, setup.workspace, setup.tube
     t = np.linspace(0.0, s.horizon.T, s.horizon.intervals + 1)
     erosion = tube.erosion(t)
-    found = gaps(obstacles, workspace, loop.state_names)
+    found = gaps(obstacles, workspace, loop.state_names, gap_times(obstacles, float(s.horizon.T)))
     largest = {st.name: float(tube.depth(st.name, s.horizon.T)) for st in setup.problem.sets}
     blocked = blocked_gaps(found, largest)
     c = tube.contraction
@@ -77,9 +78,11 @@ def run_check(s: Scenario) -> CheckReport:
         f"obstacles       {len(obstacles)}" + (", workspace box" if workspace is not None else ""),
     ]
     for g in found[:3]:
-        lines.append(f"gap             {g.width:.4g} between {g.between()} "
+        when = f" at t = {g.time:.3g} s" if g.time is not None else ""
+        lines.append(f"gap             {g.width:.4g} between {g.between()}{when} "
                      f"(the two sides erode {largest.get(g.first, 0) + largest.get(g.second, 0):.4g})")
     lines += [f"blocked         {b}" for b in blocked]
     lines += [f"warning         {note}" for note in setup.notes]
-    lines.append("start and goal  outside every obstacle and its inflated version")
+    lines.append("start and goal  outside every obstacle and its inflated version"
+                 + (" (a moving one where it is at t = 0 and at T)" if any(moves(o) for o in obstacles) else ""))
     return CheckReport(tube, loop, erosion, found, blocked, list(setup.notes), lines)

@@ -153,7 +153,8 @@ class DenseCheck:
     substeps : int
     min_clearance : float
         ``min over t and sets of distance(x_t) − depth(t)``, in each set's
-        coordinates; ≥ 0 means the path stays outside every inflated set.
+        coordinates (a moving set where it is at t); ≥ 0 means the path stays
+        outside every inflated set.
     worst : str
         Name of the set where the minimum is attained.
     worst_time : float
@@ -200,7 +201,7 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
     times = np.linspace(t[0], t[-1], x.shape[0])
     worst, worst_name, worst_time = np.inf, "none", 0.0
     for s in sets:
-        clearance = s.distance(x[:, list(s.axes)].T) - depth(s.name, times)
+        clearance = s.distance(x[:, list(s.axes)].T, times) - depth(s.name, times)
         k = int(np.argmin(clearance))
         if clearance[k] < worst:
             worst, worst_name, worst_time = float(clearance[k]), s.name, float(times[k])

@@ -44,7 +44,7 @@ def violations(problem: OcpProblem, loop: ClosedLoop, plan: Plan, erosion: Erosi
     if defect > 1e-6:
         lines.append(f"dynamics: largest defect between shooting nodes {defect:.3g}")
     for i, st in enumerate(problem.sets):
-        clearance = st.distance(plan.x[:, list(st.axes)].T) - erosion.sets[i]
+        clearance = st.distance(plan.x[:, list(st.axes)].T, plan.t) - erosion.sets[i]
         k = int(np.argmin(clearance))
         if clearance[k] < -1e-6:
             where = "outside its eroded version" if st.shape == "workspace" else "inside its inflated version"

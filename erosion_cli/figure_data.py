@@ -77,7 +77,7 @@ def clearance_series(r: Result) -> ClearanceSeries:
     else:
         x = replay_closed_loop(r.loop, *plan, substeps * r.rk4_steps)[::r.rk4_steps]
     t = np.linspace(r.plan.t[0], r.plan.t[-1], x.shape[0])
-    distance = np.array([s.distance(x[:, list(s.axes)].T) for s in sets]).reshape(len(sets), t.size)
+    distance = np.array([s.distance(x[:, list(s.axes)].T, t) for s in sets]).reshape(len(sets), t.size)
     depth = np.array([r.depth(s.name, t) for s in sets]).reshape(len(sets), t.size)
     return ClearanceSeries(t, x, tuple(s.name for s in sets), tuple(s.shape for s in sets),
                            tuple(tuple(s.axes) for s in sets), distance, depth, substeps)

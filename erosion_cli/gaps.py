@@ -28,7 +28,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from .geometry import Box, Obstacle, Polytope, Sphere, Workspace
+from .geometry import Box, Obstacle, Polytope, Sphere, Workspace, moves
 
 #: Convex sets whose distances are computed here (a pairwise separation is not one).
 ConvexSet = Sphere | Box | Polytope
@@ -53,12 +53,16 @@ class Gap:
         the coordinates' units.
     face : str
         For the workspace, the face, e.g. ``'py = 3'``; empty otherwise.
+    time : float or None
+        When a side moves: the sampled time (seconds) at which the gap is narrowest; None when
+        neither moves.
     """
 
     first: str
     second: str
     width: float
     face: str = ""
+    time: float | None = None
 
     def between(self) -> str:
         """The two sides in words, e.g. ``'centre' and 'slab'`` or ``'gate' and the workspace face py = 3``."""
@@ -188,12 +192,37 @@ def workspace_faces(w: Workspace, state_names: Sequence[str]) -> list[tuple[str,
     return out
 
 
-def gaps(obstacles: list[Obstacle], workspace: Workspace | None, state_names: Sequence[str]) -> list[Gap]:
+#: Uniform sample times over the horizon at which the gaps of moving obstacles are measured.
+GAP_SAMPLES = 41
+
+
+def gap_times(obstacles: list[Obstacle], T: float) -> np.ndarray:
+    """Times (seconds) at which gaps are measured: 0 alone for a fixed scene; with a moving obstacle,
+    :data:`GAP_SAMPLES` uniform times over ``[0, T]`` and every breakpoint of a motion inside it."""
+    moving = [o for o in obstacles if moves(o)]
+    if not moving:
+        return np.zeros(1)
+    kinks = [o.motion.kinks(0.0, T) for o in moving]
+    return np.unique(np.concatenate([np.linspace(0.0, T, GAP_SAMPLES), *kinks]))
+
+
+def _narrowest(a, b, times: np.ndarray) -> tuple[float, float | None]:
+    """The smallest distance between two sets over the times, and its time (None when neither moves)."""
+    if not (moves(a) or moves(b)):
+        return set_distance(a, b), None
+    widths = [set_distance(a.at(t) if moves(a) else a, b.at(t) if moves(b) else b) for t in times]
+    k = int(np.argmin(widths))
+    return float(widths[k]), float(times[k])
+
+
+def gaps(obstacles: list[Obstacle], workspace: Workspace | None, state_names: Sequence[str],
+         times: np.ndarray | None = None) -> list[Gap]:
     """Gaps between every pair of obstacles in the same coordinates, and to each face of the workspace.
 
     Pairwise separations of agents are not sets and are left out. An obstacle
     entirely outside the workspace leaves no passage inside it and gets no
-    workspace gaps.
+    workspace gaps. A pair with a moving side gets its narrowest width over ``times``
+    (sampled, see :func:`gap_times`), with the time.
 
     Parameters
     ----------
@@ -201,26 +230,37 @@ def gaps(obstacles: list[Obstacle], workspace: Workspace | None, state_names: Se
     workspace : Workspace or None
     state_names : sequence of str
         Names of the state components (for the faces' labels).
+    times : ndarray, optional
+        Sample times, seconds, for moving obstacles (default: t = 0 only).
 
     Returns
     -------
     list of Gap
         Sorted from the narrowest.
     """
+    times = np.zeros(1) if times is None else np.asarray(times, float)
     sets = [o for o in obstacles if isinstance(o, (Sphere, Box, Polytope))]
-    out = [Gap(a.name, b.name, set_distance(a, b)) for a, b in combinations(sets, 2) if a.axes == b.axes]
+    out = [Gap(a.name, b.name, *_pair(a, b, times)) for a, b in combinations(sets, 2) if a.axes == b.axes]
     if workspace is not None:
         box = Box("workspace", workspace.axes, workspace.lower, workspace.upper)
-        for o in (o for o in sets if o.axes == workspace.axes and set_distance(o, box) == 0.0):
-            out += [Gap(o.name, "workspace", set_distance(o, face), label)
-                    for label, face in workspace_faces(workspace, state_names)]
+        for o in (o for o in sets if o.axes == workspace.axes and _narrowest(o, box, times)[0] == 0.0):
+            for label, face in workspace_faces(workspace, state_names):
+                width, when = _narrowest(o, face, times)
+                out.append(Gap(o.name, "workspace", width, label, when))
     return sorted(out, key=lambda g: g.width)
+
+
+def _pair(a, b, times: np.ndarray) -> tuple[float, str, float | None]:
+    """``(width, face, time)`` of the gap between two obstacles."""
+    width, when = _narrowest(a, b, times)
+    return width, "", when
 
 
 def blocked_gaps(found: list[Gap], depth: dict[str, float], limit: int = 3) -> list[str]:
     """The narrowest gaps too narrow for the tube: the erosion of both sides exceeds the gap.
 
-    Touching or overlapping sets (gap 0) are not passages and are left out.
+    Touching or overlapping sets (gap 0) are not passages and are left out, and so are gaps with a
+    moving side: one that is narrow for a while need not block the way (the path may pass before or after).
 
     Parameters
     ----------
@@ -231,7 +271,8 @@ def blocked_gaps(found: list[Gap], depth: dict[str, float], limit: int = 3) -> l
     limit : int
         How many to describe.
     """
-    blocked = [g for g in found if g.width > 0 and depth.get(g.first, 0.0) + depth.get(g.second, 0.0) > g.width]
+    blocked = [g for g in found if g.width > 0 and g.time is None
+               and depth.get(g.first, 0.0) + depth.get(g.second, 0.0) > g.width]
     lines = [
         f"the erosion depths {depth.get(g.first, 0.0):.3g} + {depth.get(g.second, 0.0):.3g} exceed the gap "
         f"{g.width:.3g} between {g.between()}: at the largest erosion no path passes between them"

@@ -29,6 +29,8 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
+from .motion import Motion
+
 #: One constraint block: an expression (column) and its lower and upper bounds.
 Block = tuple[Any, np.ndarray, np.ndarray]
 
@@ -43,8 +45,11 @@ class ConstraintSet(Protocol):
     def selector(self, n: int) -> np.ndarray:
         """The matrix C (d, n) of the coordinates in which ``distance`` is 1-Lipschitz."""
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
-        """Signed distance (k,) of points z (d, k), in the state at ``axes``; positive in the free space."""
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+        """Signed distance (k,) of points z (d, k) at times t (k,), in the state at ``axes``; positive in the free space.
+
+        A set with a motion needs the times (its position depends on them); a fixed set ignores them.
+        """
 
     def margin_groups(self) -> tuple[tuple[tuple[int, ...], float], ...]:
         """``(axes, weight)`` pairs: the between-node margin of the set is Σ weight · margin(axes)."""
@@ -76,15 +81,20 @@ class Sphere:
     axes: tuple[int, ...]
     center: np.ndarray
     radius: float
+    motion: Motion | None = None
     shape = "sphere"
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
         return _unit_axes(self.axes, n)
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
-        """Signed distance of points z (d, k) to the ball: negative inside."""
-        return np.linalg.norm(z - self.center[:, None], axis=0) - self.radius
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+        """Signed distance of points z (d, k) at times t (k,) to the ball: negative inside."""
+        return np.linalg.norm(relative(self, z, t) - self.center[:, None], axis=0) - self.radius
+
+    def at(self, t: float) -> "Sphere":
+        """The ball where it is at time t, without motion."""
+        return Sphere(self.name, self.axes, self.center + offset_at(self, t), self.radius)
 
     def margin_groups(self) -> tuple[tuple[tuple[int, ...], float], ...]:
         """Its own axes."""
@@ -105,7 +115,7 @@ class Sphere:
 
     def attributes(self) -> dict:
         """HDF5 attributes."""
-        return {"center": self.center, "radius": self.radius}
+        return {"center": self.center, "radius": self.radius, **motion_attributes(self)}
 
 
 def dual_guess(G: np.ndarray, h: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -156,6 +166,7 @@ class Polytope:
     axes: tuple[int, ...]
     G: np.ndarray
     h: np.ndarray
+    motion: Motion | None = None
     shape = "polytope"
 
     def selector(self, n: int) -> np.ndarray:
@@ -166,8 +177,12 @@ class Polytope:
         """``(G, h)``."""
         return self.G, self.h
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
-        """Signed Euclidean distance of points z (d, k): negative inside (minus the depth).
+    def at(self, t: float) -> "Polytope":
+        """The polytope where it is at time t, without motion: ``{z : G (z − o) ≤ h}``."""
+        return Polytope(self.name, self.axes, self.G, self.h + self.G @ offset_at(self, t))
+
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+        """Signed Euclidean distance of points z (d, k) at times t (k,): negative inside (minus the depth).
 
         Inside, the depth is ``min_i (h_i − G_i z)/‖G_i‖``. Outside, the nearest
         point lies on a face of some dimension, the affine set where at most d
@@ -175,6 +190,7 @@ class Polytope:
         of z onto it), and the nearest feasible projection is the distance.
         """
         G, h = self.G, self.h
+        z = relative(self, z, t)
         norms = np.linalg.norm(G, axis=1)
         signed = np.max((G @ z - h[:, None]) / norms[:, None], axis=0)
         outside = signed > 0
@@ -211,7 +227,7 @@ class Polytope:
 
     def attributes(self) -> dict:
         """HDF5 attributes."""
-        return {"G": self.G, "h": self.h}
+        return {"G": self.G, "h": self.h, **motion_attributes(self)}
 
 
 @dataclass(frozen=True)
@@ -222,14 +238,21 @@ class Box:
     axes: tuple[int, ...]
     lower: np.ndarray
     upper: np.ndarray
+    motion: Motion | None = None
     shape = "box"
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
         return _unit_axes(self.axes, n)
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
-        """Signed distance of points z (d, k) to the box: negative inside (minus the depth)."""
+    def at(self, t: float) -> "Box":
+        """The box where it is at time t, without motion."""
+        o = offset_at(self, t)
+        return Box(self.name, self.axes, self.lower + o, self.upper + o)
+
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+        """Signed distance of points z (d, k) at times t (k,) to the box: negative inside (minus the depth)."""
+        z = relative(self, z, t)
         below = self.lower[:, None] - z
         above = z - self.upper[:, None]
         outside = np.linalg.norm(np.maximum(np.maximum(below, above), 0.0), axis=0)
@@ -260,7 +283,7 @@ class Box:
 
     def attributes(self) -> dict:
         """HDF5 attributes."""
-        return {"lower": self.lower, "upper": self.upper}
+        return {"lower": self.lower, "upper": self.upper, **motion_attributes(self)}
 
 
 @dataclass(frozen=True)
@@ -294,7 +317,7 @@ class PairSeparation:
         C[np.arange(d), list(self.axes[d:])] -= 1.0
         return C / np.sqrt(2.0)
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
         """``(‖p_i − p_j‖ − distance)/√2`` for combined points z (2d, k); negative when too close."""
         d = self.half
         return (np.linalg.norm(z[:d] - z[d:], axis=0) - self.distance_min) / np.sqrt(2.0)
@@ -338,8 +361,8 @@ class Workspace:
         """The state coordinates ``axes``."""
         return _unit_axes(self.axes, n)
 
-    def distance(self, z: np.ndarray) -> np.ndarray:
-        """Distance of points z (d, k) to the workspace boundary, negative outside."""
+    def distance(self, z: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+        """Distance of points z (d, k) to the workspace boundary, negative outside (it does not move)."""
         return np.minimum(z - self.lower[:, None], self.upper[:, None] - z).min(axis=0)
 
     def margin_groups(self) -> tuple[tuple[tuple[int, ...], float], ...]:
@@ -365,6 +388,39 @@ class Workspace:
 
 
 Obstacle = Sphere | Box | Polytope | PairSeparation
+
+
+def moves(s: object) -> bool:
+    """Whether a set has a motion (an obstacle with known motion, docs/theory.md §13)."""
+    return getattr(s, "motion", None) is not None
+
+
+def offset_at(s: object, t: float) -> np.ndarray:
+    """The translation (d,) of a set at time t (zeros for a fixed set)."""
+    if not moves(s):
+        return np.zeros(len(s.axes))
+    return s.motion.offset(float(t))[:, 0]
+
+
+def relative(s: object, z: np.ndarray, t: np.ndarray | None) -> np.ndarray:
+    """Points z (d, k) in the frame of a set that moves, ``z − o(t)``; z itself for a fixed set.
+
+    Raises
+    ------
+    ValueError
+        For a set that moves and no times: its distance depends on them.
+    """
+    if not moves(s):
+        return z
+    if t is None:
+        raise ValueError(f"obstacle {s.name!r} moves: its distance needs the times of the points")
+    t = np.broadcast_to(np.asarray(t, float), (z.shape[1],))
+    return z - s.motion.offset(t)
+
+
+def motion_attributes(s: object) -> dict:
+    """The HDF5 attributes of a set's motion (none for a fixed set)."""
+    return s.motion.attributes() if moves(s) else {}
 
 
 def every_set(obstacles: list[Obstacle], workspace: Workspace | None) -> list[ConstraintSet]:

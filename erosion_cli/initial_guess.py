@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
+from .geometry import moves
 from .planner import Keepout, plan_path
 
 
@@ -118,8 +119,9 @@ PLANNING_STEPS = 6
 
 
 def _group_keepouts(sets: list, axes: tuple[int, ...], depth: dict[str, float], factor: float) -> list[Keepout]:
+    """Fixed obstacles of a coordinate group as keep-outs; an obstacle that moves is left to the optimiser."""
     return [Keepout(st.name, st.distance, depth[st.name] * factor) for st in sets
-            if st.axes == axes and st.shape not in ("workspace", "separation")]
+            if st.axes == axes and st.shape not in ("workspace", "separation") and not moves(st)]
 
 
 def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int, ...], p: int, sets: list,

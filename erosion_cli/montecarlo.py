@@ -460,7 +460,7 @@ def prepare_simulation(
     if agents is None:
         r = np.asarray(radius(t), dtype=float)
         radius2, agent_rows = r * r, None
-        threshold = _screen_threshold(x_fine, r, h, tube_noise, metric, sets, bridge, applied)
+        threshold = _screen_threshold(x_fine, t, r, h, tube_noise, metric, sets, bridge, applied)
     else:
         radius2, threshold = _agent_screen(agents, t, x_fine, h, tube_noise, sets, bridge, applied)
         agent_rows = _agent_rows(agents, loop.n)
@@ -546,8 +546,21 @@ def _cost_terms(cost: CostModel, plan: Plan, x_fine: np.ndarray, t: np.ndarray, 
             "terminal_nominal": float(cost.terminal_cost(x_fine[-1][:, None])[0])}
 
 
-def _screen_threshold(x_fine: np.ndarray, r: np.ndarray, h: float, tube_noise: np.ndarray, metric: np.ndarray,
-                      sets: list, bridge: list[BridgeSet], applied: dict) -> np.ndarray:
+def _nominal_clearance(o, b_set: BridgeSet, x_fine: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, float]:
+    """The nominal's distance to a set at each grid time (M,), ≥ 0, and its largest step in the set's frame.
+
+    A set that moves is met where it is at each time, and its frame moves with it: the step is
+    that of ``C x − o(t)``.
+    """
+    clearance = np.maximum(o.distance(x_fine[:, list(o.axes)].T, t), 0.0)
+    Z = x_fine @ b_set.C.T
+    if b_set.motion is not None:
+        Z = Z - b_set.motion.offset(t).T
+    return clearance, float(np.linalg.norm(np.diff(Z, axis=0), axis=1).max(initial=0.0))
+
+
+def _screen_threshold(x_fine: np.ndarray, t: np.ndarray, r: np.ndarray, h: float, tube_noise: np.ndarray,
+                      metric: np.ndarray, sets: list, bridge: list[BridgeSet], applied: dict) -> np.ndarray:
     """The screening threshold (M,) on ``‖e‖_P²``: below it a path is inside the tube and reaches no set.
 
     Each margin keeps BRIDGE_SIGMAS one-step standard deviations (plus half a nominal step) for the
@@ -560,8 +573,7 @@ def _screen_threshold(x_fine: np.ndarray, r: np.ndarray, h: float, tube_noise: n
     tube_margin = BRIDGE_SIGMAS * math.sqrt(h * max(float(np.linalg.eigvalsh(tube_noise).max()), 0.0))
     threshold = _squared_margin(r, tube_margin + 0.5 * float(np.abs(np.diff(r)).max(initial=0.0)), 1.0)
     for o, b_set in zip(sets, bridge):
-        clearance = np.maximum(o.distance(x_fine[:, list(o.axes)].T), 0.0)
-        step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
+        clearance, step = _nominal_clearance(o, b_set, x_fine, t)
         margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
         threshold = np.minimum(threshold, _squared_margin(clearance, margin, erosion_scale(metric, b_set.C)))
     if applied["applied_mode"] == APPLIED_AFFINE:
@@ -590,8 +602,7 @@ def _agent_screen(agents: AgentTubes, t: np.ndarray, x_fine: np.ndarray, h: floa
     threshold = np.column_stack([_squared_margin(r[:, a], tube_margin + 0.5 * float(step_r[a]), 1.0)
                                  for a in range(agents.k)])
     for o, b_set in zip(sets, bridge):
-        clearance = np.maximum(o.distance(x_fine[:, list(o.axes)].T), 0.0)
-        step = float(np.linalg.norm(np.diff(x_fine, axis=0) @ b_set.C.T, axis=1).max(initial=0.0))
+        clearance, step = _nominal_clearance(o, b_set, x_fine, t)
         margin = BRIDGE_SIGMAS * b_set.sigma_max * math.sqrt(h) + 0.5 * step
         scales = agents.extents(b_set.C)
         limit = _squared_margin(clearance, margin, float(scales.sum()))
@@ -791,7 +802,7 @@ class _Accumulator:
         self.samples[:, 0, :] = sim.x_fine[0]
         self.screened = 0
         x0 = sim.x_fine[0][None, :, None]
-        if self._hits(x0)[0, 0]:
+        if self._hits(x0, sim.t[:1])[0, 0]:
             self.collided[:] = True
             self.first_hit[:] = sim.t[0]
         if sim.applied_mode == APPLIED_AFFINE:
@@ -799,13 +810,15 @@ class _Accumulator:
         elif sim.applied_mode == APPLIED_LAW:
             self._check_law(0, x0)
 
-    def _hits(self, X: np.ndarray) -> np.ndarray:
-        """In an obstacle or outside the workspace, (B, k) for states X (B, n, k)."""
+    def _hits(self, X: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """In an obstacle (where it is at each time) or outside the workspace, (B, k) for states X (B, n, k)
+        at grid times ``times`` (B,)."""
         B, _, k = X.shape
         hit = np.zeros((B, k), dtype=bool)
+        at = np.repeat(times, k)
         for o in every_set(self.sim.obstacles, self.sim.workspace):
             z = X[:, list(o.axes), :].transpose(1, 0, 2).reshape(len(o.axes), B * k)
-            hit |= (o.distance(z) < 0.0).reshape(B, k)
+            hit |= (o.distance(z, at) < 0.0).reshape(B, k)
         return hit
 
     def _check_law(self, first: int, X: np.ndarray, cols: np.ndarray | slice = slice(None)) -> None:
@@ -875,7 +888,7 @@ class _Accumulator:
         # q (nb, paths) against r² (nb,), or per agent (nb, k, paths) against (nb, k): any node, any agent.
         self.exited[cols] |= (q[..., cols] > sim.radius2[nodes][..., None]).reshape(-1, cols.size).any(axis=0)
         Xc = X[:, :, cols] if X is not None else self._states(i0, Y, cols)
-        hit = self._hits(Xc[1:])
+        hit = self._hits(Xc[1:], sim.t[nodes])
         new = hit.any(axis=0) & ~self.collided[cols]
         if new.any():
             first = np.argmax(hit[:, new], axis=0)
@@ -898,9 +911,10 @@ class _Accumulator:
         # Given the grid values the bridges of different steps are independent (X is Markov): a path
         # misses none with probability Π_steps (1 − p_step); within a step the sets are combined by Boole.
         X0, X1 = ends(X)
+        t0, t1 = np.repeat(sim.t[i0:i0 + nb], k), np.repeat(sim.t[i0 + 1:i0 + nb + 1], k)
         p = np.zeros(nb * k)
         for b_set in sim.bridge:
-            p += b_set.crossing(X0, X1, sim.h)
+            p += b_set.crossing(X0, X1, sim.h, t0, t1)
         r = np.sqrt(sim.radius2[i0:i0 + nb + 1])
         Y0, Y1 = ends(Y)
         if sim.agent_rows is None:

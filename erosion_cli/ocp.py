@@ -24,7 +24,8 @@ from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, sele
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem
-from .transcription import Nlp, parameter_vector, transcribe
+from .geometry import moves, relative
+from .transcription import Nlp, node_offsets, parameter_vector, transcribe
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
@@ -232,6 +233,7 @@ class OcpSolver:
         plugin, options = _solver_options(settings, self.nlp)
         nlp = self.nlp.nlp
         self.solver = ca.nlpsol("eroded_ocp", plugin, {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, options)
+        self.offsets = node_offsets(problem)
         self.build_s = time.perf_counter() - started
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
@@ -254,7 +256,7 @@ class OcpSolver:
             last[L.last["M"]] = node[:, N]
         for i, set_index in enumerate(self.nlp.dual_sets):
             st = problem.sets[set_index]
-            lam = st.dual_guess(guess.x[:, list(st.axes)].T)
+            lam = st.dual_guess(relative(st, guess.x[:, list(st.axes)].T, problem.t))
             stages[L.blocks[f"dual{i}"]] = lam[:, :N]
             last[L.last[f"dual{i}"]] = lam[:, N]
         return self.nlp.join(stages, last)
@@ -266,13 +268,29 @@ class OcpSolver:
         step = np.diff(guess.x, axis=0)  # (N, n)
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
-    def run(self, erosion: Erosion, v0: np.ndarray, label: str) -> Attempt:
-        """One solver call from ``v0`` with the given erosion."""
+    def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
+            offsets: np.ndarray | None = None) -> Attempt:
+        """One solver call from ``v0`` with the given erosion, without rebuilding the NLP.
+
+        Parameters
+        ----------
+        erosion : Erosion
+        v0 : ndarray
+            Initial guess of the NLP's variables.
+        label : str
+        x0 : ndarray, shape (n,), optional
+            Another start state (the problem's start by default).
+        offsets : ndarray, shape (D, N+1), optional
+            Other translations of the moving obstacles at the nodes (their motion at the
+            problem's node times by default, :func:`erosion_cli.transcription.node_offsets`).
+        """
         nlp = self.nlp
+        lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
+        offsets = self.offsets if offsets is None else offsets
         start = time.perf_counter()
         with interrupts_recorded() as interrupt:
-            result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=nlp.lbx, ubx=nlp.ubx,
-                                 lbg=nlp.lbg, ubg=nlp.ubg)
+            result = self.solver(x0=v0, p=parameter_vector(erosion, offsets), lbx=nlp.lbx, ubx=nlp.ubx,
+                                 lbg=lbg, ubg=ubg)
         if interrupt["hit"]:
             raise KeyboardInterrupt
         seconds = time.perf_counter() - start
@@ -340,6 +358,11 @@ def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndar
     ``t_{k+1}`` and a node, which serves two intervals, takes the larger of its
     neighbours'.
 
+    A set that moves adds its own motion between the nodes: the largest
+    distance of ``o(t)`` from its value at the nearer node on each of the
+    node's two intervals (:meth:`erosion_cli.motion.Motion.node_motion`,
+    docs/theory.md §13.2).
+
     Parameters
     ----------
     problem : OcpProblem
@@ -357,6 +380,10 @@ def node_erosion(problem: OcpProblem, depth: Callable[[str, np.ndarray], np.ndar
         return np.maximum(np.maximum(padded[:, :-2], padded[:, 1:-1]), padded[:, 2:])
 
     sets = node_max(np.vstack([depth(s.name, t) for s in problem.sets])) if problem.sets else np.zeros((0, t.size))
+    for i, s in enumerate(problem.sets):
+        if moves(s):
+            moved = s.motion.node_motion(t)
+            sets[i] += np.maximum(np.concatenate([moved[:1], moved]), np.concatenate([moved, moved[-1:]]))
     bounded = problem.applied_bounded
     return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 

@@ -17,6 +17,7 @@ from .cost import CostModel
 from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
 from .initial_guess import InitialGuess, through
 from .models import ClosedLoop, make_closed_loop, noise_matrix
+from .motion import Motion
 from .ocp import SolverSettings
 from .ocp_problem import OcpProblem
 from .region import Region
@@ -30,6 +31,7 @@ from .scenario import (
     LinearFeedback,
     LinearModel,
     LmiRate,
+    MotionSpec,
     PdFeedback,
     PolytopeObstacle,
     Scenario,
@@ -179,17 +181,27 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
     out: list[Obstacle] = []
     for o in s.obstacles:
         axes = tuple(state_names.index(a) for a in o.axes)
+        motion = build_motion(o.motion)
         if isinstance(o, SphereObstacle):
-            out.append(Sphere(o.name, axes, np.asarray(o.center, float), float(o.radius)))
+            out.append(Sphere(o.name, axes, np.asarray(o.center, float), float(o.radius), motion))
         elif isinstance(o, BoxObstacle):
-            out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float)))
+            out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float), motion))
         elif isinstance(o, PolytopeObstacle):
-            out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float)))
+            out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float), motion))
     if s.separation is not None:
         agents = [tuple(state_names.index(a) for a in agent) for agent in s.separation.agents]
         for i, j in combinations(range(len(agents)), 2):
             out.append(PairSeparation(f"separation[{i},{j}]", agents[i] + agents[j], float(s.separation.distance)))
     return out
+
+
+def build_motion(m: MotionSpec | None) -> Motion | None:
+    """The motion of a validated obstacle (None for a fixed one)."""
+    if m is None:
+        return None
+    if m.velocity is not None:
+        return Motion.constant_velocity(np.asarray(m.velocity, float))
+    return Motion.path(np.array([q.t for q in m.path]), np.array([q.offset for q in m.path]))
 
 
 def build_workspace(s: Scenario, state_names: tuple[str, ...]) -> Workspace | None:

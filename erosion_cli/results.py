@@ -30,6 +30,7 @@ from .cost import CostModel
 from .errors import InputError, OutputExists
 from .expressions import ParseError
 from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, every_set
+from .motion import Motion
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .ocp import Plan, SolverReport
@@ -725,14 +726,15 @@ def _read(path: Path, f: h5py.File) -> Result:
     for name, og in f["obstacles"].items():
         axes = tuple(int(a) for a in og.attrs["axes"])
         shape = _scalar(og.attrs["shape"])
+        motion = Motion.from_attributes(dict(og.attrs))
         if shape == "sphere":
-            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
+            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"]), motion))
         elif shape == "box":
-            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"], motion))
         elif shape == "separation":
             obstacles.append(PairSeparation(name, axes, float(og.attrs["distance"])))
         elif shape == "polytope":
-            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
+            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"], motion))
         else:
             raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
         scales[name] = og.attrs["erosion_scale"]

@@ -219,14 +219,36 @@ class CostSpec(Strict):
     terminal: NonNegativeFloat | list[NonNegativeFloat] = 10.0
 
 
+class PathPoint(Strict):
+    """One breakpoint of a piecewise-linear motion: the translation ``offset`` at time ``t`` (seconds)."""
+
+    t: NonNegativeFloat
+    offset: list[FiniteFloat]
+
+
+class MotionSpec(Strict):
+    """Known motion of an obstacle, a translation without rotation: exactly one of
+
+    * ``velocity``: constant, one value per axis (units per second), ``o(t) = velocity · t``;
+    * ``path``: breakpoints ``{t, offset}`` with increasing t, ``o(t)`` linear between them and
+      held before the first and after the last.
+
+    The obstacle at time t is its shape shifted by ``o(t)`` (docs/theory.md §13).
+    """
+
+    velocity: list[FiniteFloat] | None = None
+    path: list[PathPoint] | None = None
+
+
 class SphereObstacle(Strict):
-    """A ball (disk in 2-D) in the named state coordinates."""
+    """A ball (disk in 2-D) in the named state coordinates, fixed or moving (``motion``)."""
 
     name: str
     shape: Literal["sphere"]
     axes: list[str]
     center: list[FiniteFloat]
     radius: PositiveFloat
+    motion: MotionSpec | None = None
 
 
 class BoxObstacle(Strict):
@@ -237,16 +259,18 @@ class BoxObstacle(Strict):
     axes: list[str]
     lower: list[FiniteFloat]
     upper: list[FiniteFloat]
+    motion: MotionSpec | None = None
 
 
 class PolytopeObstacle(Strict):
-    """A bounded convex polytope ``{z : G z ≤ h}`` in the named state coordinates."""
+    """A bounded convex polytope ``{z : G z ≤ h}`` in the named state coordinates, fixed or moving (``motion``)."""
 
     name: str
     shape: Literal["polytope"]
     axes: list[str]
     G: Matrix
     h: list[FiniteFloat]
+    motion: MotionSpec | None = None
 
 
 ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle, PolytopeObstacle], Field(discriminator="shape")]
@@ -814,6 +838,26 @@ def _obstacle_problems(s: Scenario, states: list[str]) -> Problems:
             out += _polytope_problems(loc, o, d)
         else:
             out += _box_order_problems(loc, o.lower, o.upper, d)
+        if o.motion is not None:
+            out += _motion_problems(loc + ("motion",), o.motion, d)
+    return out
+
+
+def _motion_problems(loc: tuple, m: MotionSpec, d: int) -> Problems:
+    """Exactly one of velocity and path, one value per axis, path times increasing."""
+    if (m.velocity is None) == (m.path is None):
+        return [(loc, "expected exactly one of 'velocity' (one value per axis) and 'path' (a list of "
+                      "{t, offset} breakpoints)")]
+    if m.velocity is not None:
+        if len(m.velocity) != d:
+            return [(loc + ("velocity",), f"expected {d} values (one per axis), found {len(m.velocity)}")]
+        return []
+    if not m.path:
+        return [(loc + ("path",), "expected at least one breakpoint {t, offset}")]
+    out: Problems = [(loc + ("path", i, "offset"), f"expected {d} values (one per axis), found {len(q.offset)}")
+                     for i, q in enumerate(m.path) if len(q.offset) != d]
+    out += [(loc + ("path", i, "t"), f"times must increase: {q.t:g} s does not come after {m.path[i - 1].t:g} s")
+            for i, q in enumerate(m.path) if i > 0 and not q.t > m.path[i - 1].t]
     return out
 
 

@@ -25,7 +25,7 @@ from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned,
 from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
-from .gaps import blocked_gaps, gaps
+from .gaps import blocked_gaps, gap_times, gaps
 from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_problem, build_region,
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
                       waypoint_guess)
@@ -216,7 +216,7 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
         for o in every_set(obstacles, workspace):
             if loc == ("goal", "state") and any(modes[i] != "equality" for i in o.axes):
                 continue  # the goal is not imposed in this set's coordinates
-            d = float(o.distance(point[list(o.axes)][:, None])[0])
+            d = float(o.distance(point[list(o.axes)][:, None], np.array([time_s]))[0])
             depth = float(tube.depth(o.name, time_s))
             what = "the workspace" if o.shape == "workspace" else f"obstacle {o.name!r}"
             if d < 0:
@@ -436,7 +436,8 @@ def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
     if ocp.report.solves:  # the solver ran and failed: relaxations, and the constraints its last iterate violates
         lines += relaxed_causes(setup.problem, lambda relaxed: _converges(setup, relaxed))
         lines += violations(setup.problem, setup.loop, ocp.plan, erosion, setup.settings.rk4_steps)
-    lines += blocked_gaps(gaps(setup.obstacles, setup.workspace, setup.loop.state_names), largest)
+    lines += blocked_gaps(gaps(setup.obstacles, setup.workspace, setup.loop.state_names,
+                               gap_times(setup.obstacles, setup.problem.t[-1])), largest)
     return tuple(lines)
 
 

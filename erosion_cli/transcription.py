@@ -26,6 +26,12 @@ margin. ``s_{k+1} = m_k`` carries it to the next node, and ``M_k ≥ s_k,
 M_k ≥ m_k`` is the margin at node k, which serves both of its intervals.
 Every set then keeps ``distance(C x_k) ≥ depth_k + Σ weight · M_k`` at every
 node, with ``depth_k`` (a parameter) the largest erosion on both intervals.
+
+An obstacle that moves is met in its own frame, ``distance(C x_k − o(t_k))``,
+with its translations ``o(t_k)`` a parameter too; its motion between the nodes
+is in its ``depth_k`` (see :func:`erosion_cli.ocp.node_erosion`). The start
+``x_0`` is the bound of the first node's rows, so a re-solve from another state
+changes bounds only (:meth:`Nlp.with_start`).
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from .clearance import MotionGroup
 from .cost import CostModel
 from .integrate import IntervalCost, exact_step, linear_interval_cost, rk4_interval
 from .models import CasadiOps, ClosedLoop
+from .geometry import moves
 from .ocp_problem import Erosion, OcpProblem
 from .stagewise import StagewiseNlp, assemble
 
@@ -92,6 +99,8 @@ class Nlp:
     N : int
     dual_sets : list of int
         Index (into the problem's sets) of the set of each dual block.
+    start_rows : slice
+        The rows of g whose bounds are the start ``x_0``.
     """
 
     nlp: StagewiseNlp
@@ -103,6 +112,14 @@ class Nlp:
     layout: Layout
     N: int
     dual_sets: list[int]
+    start_rows: slice
+
+    def with_start(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lbg, ubg)`` with the first node fixed at ``x0`` (n,) instead of the problem's start."""
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        lbg[self.start_rows] = x0
+        ubg[self.start_rows] = x0
+        return lbg, ubg
 
     @property
     def size(self) -> int:
@@ -180,6 +197,7 @@ class _Stages:
         self.problem, self.loop, self.groups, self.group_of_set = problem, loop, groups, group_of_set
         self.applied_groups = applied_groups
         self.sets = list(problem.sets)
+        self.offset_rows = offset_rows(problem)
         self.layout = Layout(loop.n, len(groups), loop.p, loop.uses_reference,
                              [st.dual_size() for st in self.sets if st.dual_size()])
         self.eta = SMOOTHING * length_scale
@@ -192,13 +210,16 @@ class _Stages:
             else grp.acceleration
         return h * h / 8 * accel
 
-    def _node_sets(self, rows: _Rows, x, M, duals, depth) -> None:
-        """``distance(C x) ≥ depth + Σ weight · M`` for every set at one node."""
+    def _node_sets(self, rows: _Rows, x, M, duals, depth, offset) -> None:
+        """``distance(C x − o) ≥ depth + Σ weight · M`` for every set at one node (o = 0 for a fixed set)."""
         dual_iter = iter(duals)
         for i, st in enumerate(self.sets):
             margin = depth[i] + SAFETY + sum((w * M[gi] for gi, w in self.group_of_set[i]), ca.SX(0))
             lam = next(dual_iter) if st.dual_size() else None
-            for expr, lo, hi in st.constraints(x[list(st.axes)], margin, lam):
+            z = x[list(st.axes)]
+            if i in self.offset_rows:
+                z = z - offset[self.offset_rows[i]]
+            for expr, lo, hi in st.constraints(z, margin, lam):
                 rows.add(expr, lo, hi)
 
     def _state_box(self, rows: _Rows, x, pad) -> None:
@@ -240,6 +261,7 @@ class _Stages:
         depth, pad, pad_next = ca.SX.sym("depth", len(self.sets)), ca.SX.sym("pad", n), ca.SX.sym("pad_next", n)
         dev, lin = ca.SX.sym("dev", problem.applied_bounded.size), ca.SX.sym("lin", 2 * n + p)
         const, t0 = ca.SX.sym("const"), ca.SX.sym("t0")
+        offset = ca.SX.sym("offset", offset_size(self.offset_rows))
         x, s, u, M = v[L.blocks["x"]], v[L.blocks["s"]], v[L.blocks["u"]], v[L.blocks["M"]]
         r = v[L.blocks["r"]] if loop.uses_reference else ca.SX.zeros(n)
         x_next, q = self.step(x, u, r, lin, const) if self.interval_cost is not None else self.step(x, u, r, t0)
@@ -251,40 +273,42 @@ class _Stages:
         if L.groups:
             rows.add(M - s, 0.0, np.inf)
             rows.add(M - m, 0.0, np.inf)
-        self._node_sets(rows, x, M, [v[L.blocks[f"dual{i}"]] for i in range(len(L.duals))], depth)
+        self._node_sets(rows, x, M, [v[L.blocks[f"dual{i}"]] for i in range(len(L.duals))], depth, offset)
         if problem.applied_bounded.size:
             self._applied_rows(rows, x, x_next, u, r, xdot, dev)
         if problem.region is not None:
             self._state_box(rows, x, pad)
             if loop.uses_reference and problem.region.error_lower is not None:
                 self._error_rows(rows, x, x_next, r, pad, pad_next)
-        data = ca.vertcat(depth, pad, pad_next, dev, lin, const, t0)
+        data = ca.vertcat(depth, pad, pad_next, dev, lin, const, t0, offset)
         return ca.Function("stage", [ca.vertcat(v, v_next), data], [rows.expression(), q]), rows
 
     def first(self) -> tuple[ca.Function, _Rows]:
-        """The first node's rows: ``x_0 = start`` and ``s_0 = 0``."""
+        """The first node's rows: ``x_0 = start`` and ``s_0 = 0``, the start as the rows' bounds."""
         g = self.layout.groups
         head = ca.SX.sym("head", self.loop.n + g)
         rows = _Rows()
-        rows.add(head - ca.DM(np.concatenate([self.problem.start, np.zeros(g)])), 0.0, 0.0)
+        fixed = np.concatenate([self.problem.start, np.zeros(g)])
+        rows.add(head, fixed, fixed)
         return ca.Function("first", [head, ca.SX.zeros(0, 1)], [rows.expression()]), rows
 
     def last(self) -> tuple[ca.Function, _Rows]:
-        """``last(v_N, [depth; pad]) -> (rows, terminal cost)``: the last node's sets, region and goal."""
+        """``last(v_N, [depth; pad; offset]) -> (rows, terminal cost)``: the last node's sets, region and goal."""
         L, problem = self.layout, self.problem
         w = ca.SX.sym("w_last", L.last_size)
         depth, pad = ca.SX.sym("depth", len(self.sets)), ca.SX.sym("pad", self.loop.n)
+        offset = ca.SX.sym("offset", offset_size(self.offset_rows))
         x, s, M = w[L.last["x"]], w[L.last["s"]], w[L.last["M"]]
         rows = _Rows()
         if L.groups:
             rows.add(M - s, 0.0, np.inf)
-        self._node_sets(rows, x, M, [w[L.last[f"dual{i}"]] for i in range(len(L.duals))], depth)
+        self._node_sets(rows, x, M, [w[L.last[f"dual{i}"]] for i in range(len(L.duals))], depth, offset)
         if problem.region is not None:
             self._state_box(rows, x, pad)
         if problem.fixed:
             fixed = list(problem.fixed)
             rows.add(x[fixed], problem.goal[fixed], problem.goal[fixed])
-        return ca.Function("last", [w, ca.vertcat(depth, pad)],
+        return ca.Function("last", [w, ca.vertcat(depth, pad, offset)],
                            [rows.expression(), problem.cost.terminal_cost(x)]), rows
 
 
@@ -312,8 +336,9 @@ def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
     Returns
     -------
     Nlp
-        Parameters ``p`` are the erosion, flattened as
-        ``[vec(sets) ; vec(states) ; vec(applied)]`` (column-major), see :func:`parameter_vector`.
+        Parameters ``p`` are the erosion and the translations of the moving obstacles, flattened as
+        ``[vec(sets) ; vec(states) ; vec(applied) ; vec(offsets)]`` (column-major), see
+        :func:`parameter_vector`.
     """
     n, p, N = loop.n, loop.p, problem.N
     stages = _Stages(problem, loop, groups, group_of_set, applied_groups, rk4_steps, length_scale)
@@ -323,18 +348,20 @@ def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
     P_sets = ca.MX.sym("P_sets", len(problem.sets), N + 1)
     P_states = ca.MX.sym("P_states", n, N + 1)
     P_applied = ca.MX.sym("P_applied", problem.applied_bounded.size, N)
-    params = ca.vertcat(ca.vec(P_sets), ca.vec(P_states), ca.vec(P_applied))
+    P_offsets = ca.MX.sym("P_offsets", offset_size(stages.offset_rows), N + 1)
+    params = ca.vertcat(ca.vec(P_sets), ca.vec(P_states), ca.vec(P_applied), ca.vec(P_offsets))
     lin_data, const_data = _cost_data(problem, stages.interval_cost, n, p)
     stage_data = ca.vertcat(P_sets[:, :N], P_states[:, :N], P_states[:, 1:], P_applied, lin_data, const_data,
-                            ca.DM(problem.t[:N]).T)
+                            ca.DM(problem.t[:N]).T, P_offsets[:, :N])
     nlp = assemble(stage_fn, first_fn, last_fn, N, n + L.groups, stage_data,
-                   ca.vertcat(P_sets[:, N], P_states[:, N]), params, L.stage_size, L.last_size)
+                   ca.vertcat(P_sets[:, N], P_states[:, N], P_offsets[:, N]), params, L.stage_size, L.last_size)
     (slo, shi, seq), (flo, fhi, feq), (llo, lhi, leq) = stage_rows.bounds(), first_rows.bounds(), last_rows.bounds()
     lbg = np.concatenate([slo, flo, np.tile(slo, N - 1), llo])
     ubg = np.concatenate([shi, fhi, np.tile(shi, N - 1), lhi])
     lbx, ubx = _variable_bounds(problem, L, N)
     dual_sets = [i for i, st in enumerate(problem.sets) if st.dual_size()]
-    return Nlp(nlp, lbx, ubx, lbg, ubg, seq + feq + seq * (N - 1) + leq, L, N, dual_sets)
+    return Nlp(nlp, lbx, ubx, lbg, ubg, seq + feq + seq * (N - 1) + leq, L, N, dual_sets,
+               slice(slo.size, slo.size + n))
 
 
 def _cost_data(problem: OcpProblem, ic: IntervalCost | None, n: int, p: int) -> tuple[ca.DM, ca.DM]:
@@ -365,6 +392,32 @@ def _variable_bounds(problem: OcpProblem, L: Layout, N: int) -> tuple[np.ndarray
             np.concatenate([np.tile(hi, N), np.full(L.last_size, np.inf)]))
 
 
-def parameter_vector(erosion: Erosion) -> np.ndarray:
-    """The NLP's parameter values for an erosion (see :func:`transcribe`)."""
-    return np.concatenate([erosion.sets.T.reshape(-1), erosion.states.T.reshape(-1), erosion.applied.T.reshape(-1)])
+def offset_rows(problem: OcpProblem) -> dict[int, slice]:
+    """For each moving set (by index into the problem's sets), its rows in the stacked translations."""
+    out, row = {}, 0
+    for i, st in enumerate(problem.sets):
+        if moves(st):
+            out[i] = slice(row, row + len(st.axes))
+            row += len(st.axes)
+    return out
+
+
+def offset_size(rows: dict[int, slice]) -> int:
+    """Number of stacked translation coordinates."""
+    return max((r.stop for r in rows.values()), default=0)
+
+
+def node_offsets(problem: OcpProblem, t: np.ndarray | None = None) -> np.ndarray:
+    """The translations ``o(t_k)`` of the moving sets at the nodes, stacked (D, N+1); t defaults to the nodes."""
+    t = problem.t if t is None else np.asarray(t, float)
+    rows = offset_rows(problem)
+    out = np.zeros((offset_size(rows), t.size))
+    for i, r in rows.items():
+        out[r] = problem.sets[i].motion.offset(t)
+    return out
+
+
+def parameter_vector(erosion: Erosion, offsets: np.ndarray) -> np.ndarray:
+    """The NLP's parameter values for an erosion and the translations (D, N+1) (see :func:`transcribe`)."""
+    return np.concatenate([erosion.sets.T.reshape(-1), erosion.states.T.reshape(-1), erosion.applied.T.reshape(-1),
+                           offsets.T.reshape(-1)])
