@@ -123,6 +123,27 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     return run_solve(s, warm, notify=progress)
 
 
+def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int = 200, seed: int = 0,
+        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None):
+    """Simulate receding-horizon replanning in closed loop (``erosion mpc``, docs/theory.md §14).
+
+    Every ``replan_every`` intervals the sampled state starts a new plan over the remaining
+    horizon, warm-started from the previous one on an NLP built once per horizon; each plan is
+    certified at δ/J by its own tube (J plans per run), a failed replan keeps the previous plan.
+    ``cold_runs`` runs also solve every replan cold, for the warm-start gain.
+
+    Returns
+    -------
+    (Result, RecedingRuns)
+        The first plan (its tube at δ/J) and the runs; save them with
+        :func:`erosion_cli.results.save_receding`.
+    """
+    from .receding import run_mpc
+
+    s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress)
+
+
 def validate(result: Result, paths: int | None = None, seed: int = 0, workers: int | None = None, *,
              substeps: int = 10, force: bool = False, progress: bool = False) -> Validation:
     """Monte-Carlo simulation of the stochastic closed loop with the plan; attached to the result.

@@ -275,6 +275,45 @@ def validate(
 
 
 @app.command()
+def mpc(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file (a linear closed loop, one joint tube)."),
+    replan_every: int = typer.Option(..., "--replan-every", help="Control intervals between replans (K)."),
+    runs: int = typer.Option(200, "--runs", help="Closed-loop runs to simulate (R)."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write the runs and every plan to this HDF5 file."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the noise (same seed, same runs)."),
+    substeps: int = typer.Option(10, "--substeps", min=1, help="Fine simulation steps per control interval."),
+    cold_runs: int = typer.Option(1, "--cold-runs", min=0, help="Runs whose replans are also solved cold, for the "
+                                  "warm-start gain."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
+    quiet: Quiet = False,
+    debug: Debug = False,
+) -> None:
+    """Receding horizon in closed loop: replan every K intervals from the sampled state, warm-started;
+    delta shared over the plans (docs/theory.md §14)."""
+    out = Output(False, quiet)
+
+    def body() -> int:
+        from . import api
+        from .errors import OutputExists
+        from .receding import summary_lines
+        from .results import save_receding
+
+        if output is not None and output.exists() and not overwrite:
+            raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
+        first, data = api.mpc(api.load_scenario(scenario), replan_every, runs, seed, substeps, cold_runs,
+                              progress=out.progress)
+        first.command_line = command_line()
+        for line in summary_lines(first, data):
+            out.report(line)
+        if output is not None:
+            save_receding(output, first, data, overwrite)
+            out.report(f"written         {output}")
+        return 4 if data.collisions.verdict == "violated" else 0
+
+    _run(body, out, debug)
+
+
+@app.command()
 def tube(
     scenario: Path = typer.Argument(..., help="Scenario YAML file."),
     as_json: Json = False,

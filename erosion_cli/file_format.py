@@ -141,6 +141,24 @@ DATASETS: dict[str, tuple[str, str]] = {
     "validation/terminal_deviation_mean": ("Monte-Carlo ESTIMATE of E[X_T - x_T] (n,)", "{x}"),
     "validation/terminal_deviation_cov": ("Monte-Carlo ESTIMATE of Cov[X_T - x_T] (n, n)",
                                           "entry (i, j): [x_i] [x_j]"),
+    "receding/t": ("node times of the closed-loop runs (N+1,) (erosion mpc)", "s"),
+    "receding/plan_start": ("node at which each plan of a run starts (J,)", "none (index)"),
+    "receding/executed_x": ("executed stochastic state of each run at the nodes (R, N+1, n)", "{x}"),
+    "receding/plan_x": ("nominal states of each plan of each run (R, J, N+1, n), NaN before the plan's start and "
+                        "for a replan that was not accepted", "{x}"),
+    "receding/plan_u": ("held feed-forward input of each plan of each run (R, J, N, p), NaN as for plan_x", "{w}"),
+    "receding/plan_x_ref": ("held reference of each plan of each run (R, J, N, n), NaN as for plan_x", "{x}"),
+    "receding/accepted": ("whether each plan of each run was solved with a clear witness (R, J); a plan not "
+                          "accepted leaves the previous one in force", "none (flag)"),
+    "receding/solve_time_s": ("IPOPT wall time of each plan's solve (R, J); column 0 is the cold first plan",
+                              "s"),
+    "receding/iterations": ("IPOPT iterations of each plan's solve (R, J)", "none (count)"),
+    "receding/collided": ("whether each run's executed path entered a set at a fine grid time (R,): a "
+                          "Monte-Carlo ESTIMATE", "none (flag)"),
+    "receding/tube_exit": ("whether each run left the tube of the plan it followed at a fine grid time (R,)",
+                           "none (flag)"),
+    "receding/cold_solve_time_s": ("IPOPT time of the same replans of the first run solved cold (straight-line "
+                                   "start, default options), for the warm-start gain (c,)", "s"),
 }
 
 

@@ -52,6 +52,9 @@ class SolverSettings:
     initial_guess : {'auto', 'straight', 'waypoints'}
     mumps_pivot_order : int or None
         IPOPT's MUMPS ordering; None chooses by size (:data:`METIS_ABOVE`).
+    warm_start : bool
+        IPOPT starts from the given primal and dual point with a small barrier parameter
+        (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
     """
 
     name: str = "ipopt"
@@ -62,6 +65,14 @@ class SolverSettings:
     print_level: int = 0
     initial_guess: str = "auto"
     mumps_pivot_order: int | None = None
+    warm_start: bool = False
+
+
+#: IPOPT options of a warm re-solve: start at the given primal-dual point, barely pushed off the bounds.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strategy": "monotone",
+                      "warm_start_bound_push": 1e-8,
+                      "warm_start_bound_frac": 1e-8, "warm_start_slack_bound_push": 1e-8,
+                      "warm_start_slack_bound_frac": 1e-8, "warm_start_mult_bound_push": 1e-8}
 
 
 @dataclass(frozen=True)
@@ -190,7 +201,8 @@ def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
     return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
                      "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
                                "print_level": settings.print_level, "sb": "yes",
-                               "mu_strategy": "adaptive", "mumps_pivot_order": order}}
+                               "mu_strategy": "adaptive", "mumps_pivot_order": order,
+                               **(WARM_START_OPTIONS if settings.warm_start else {})}}
 
 
 @dataclass
@@ -204,6 +216,8 @@ class Attempt:
     iterations: int
     seconds: float
     objective: float
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
 
 
 class OcpSolver:
@@ -234,6 +248,7 @@ class OcpSolver:
         nlp = self.nlp.nlp
         self.solver = ca.nlpsol("eroded_ocp", plugin, {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, options)
         self.offsets = node_offsets(problem)
+        self.last: Attempt | None = None  # the latest solver call
         self.build_s = time.perf_counter() - started
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
@@ -269,7 +284,7 @@ class OcpSolver:
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
     def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
-            offsets: np.ndarray | None = None) -> Attempt:
+            offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
         """One solver call from ``v0`` with the given erosion, without rebuilding the NLP.
 
         Parameters
@@ -283,14 +298,17 @@ class OcpSolver:
         offsets : ndarray, shape (D, N+1), optional
             Other translations of the moving obstacles at the nodes (their motion at the
             problem's node times by default, :func:`erosion_cli.transcription.node_offsets`).
+        duals : (ndarray, ndarray), optional
+            Multipliers ``(lam_x, lam_g)`` to start from (a warm start, see ``SolverSettings.warm_start``).
         """
         nlp = self.nlp
         lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
         offsets = self.offsets if offsets is None else offsets
+        warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
         start = time.perf_counter()
         with interrupts_recorded() as interrupt:
             result = self.solver(x0=v0, p=parameter_vector(erosion, offsets), lbx=nlp.lbx, ubx=nlp.ubx,
-                                 lbg=lbg, ubg=ubg)
+                                 lbg=lbg, ubg=ubg, **warm)
         if interrupt["hit"]:
             raise KeyboardInterrupt
         seconds = time.perf_counter() - start
@@ -298,8 +316,10 @@ class OcpSolver:
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False))
         iterations = int(stats.get("iter_count", 0) or 0)
-        return Attempt(label, np.asarray(result["x"], float).ravel(), status, success, iterations, seconds,
-                       float(result["f"]))
+        self.last = Attempt(label, np.asarray(result["x"], float).ravel(), status, success, iterations, seconds,
+                            float(result["f"]), np.asarray(result["lam_x"], float).ravel(),
+                            np.asarray(result["lam_g"], float).ravel())
+        return self.last
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""

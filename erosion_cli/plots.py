@@ -60,6 +60,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from .errors import InputError, OutputExists  # noqa: E402
+from .geometry import moves  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
 from .outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
 from .results import Result, atomic_path, load_result  # noqa: E402
@@ -331,9 +332,20 @@ def _space_axes(fig: Figure, scene: Scene, *position) -> plt.Axes:
     return ax
 
 
-def _draw_solid_obstacles(ax, scene: Scene, clip: bool = False) -> None:
-    """The obstacles themselves, solid (3-D axes: surfaces; 2-D axes: filled outlines)."""
+def where_at(o, t: float):
+    """An obstacle where it is at time t (itself when it does not move)."""
+    return o.at(t) if moves(o) else o
+
+
+def _draw_solid_obstacles(ax, scene: Scene, clip: bool = False, t: float | dict | None = None) -> None:
+    """The obstacles themselves, solid (3-D axes: surfaces; 2-D axes: filled outlines).
+
+    An obstacle that moves is drawn where it is at time ``t`` (seconds; a dict gives a time per
+    obstacle name), at t = 0 when no time is given.
+    """
     for o in scene.obstacles:
+        when = t.get(o.name, 0.0) if isinstance(t, dict) else (0.0 if t is None else t)
+        o = where_at(o, when)
         if len(scene.axes) == 2:
             ax.add_patch(Polygon(projected_outline(o, (0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none"))
@@ -425,6 +437,7 @@ def _plane_panel(ax, scene: Scene, dims: tuple[int, int], series: ClearanceSerie
     for o in scene.obstacles:
         j = approach[o.name]
         t, point, depth = series.t[j], series.x[j, list(scene.axes)], series.depth[series.names.index(o.name), j]
+        o = where_at(o, t)  # a moving obstacle where it is at the closest approach
         colour = TIME_CMAP(norm(t))
         if three_d:
             ax.add_patch(Polygon(projected_outline(o, dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.18,
@@ -470,7 +483,9 @@ def _ends(ax, start: np.ndarray, goal: np.ndarray, style: Style) -> None:
 def _limits(ax, scene: Scene, dims, points: np.ndarray) -> None:
     """Limits holding the obstacles grown by their largest depth and ``points`` (k, len(dims)), 5 % padded."""
     dims = list(dims)
-    boxes = [tuple(b[dims] for b in extent(o, scene.depth[o.name])) for o in scene.obstacles]
+    T = float(scene.result.plan.t[-1])
+    boxes = [tuple(b[dims] for b in extent(where_at(o, t), scene.depth[o.name])) for o in scene.obstacles
+             for t in ((0.0, T) if moves(o) else (0.0,))]
     lo = np.min([points.min(axis=0)] + [b[0] for b in boxes], axis=0)
     hi = np.max([points.max(axis=0)] + [b[1] for b in boxes], axis=0)
     pad = 0.05 * float(np.max(hi - lo))
@@ -486,7 +501,8 @@ def _view_3d(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, style: 
     """The 3-D view: obstacles solid, the nominal path coloured by time with its closest approaches, the
     sampled paths, start and goal."""
     r, v, axes = scene.result, scene.validation, list(scene.axes)
-    _draw_solid_obstacles(ax, scene)
+    approach = dict(zip(series.names, closest_approaches(series)))
+    _draw_solid_obstacles(ax, scene, t={name: float(series.t[j]) for name, j in approach.items()})
     points = [r.plan.x[:, axes]]
     if v is not None:
         sample = v.sample_paths[:MAX_CURVES][:, :, axes]
@@ -793,10 +809,11 @@ def snapshots_figure(scene: Scene, times: list[float], style: Style = STYLES["de
         centre = v.nominal_fine_x[k, axes]
         cloud = v.sample_paths[:, k, axes]
         outside = int(np.sum(np.linalg.norm(cloud - centre, axis=1) > depth))
-        nearest = min((_nearest_point(o, centre) for o in scene.obstacles),
+        now = float(v.sample_t[k])
+        nearest = min((_nearest_point(where_at(o, now), centre) for o in scene.obstacles),
                       key=lambda p: float(np.linalg.norm(p - centre)), default=None)
         ax = _space_axes(fig, scene, rows, cols, i + 1)
-        _draw_solid_obstacles(ax, scene, clip=True)
+        _draw_solid_obstacles(ax, scene, clip=True, t=now)
         ball = rounded_box(centre, centre, float(depth), resolution=96)
         if three_d:
             ax.plot_surface(*ball, color=NOMINAL, alpha=0.12, linewidth=0, edgecolor="none", shade=False,

@@ -38,6 +38,7 @@ from .agents import AgentTubes
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
+from .receding_data import RECEDING_ESTIMATE_NOTE, RECEDING_GUARANTEE, RecedingRuns
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -332,6 +333,39 @@ class Result:
 
 
 # -------------------------------------------------------------- self-description
+def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite: bool = False) -> None:
+    """Write an ``erosion mpc`` file atomically: the first plan as a result, and ``/receding``.
+
+    Raises
+    ------
+    OutputExists
+        If the file exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    with atomic_path(path, overwrite) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_result(f, first)
+            g = f.create_group("receding")
+            c = runs.collisions
+            warm = runs.warm_s
+            _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
+                           "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
+                           "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,
+                           "tube_exits": int(runs.tube_exit.sum()),
+                           "warm_solve_median_s": float(np.median(warm)) if warm.size else float("nan"),
+                           "warm_solve_max_s": float(np.max(warm)) if warm.size else float("nan"),
+                           "cold_solve_median_s": float(np.median(runs.cold_s)) if runs.cold_s.size else float("nan"),
+                           "guarantee": RECEDING_GUARANTEE, "estimate_note": RECEDING_ESTIMATE_NOTE})
+            for name, data in (("t", runs.t), ("plan_start", runs.plan_start), ("executed_x", runs.executed_x),
+                               ("plan_x", runs.plan_x), ("plan_u", runs.plan_u), ("plan_x_ref", runs.plan_x_ref),
+                               ("accepted", runs.accepted), ("solve_time_s", runs.solve_s),
+                               ("iterations", runs.iterations), ("collided", runs.collided),
+                               ("tube_exit", runs.tube_exit), ("cold_solve_time_s", runs.cold_s)):
+                g.create_dataset(name, data=data, compression="gzip" if np.asarray(data).size > 1000 else None)
+            annotate(f)
+
+
 def provenance(command_line: str) -> dict[str, str]:
     """Attributes saying what wrote a group: the command line and the versions of erosion, Python and its libraries.
 

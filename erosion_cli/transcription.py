@@ -101,6 +101,8 @@ class Nlp:
         Index (into the problem's sets) of the set of each dual block.
     start_rows : slice
         The rows of g whose bounds are the start ``x_0``.
+    stage_rows, first_rows : int
+        Rows of g per stage and of the first node.
     """
 
     nlp: StagewiseNlp
@@ -113,6 +115,8 @@ class Nlp:
     N: int
     dual_sets: list[int]
     start_rows: slice
+    stage_rows: int
+    first_rows: int
 
     def with_start(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(lbg, ubg)`` with the first node fixed at ``x0`` (n,) instead of the problem's start."""
@@ -120,6 +124,19 @@ class Nlp:
         lbg[self.start_rows] = x0
         ubg[self.start_rows] = x0
         return lbg, ubg
+
+    def tail(self, v: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
+             skip: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A solution's variables and multipliers from stage ``skip`` on: the point of the same problem
+        over the last ``N − skip`` intervals (a receding-horizon warm start); the first node's
+        multipliers are zero."""
+        L, m, mf = self.layout, self.stage_rows, self.first_rows
+        cut = skip * L.stage_size
+        stages_g = np.concatenate([lam_g[:m], lam_g[m + mf:m + mf + (self.N - 1) * m]])
+        last_g = lam_g[m + mf + (self.N - 1) * m:]
+        kept = stages_g[skip * m:]
+        g = np.concatenate([kept[:m], np.zeros(mf), kept[m:], last_g])
+        return v[cut:].copy(), lam_x[cut:].copy(), g
 
     @property
     def size(self) -> int:
@@ -361,7 +378,7 @@ def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
     lbx, ubx = _variable_bounds(problem, L, N)
     dual_sets = [i for i, st in enumerate(problem.sets) if st.dual_size()]
     return Nlp(nlp, lbx, ubx, lbg, ubg, seq + feq + seq * (N - 1) + leq, L, N, dual_sets,
-               slice(slo.size, slo.size + n))
+               slice(slo.size, slo.size + n), slo.size, flo.size)
 
 
 def _cost_data(problem: OcpProblem, ic: IntervalCost | None, n: int, p: int) -> tuple[ca.DM, ca.DM]:
