@@ -212,6 +212,9 @@ def plot(
     style: str = typer.Option("default", "--style", help="'default', or 'paper': single-column figures 3.5 in "
                               "wide with small fonts and one-line titles."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing figure files."),
+    animate: bool = typer.Option(False, "--animate", help="Also write the scene over time as scene.gif (and "
+                                 "scene.mp4 where ffmpeg is present): obstacles where they are, the nominal, "
+                                 "the erosion ball and the sampled paths."),
     debug: Debug = False,
 ) -> None:
     """Figures of a result file: scene, snapshots, tube, cost and, with applied-input limits, inputs
@@ -219,6 +222,12 @@ def plot(
 
     def body() -> int:
         from .plots import make_figures, parse_times
+
+        if animate:
+            from .animation import write_animation
+
+            for path in write_animation(results, output / "scene.gif", overwrite=overwrite):
+                typer.echo(f"written         {path}")
 
         report = make_figures(results, output, times=parse_times(times), pdf=pdf, overwrite=overwrite, dpi=dpi,
                               style=style)
