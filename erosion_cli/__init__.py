@@ -11,6 +11,7 @@ The Python API (the command line is a thin layer over it)::
     validation.collisions.count, validation.collisions.cp_upper, validation.verdict
     result.save("result.h5")                                            # with /validation
     figures = er.plot(result)                                           # {name: matplotlib Figure}
+    first, runs = er.mpc(scenario, replan_every=50, runs=20)            # receding horizon in closed loop
 
 Names are imported on first use, so that ``import erosion_cli`` (and the command
 line's start-up) does not load CasADi or matplotlib.
@@ -29,6 +30,8 @@ _EXPORTS = {
     "solve": "api",
     "validate": "api",
     "plot": "api",
+    "mpc": "api",
+    "save_receding": "results",
     "load_result": "results",
     "Result": "results",
     "Scenario": "scenario",

@@ -12,12 +12,12 @@ LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
-                 "stats", "validation_data", "outlines", "agents"},
+                 "stats", "validation_data", "outlines", "agents", "motion", "receding_data"},
     "files": {"file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
     "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
-                 "json_report", "templates"},
+                 "json_report", "templates", "receding", "animation"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }
 ORDER = list(LAYERS)

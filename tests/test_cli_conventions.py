@@ -44,7 +44,7 @@ def test_h_is_help(command):
 
 
 def test_commands_listed():
-    assert set(COMMANDS) == {"check", "compare", "init", "plot", "schema", "solve", "tube", "validate"}
+    assert set(COMMANDS) == {"check", "compare", "init", "mpc", "plot", "schema", "solve", "tube", "validate"}
 
 
 def test_shell_completion_is_on():

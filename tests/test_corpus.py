@@ -58,8 +58,20 @@ def fine_path(loop, plan) -> tuple[np.ndarray, np.ndarray]:
     return t, x
 
 
+def translation(spec: dict | None, t: np.ndarray, d: int) -> np.ndarray:
+    """The translation (d, k) of an obstacle at times t from its YAML ``motion`` (written out here)."""
+    if spec is None:
+        return np.zeros((d, t.size))
+    if "velocity" in spec:
+        return np.outer(spec["velocity"], t)
+    times = np.array([q["t"] for q in spec["path"]], float)
+    offsets = np.array([q["offset"] for q in spec["path"]], float)
+    return np.vstack([np.interp(t, times, offsets[:, j]) for j in range(d)])
+
+
 def exact_distance(o, z: np.ndarray) -> np.ndarray:
-    """Signed distances (k,) of points z (d, k), written out here for spheres, boxes, separations, workspaces."""
+    """Signed distances (k,) of points z (d, k), written out here for spheres, boxes, separations, workspaces
+    (z already in the frame of a moving obstacle)."""
     if o.shape == "sphere":
         return np.linalg.norm(z - o.center[:, None], axis=0) - o.radius
     if o.shape == "box":
@@ -71,7 +83,7 @@ def exact_distance(o, z: np.ndarray) -> np.ndarray:
         return (np.linalg.norm(z[:d] - z[d:], axis=0) - o.distance_min) / np.sqrt(2.0)
     if o.shape == "workspace":
         return np.minimum(z - o.lower[:, None], o.upper[:, None] - z).min(axis=0)
-    return o.distance(z)  # polytopes: the exact projection, checked against sampling in test_polytopes
+    return type(o)(o.name, o.axes, o.G, o.h).distance(z)  # polytopes: the exact projection (test_polytopes)
 
 
 @pytest.fixture(scope="module")
@@ -108,8 +120,10 @@ def test_feasible_scenario_solves_and_is_clear_between_nodes(solved, name):
     t, x = fine_path(result.loop, plan)
     # The nodes are the closed loop's own trajectory, not only the solver's discretisation of it.
     np.testing.assert_allclose(x[::SUBSTEPS], plan.x, atol=1e-6)
+    motions = {o["name"]: o.get("motion") for o in yaml.safe_load(result.scenario_text).get("obstacles", [])}
     for o in result.sets:
-        clearance = exact_distance(o, x[:, list(o.axes)].T) - result.scales[o.name] * tube(t)
+        z = x[:, list(o.axes)].T - translation(motions.get(o.name), t, len(o.axes))
+        clearance = exact_distance(o, z) - result.scales[o.name] * tube(t)
         assert clearance.min() >= -1e-9, (o.name, float(clearance.min()), float(t[np.argmin(clearance)]))
 
 

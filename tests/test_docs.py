@@ -39,6 +39,8 @@ SECTIONS = (
     "10. What the figures show, and why they are faithful",
     "11. What `--json` and the file's attributes claim",
     "12. Per-agent tubes for swarms (`tube.split: agents`)",
+    "13. Obstacles that move (`motion:`)",
+    "14. Receding horizon (`erosion mpc`)",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.

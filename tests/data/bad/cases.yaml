@@ -174,3 +174,15 @@ mis_signed_feedback.yaml:
   fragment:
     - "mis_signed_feedback.yaml:9:12: workspace: the erosion at T"
     - "with the law w = u + K (x - x_ref) stabilising gains are negative"
+motion_velocity_wrong_length.yaml:
+  exit: 2
+  fragment: 'obstacles[0].motion.velocity: expected 2 values (one per axis), found 3'
+motion_path_times_decrease.yaml:
+  exit: 2
+  fragment: 'obstacles[0].motion.path[2].t: times must increase: 2 s does not come after 3 s'
+motion_velocity_and_path.yaml:
+  exit: 2
+  fragment: "obstacles[0].motion: expected exactly one of 'velocity'"
+goal_in_moving_obstacle.yaml:
+  exit: 2
+  fragment: "goal.state: lies inside obstacle 'walker'"
