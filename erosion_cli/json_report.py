@@ -113,6 +113,7 @@ def check_object(report: "CheckReport", s: "Scenario") -> dict:
         "erosion": {"start": float(report.erosion[0]), "max": float(report.erosion.max())},
         "erosion_per_set": _erosion_per_set(tube.depth, tube.agents.scales if tube.agents else tube.scales, t),
         "gaps": [{"first": g.first, "second": g.second, "face": g.face or None, "width": g.width,
+                  "time": g.time,
                   "erosion_of_both_sides": sum(float(tube.depth(name, t[-1])) for name in (g.first, g.second)
                                                if name in tube.scales)}
                  for g in report.gaps],

@@ -17,7 +17,6 @@ is then the same Ornstein–Uhlenbeck process, sampled exactly).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -29,7 +28,7 @@ from .geometry import every_set
 from .initial_guess import straight
 from .integrate import replay_closed_loop
 from .montecarlo import fine_nominal, ou_transition, psd_factor
-from .ocp import OcpSolver, Plan, node_erosion
+from .ocp import OcpSolver, Plan, motion_groups, node_erosion
 from .ocp import solve as ocp_solve
 from .ocp_problem import Erosion, OcpProblem
 from .receding_data import RecedingRuns
@@ -37,7 +36,6 @@ from .results import Result
 from .scenario import Scenario, error_at
 from .solving import Setup, initial_guesses, length_scale, make_result, set_up
 from .tube import Tube, TubeRadius, applied_input_scales, resolve_bound
-from .ocp import motion_groups
 
 
 @dataclass

@@ -25,7 +25,7 @@ from erosion_cli.results import save_receding
 from erosion_cli.solving import length_scale, set_up
 
 from .conftest import radius_by_hand
-from .test_corpus import SUBSTEPS, exact_distance, fine_path, translation
+from .test_corpus import exact_distance, fine_path, translation
 from .test_moving import random_scene, scenario_of
 
 runner = CliRunner()
