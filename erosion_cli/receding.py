@@ -171,7 +171,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
                  cold_s if run < cold_runs else None)
     data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
                         out.plan_u, out.plan_x_ref, out.accepted, out.solve_s, out.iterations, out.collided,
-                        out.tube_exit, np.asarray(cold_s), substeps, seed)
+                        out.tube_exit, np.asarray(cold_s), substeps, seed, setup.tube.contraction.certified)
     return result, data
 
 
@@ -315,7 +315,7 @@ def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> float:
 
 def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
     """The report of ``erosion mpc``."""
-    from .receding_data import RECEDING_ESTIMATE_NOTE, RECEDING_GUARANTEE
+    from .receding_data import RECEDING_ESTIMATE_NOTE
 
     c = data.collisions
     warm = data.warm_s
@@ -340,7 +340,7 @@ def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
         f"collisions      {c.count} / {c.paths} runs; one-sided 95 % Clopper-Pearson upper bound "
         f"{c.cp_upper:.3g} (lower {c.cp_low:.3g}); verdict against delta = {data.delta:g}: {c.verdict}",
         f"tube exits      {int(data.tube_exit.sum())} / {data.runs} runs left the tube of the plan they followed",
-        f"guarantee       {RECEDING_GUARANTEE}",
+        f"guarantee       {data.guarantee}",
         f"note            {RECEDING_ESTIMATE_NOTE}",
     ]
     return lines

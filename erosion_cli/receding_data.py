@@ -19,6 +19,10 @@ RECEDING_GUARANTEE = (
     "number and levels are fixed before any noise is drawn); a replan that fails keeps the previous plan, "
     "still certified by its tube, and spends nothing")
 
+#: What is stored instead when the rate is not certified (declared or sampled): the tubes prove nothing.
+RECEDING_NO_GUARANTEE = ("none: the contraction rate is not certified (declared or sampled), so no plan's tube is "
+                         "proved and the executed path has no guarantee; the counts below are the only evidence")
+
 #: What the closed-loop counts are.
 RECEDING_ESTIMATE_NOTE = (
     "collision counts over the simulated closed-loop runs are Monte-Carlo ESTIMATES, checked at the fine grid "
@@ -64,6 +68,8 @@ class RecedingRuns:
     substeps : int
         Fine steps per interval of the simulation and of the collision check.
     seed : int
+    certified : bool
+        The contraction rate is certified (every plan's tube is then proved).
     """
 
     t: np.ndarray
@@ -83,6 +89,12 @@ class RecedingRuns:
     cold_s: np.ndarray
     substeps: int
     seed: int
+    certified: bool
+
+    @property
+    def guarantee(self) -> str:
+        """What the executed path is guaranteed (docs/theory.md §14.2)."""
+        return RECEDING_GUARANTEE if self.certified else RECEDING_NO_GUARANTEE
 
     @property
     def runs(self) -> int:

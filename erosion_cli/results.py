@@ -38,7 +38,7 @@ from .agents import AgentTubes
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
-from .receding_data import RECEDING_ESTIMATE_NOTE, RECEDING_GUARANTEE, RecedingRuns
+from .receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -356,7 +356,7 @@ def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite
                            "warm_solve_median_s": float(np.median(warm)) if warm.size else float("nan"),
                            "warm_solve_max_s": float(np.max(warm)) if warm.size else float("nan"),
                            "cold_solve_median_s": float(np.median(runs.cold_s)) if runs.cold_s.size else float("nan"),
-                           "guarantee": RECEDING_GUARANTEE, "estimate_note": RECEDING_ESTIMATE_NOTE})
+                           "guarantee": runs.guarantee, "estimate_note": RECEDING_ESTIMATE_NOTE})
             for name, data in (("t", runs.t), ("plan_start", runs.plan_start), ("executed_x", runs.executed_x),
                                ("plan_x", runs.plan_x), ("plan_u", runs.plan_u), ("plan_x_ref", runs.plan_x_ref),
                                ("accepted", runs.accepted), ("solve_time_s", runs.solve_s),

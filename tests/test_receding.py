@@ -103,12 +103,18 @@ def test_the_file_holds_the_runs(mpc, tmp_path):
         g = f["receding"]
         assert g["executed_x"].shape == data.executed_x.shape
         assert g["plan_x"].shape == data.plan_x.shape
-        assert g.attrs["guarantee"] == RECEDING_GUARANTEE
+        assert g.attrs["guarantee"] == RECEDING_GUARANTEE == data.guarantee  # an LMI rate: certified
         assert g.attrs["collisions"] == 0 and g.attrs["runs"] == data.runs
         assert "ESTIMATE" in g["collided"].attrs["description"]
         assert f["nominal/x"].shape[0] == data.t.size  # the first plan as a result
     with pytest.raises(Exception, match="exists"):
         save_receding(path, first, data)
+
+
+def test_without_a_certified_rate_the_closed_loop_has_no_guarantee(scene):
+    declared = dict(scene, tube={**scene["tube"], "rate": {"method": "declared", "value": -1.0}})
+    _, data = run_mpc(scenario_of(declared), 15, runs=1, cold_runs=0)
+    assert data.guarantee.startswith("none:")
 
 
 def test_mpc_refuses_bad_input(scene, tmp_path):
