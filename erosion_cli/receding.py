@@ -8,8 +8,8 @@ NLP built once per remaining horizon and reused by every run: only the start
 
 The plans are ``J = ceil(N / K)``, fixed before any noise is drawn, and each is
 certified at ``δ_j = δ / J`` by its own tube, which starts at the sampled state
-(radius 0 there) and runs to T. A replan whose solve fails, or whose witness
-is not clear, is dropped: the previous plan goes on, still certified by its
+(radius 0 there) and runs to T. A replan whose solve fails, whose witness
+is not clear or whose re-checked premises fail is dropped: the previous plan goes on, still certified by its
 tube. Linear closed loops with one joint tube only (the deviation from any plan
 is then the same Ornstein–Uhlenbeck process, sampled exactly).
 """
@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from .clearance import dense_check
+from .clearance import witness_clearance, witness_path
 from .errors import InputError
 from .geometry import every_set
 from .initial_guess import straight
@@ -30,23 +30,25 @@ from .integrate import replay_closed_loop
 from .montecarlo import fine_nominal, ou_transition, psd_factor
 from .ocp import OcpSolver, Plan, motion_groups, node_erosion
 from .ocp import solve as ocp_solve
-from .ocp_problem import Erosion, OcpProblem
+from .ocp_problem import Erosion, OcpProblem, TubeBounds
+from .premises import check_premises
 from .receding_data import RecedingRuns
 from .results import Result
 from .scenario import Scenario, error_at
 from .solving import Setup, initial_guesses, length_scale, make_result, set_up
-from .tube import Tube, TubeRadius, applied_input_scales, resolve_bound
+from .tube import Tube, TubeRadius, resolve_bound
 
 
 @dataclass
 class _Horizon:
-    """The plan that starts at node ``start``: its problem, tube, erosion and (warm and cold) solvers."""
+    """The plan that starts at node ``start``: its problem, tube, erosion, the tube's bounds at absolute times
+    (for the witness and the premises) and (warm and cold) solvers."""
 
     start: int
     problem: OcpProblem
     tube: Tube
     erosion: Erosion
-    depth: Callable[[str, np.ndarray], np.ndarray]
+    bounds: TubeBounds
     solver: OcpSolver
     cold: OcpSolver | None = None
 
@@ -76,21 +78,18 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
     problem = replace(setup.problem, t=t)
     tube = plan_tube(setup, s, t0, delta_plan)
 
-    def depth(name: str, times: np.ndarray) -> np.ndarray:
-        return tube.depth(name, np.asarray(times, float) - t0)
-
     K = setup.loop.parameters.get("K")
     K = np.asarray(K, float) if K is not None else np.zeros((setup.loop.p, setup.loop.n))
-    extent = np.sqrt(np.diag(np.linalg.inv(tube.contraction.metric)))
-    applied = applied_input_scales(K, tube.contraction.metric)
-    erosion = node_erosion(problem, depth, lambda times: np.outer(extent, tube.radius(times - t0)),
-                           lambda times: np.outer(applied, tube.radius(times - t0)))
+    bounds = TubeBounds(lambda name, times: tube.depth(name, np.asarray(times, float) - t0),
+                        lambda times: tube.state_extent(np.asarray(times, float) - t0),
+                        lambda times: tube.applied_deviation(K, np.asarray(times, float) - t0))
+    erosion = node_erosion(problem, bounds)
     groups, applied_groups = motion_groups(problem, setup.loop, None)
     warm = OcpSolver(problem, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=start > 0),
                      length_scale(problem))
     cold_solver = OcpSolver(problem, setup.loop, groups, applied_groups, setup.settings,
                             length_scale(problem)) if cold and start > 0 else None
-    return _Horizon(start, problem, tube, erosion, depth, warm, cold_solver)
+    return _Horizon(start, problem, tube, erosion, bounds, warm, cold_solver)
 
 
 def _refuse(s: Scenario, setup: Setup, every: int, runs: int) -> None:
@@ -151,7 +150,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     say("solving the first plan ...")
     first_setup = replace(setup, tube=first.tube, problem=first.problem)
     guesses, _ = initial_guesses(first_setup)
-    ocp = ocp_solve(first.solver, first.erosion, guesses, first.depth)
+    ocp = ocp_solve(first.solver, first.erosion, guesses, first.bounds)
     if ocp.status != "solved":
         raise InputError(s.source, f"the first plan at delta_0 = {delta_plan:.3g} is not solved ({ocp.status}: "
                                    f"{ocp.reason}): no closed loop to simulate")
@@ -284,8 +283,9 @@ def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | 
     """Solve the plan starting at ``hz.start`` from the state x_now, warm from the previous horizon's
     solution point (from the straight line when there is none: the previous replan failed).
 
-    Returns the plan (None when the solve fails or its witness is not clear), its solution point,
-    the solver's seconds and iterations.
+    Returns the plan (None when the solver does not meet its own tolerance, its witness is not clear
+    or a premise of its guarantee fails, :func:`erosion_cli.premises.check_premises`), its solution
+    point, the solver's seconds and iterations.
     """
     solver = hz.solver
     if point is not None:
@@ -299,9 +299,11 @@ def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | 
     if not attempt.success:
         return None, None, attempt.seconds, attempt.iterations
     plan = solver.plan(attempt.v)
-    dense = dense_check(sim.loop, plan.t, x_now, plan.u, plan.x_ref, list(hz.problem.sets), hz.depth,
-                        setup.settings.dense_substeps, setup.settings.rk4_steps)
-    if not dense.clear:
+    st = setup.settings
+    times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
+    dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
+    if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
+                                             times, x).passed:
         return None, None, attempt.seconds, attempt.iterations
     return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt.seconds, attempt.iterations
 
@@ -325,8 +327,8 @@ def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
         f"per run, delta_j = {data.delta_plan:.3g} each (sum {data.delta:.3g})",
         f"first plan      J_d = {result.report.objective:.6g}, {result.report.iterations} iterations in "
         f"{result.report.solve_time_s:.2f} s (cold), witness min clearance {result.dense.min_clearance:+.3g}",
-        f"replans         {int(accepted.sum())} / {accepted.size} accepted (solved and clear on the witness); a "
-        f"failed one keeps the previous plan",
+        f"replans         {int(accepted.sum())} / {accepted.size} accepted (converged, clear on the witness, every premise "
+        f"holds); a failed one keeps the previous plan",
     ]
     if warm.size:
         lines.append(f"warm re-solve   median {np.median(warm):.3f} s, max {np.max(warm):.3f} s IPOPT time over "
