@@ -314,10 +314,11 @@ def mpc(
         first, data = api.mpc(api.load_scenario(scenario), replan_every, runs, seed, substeps, cold_runs,
                               progress=out.progress)
         first.command_line = command_line()
+        if output is not None:  # written before the report, so that the runs are kept whatever happens next
+            save_receding(output, first, data, overwrite)
         for line in summary_lines(first, data):
             out.report(line)
         if output is not None:
-            save_receding(output, first, data, overwrite)
             out.report(f"written         {output}")
         return 4 if data.collisions.verdict == "violated" else 0
 

@@ -157,8 +157,11 @@ DATASETS: dict[str, tuple[str, str]] = {
                           "Monte-Carlo ESTIMATE", "none (flag)"),
     "receding/tube_exit": ("whether each run left the tube of the plan it followed at a fine grid time (R,)",
                            "none (flag)"),
-    "receding/cold_solve_time_s": ("IPOPT time of the same replans of the first run solved cold (straight-line "
+    "receding/cold_solve_time_s": ("IPOPT wall time of the same replans of the first run solved cold (straight-line "
                                    "start, default options), for the warm-start gain (c,)", "s"),
+    "receding/solve_cpu_time_s": ("CPU time of the process in each plan's solve (R, J), which the machine's load "
+                                  "hardly changes; column 0 NaN when the first plan took several solver calls", "s"),
+    "receding/cold_solve_cpu_time_s": ("CPU time of the cold solves of cold_solve_time_s (c,)", "s"),
 }
 
 

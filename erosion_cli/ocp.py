@@ -91,11 +91,11 @@ class SolverSettings:
     warm_start: bool = False
 
 
-#: IPOPT options of a warm re-solve: start at the given primal-dual point, barely pushed off the bounds.
-WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strategy": "monotone",
-                      "warm_start_bound_push": 1e-8,
-                      "warm_start_bound_frac": 1e-8, "warm_start_slack_bound_push": 1e-8,
-                      "warm_start_slack_bound_frac": 1e-8, "warm_start_mult_bound_push": 1e-8}
+#: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
+#: pushes off the bounds and its adaptive barrier. A replan's start state and tube differ from the
+#: previous plan's, so the shifted point violates some rows; pushes of 1e-8 with a monotone barrier
+#: from mu = 1e-6 then take 23-26 iterations on the paper's double integrator (K = 50), these 15-18.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes"}
 
 
 @dataclass(frozen=True)
@@ -238,6 +238,10 @@ def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
 class Attempt:
     """One solver call.
 
+    ``seconds`` is the wall time of the call, ``cpu_seconds`` the CPU time this process spent in it
+    (all its threads): on a machine shared with other work the wall time grows with the load, the
+    CPU time hardly.
+
     ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
     its acceptable level (:data:`ACCEPTABLE`) instead.
     """
@@ -252,6 +256,7 @@ class Attempt:
     acceptable: bool = False
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
+    cpu_seconds: float = float("nan")
 
 
 def classify(solver: str, status: str) -> tuple[bool, bool]:
@@ -358,20 +363,22 @@ class OcpSolver:
         lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
         offsets = self.offsets if offsets is None else offsets
         warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         with interrupts_recorded() as interrupt:
             result = self.solver(x0=v0, p=parameter_vector(erosion, offsets), lbx=self.lbx, ubx=self.ubx,
                                  lbg=lbg, ubg=ubg, **warm)
         if interrupt["hit"]:
             raise KeyboardInterrupt
-        seconds = time.perf_counter() - start
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
         stats = self.solver.stats()
         self.last = self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]),
-                                 np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel())
+                                 np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel(),
+                                 cpu_seconds)
         return self.last
 
     def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float,
-                lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None) -> Attempt:
+                lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None,
+                cpu_seconds: float = float("nan")) -> Attempt:
         """The record of a solver call from its variables, multipliers and the solver's ``stats()``.
 
         The verdict is read from the return status alone (:func:`classify`), never from CasADi's
@@ -380,7 +387,8 @@ class OcpSolver:
         status = str(stats.get("return_status", "unknown"))
         converged, acceptable = classify(self.settings.name, status)
         iterations = int(stats.get("iter_count", 0) or 0)
-        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable, lam_x, lam_g)
+        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable, lam_x, lam_g,
+                       cpu_seconds)
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""

@@ -28,7 +28,7 @@ from .geometry import every_set
 from .initial_guess import straight
 from .integrate import replay_closed_loop
 from .montecarlo import fine_nominal, ou_transition, psd_factor
-from .ocp import OcpSolver, Plan, motion_groups, node_erosion
+from .ocp import Attempt, OcpSolver, Plan, motion_groups, node_erosion
 from .ocp import solve as ocp_solve
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .premises import check_premises
@@ -157,20 +157,23 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     result = make_result(s, first_setup, ocp, {"ocp_s": ocp.report.solve_time_s})
     last = first.solver.last  # the accepted attempt: a solved plan is the last one tried
     first_v = (last.v, last.lam_x, last.lam_g)
+    first_cpu = last.cpu_seconds if ocp.report.solves == 1 else float("nan")  # CPU of one call only
     rng = np.random.default_rng(seed)
     sim = _Sampler(setup, substeps)
     out = _Arrays(runs, J, N, n, p)
-    cold_s: list[float] = []
+    cold_s: list[tuple[float, float]] = []
     for run in range(runs):
         if run % max(1, runs // 20) == 0:
             done = out.solve_s[:run, 1:]
             say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
                 + (f", warm re-solve median {np.nanmedian(done):.3f} s" if run else "") + " ...")
-        _one_run(run, setup, horizons, ocp.plan, first_v, ocp.report, sim, rng, out,
+        _one_run(run, setup, horizons, ocp.plan, first_v, ocp.report, first_cpu, sim, rng, out,
                  cold_s if run < cold_runs else None)
+    cold = np.asarray(cold_s, float).reshape(-1, 2)
     data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
                         out.plan_u, out.plan_x_ref, out.accepted, out.solve_s, out.iterations, out.collided,
-                        out.tube_exit, np.asarray(cold_s), substeps, seed, setup.tube.contraction.certified)
+                        out.tube_exit, cold[:, 0], substeps, seed, setup.tube.contraction.certified,
+                        out.solve_cpu_s, cold[:, 1])
     return result, data
 
 
@@ -184,6 +187,7 @@ class _Arrays:
         self.plan_x_ref = np.full((R, J, N, n), np.nan, dtype=np.float32)
         self.accepted = np.zeros((R, J), dtype=bool)
         self.solve_s = np.full((R, J), np.nan)
+        self.solve_cpu_s = np.full((R, J), np.nan)
         self.iterations = np.zeros((R, J), dtype=np.int64)
         self.collided = np.zeros(R, dtype=bool)
         self.tube_exit = np.zeros(R, dtype=bool)
@@ -220,20 +224,23 @@ class _Sampler:
 
 
 def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan, first_v: tuple,
-             report, sim: _Sampler, rng: np.random.Generator, out: _Arrays, cold_s: list[float] | None) -> None:
+             report, first_cpu: float, sim: _Sampler, rng: np.random.Generator, out: _Arrays,
+             cold_s: list[tuple[float, float]] | None) -> None:
     """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions."""
     N = setup.problem.N
     t_nodes = setup.problem.t
     active, active_h, point = first_plan, horizons[0], first_v
     fine_active = fine_nominal(sim.loop, active, sim.K, sim.rk4)
     out.accepted[run, 0], out.solve_s[run, 0], out.iterations[run, 0] = True, report.solve_time_s, report.iterations
+    out.solve_cpu_s[run, 0] = first_cpu
     _store_plan(out, run, 0, active, 0)
     e = np.zeros(setup.loop.n)
     for j, hz in enumerate(horizons):
         if j > 0:  # replan from the sampled state at node hz.start
             x_now = out.executed[run, hz.start]
-            plan, point, seconds, iterations = _replan(hz, horizons[j - 1], x_now, point, setup, sim)
-            out.solve_s[run, j], out.iterations[run, j] = seconds, iterations
+            plan, point, attempt = _replan(hz, horizons[j - 1], x_now, point, setup, sim)
+            out.solve_s[run, j], out.iterations[run, j] = attempt.seconds, attempt.iterations
+            out.solve_cpu_s[run, j] = attempt.cpu_seconds
             if cold_s is not None and hz.cold is not None:
                 cold_s.append(_cold_seconds(hz, x_now, setup))
             if plan is not None:
@@ -279,13 +286,13 @@ def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
 
 
 def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | None, setup: Setup,
-            sim: _Sampler) -> tuple[Plan | None, tuple | None, float, int]:
+            sim: _Sampler) -> tuple[Plan | None, tuple | None, Attempt]:
     """Solve the plan starting at ``hz.start`` from the state x_now, warm from the previous horizon's
     solution point (from the straight line when there is none: the previous replan failed).
 
     Returns the plan (None when the solver does not meet its own tolerance, its witness is not clear
     or a premise of its guarantee fails, :func:`erosion_cli.premises.check_premises`), its solution
-    point, the solver's seconds and iterations.
+    point, and the solver call (its wall and CPU seconds, iterations).
     """
     solver = hz.solver
     if point is not None:
@@ -297,22 +304,22 @@ def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | 
         v, duals = solver.initial_vector(line), None
     attempt = solver.run(hz.erosion, v, "warm re-solve", x0=x_now, duals=duals)
     if not attempt.success:
-        return None, None, attempt.seconds, attempt.iterations
+        return None, None, attempt
     plan = solver.plan(attempt.v)
     st = setup.settings
     times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
     dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
     if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
                                              times, x).passed:
-        return None, None, attempt.seconds, attempt.iterations
-    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt.seconds, attempt.iterations
+        return None, None, attempt
+    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt
 
 
-def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> float:
-    """IPOPT time of the same replan solved cold: from the straight line, default options."""
+def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> tuple[float, float]:
+    """IPOPT wall and CPU time of the same replan solved cold: from the straight line, default options."""
     line = straight(hz.problem.t, x_now, hz.problem.goal, setup.loop.p)
     attempt = hz.cold.run(hz.erosion, hz.cold.initial_vector(line), "cold re-solve", x0=x_now)
-    return attempt.seconds
+    return attempt.seconds, attempt.cpu_seconds
 
 
 def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
@@ -331,13 +338,15 @@ def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
         f"holds); a failed one keeps the previous plan",
     ]
     if warm.size:
-        lines.append(f"warm re-solve   median {np.median(warm):.3f} s, max {np.max(warm):.3f} s IPOPT time over "
-                     f"{warm.size} replans (median {np.median(data.iterations[:, 1:]):.0f} iterations)")
+        cpu = data.warm_cpu_s
+        lines.append(f"warm re-solve   median {np.median(warm):.3f} s, max {np.max(warm):.3f} s IPOPT wall time; CPU "
+                     f"median {np.median(cpu):.3f} s, max {np.max(cpu):.3f} s; over {warm.size} replans (median "
+                     f"{np.median(data.iterations[:, 1:]):.0f} iterations)")
     if data.cold_s.size:
-        first = data.solve_s[:math.ceil(data.cold_s.size / max(1, data.plan_start.size - 1)), 1:].ravel()
-        lines.append(f"cold re-solve   median {np.median(data.cold_s):.3f} s over the same {data.cold_s.size} "
-                     f"replans (straight-line start, default options): warm-start gain "
-                     f"{np.median(data.cold_s) / np.median(first):.2f}x in the median")
+        lines.append(f"cold re-solve   median {np.median(data.cold_s):.3f} s wall, {np.median(data.cold_cpu_s):.3f} s "
+                     f"CPU over the same {data.cold_s.size} replans (straight-line start, default options): "
+                     f"warm-start gain {data.warm_start_gain():.2f}x wall, {data.warm_start_gain(True):.2f}x CPU "
+                     f"in the median")
     lines += [
         f"collisions      {c.count} / {c.paths} runs; one-sided 95 % Clopper-Pearson upper bound "
         f"{c.cp_upper:.3g} (lower {c.cp_low:.3g}); verdict against delta = {data.delta:g}: {c.verdict}",

@@ -70,6 +70,11 @@ class RecedingRuns:
     seed : int
     certified : bool
         The contraction rate is certified (every plan's tube is then proved).
+    solve_cpu_s : ndarray, shape (R, J)
+        CPU time of this process in each plan's solve (the wall time grows with the machine's load,
+        the CPU time hardly); column 0 is NaN when the first plan took more than one solver call.
+    cold_cpu_s : ndarray, shape (c,)
+        CPU times of the cold solves of ``cold_s``.
     """
 
     t: np.ndarray
@@ -90,6 +95,8 @@ class RecedingRuns:
     substeps: int
     seed: int
     certified: bool
+    solve_cpu_s: np.ndarray
+    cold_cpu_s: np.ndarray
 
     @property
     def guarantee(self) -> str:
@@ -108,5 +115,22 @@ class RecedingRuns:
 
     @property
     def warm_s(self) -> np.ndarray:
-        """Solve times of the replans (plans after the first), (R (J − 1),)."""
+        """Wall times of the replans' solves (plans after the first), (R (J − 1),)."""
         return self.solve_s[:, 1:].ravel()
+
+    @property
+    def warm_cpu_s(self) -> np.ndarray:
+        """CPU times of the replans' solves (plans after the first), (R (J − 1),)."""
+        return self.solve_cpu_s[:, 1:].ravel()
+
+    def warm_start_gain(self, cpu: bool = False) -> float:
+        """Median cold time over the median warm time of the same replans (the first runs', solved both ways).
+
+        NaN when no replan was also solved cold.
+        """
+        cold = self.cold_cpu_s if cpu else self.cold_s
+        if not cold.size or self.plan_start.size < 2:
+            return float("nan")
+        runs = -(-cold.size // (self.plan_start.size - 1))
+        warm = (self.solve_cpu_s if cpu else self.solve_s)[:runs, 1:].ravel()
+        return float(np.median(cold) / np.median(warm))

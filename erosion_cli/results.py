@@ -364,13 +364,19 @@ def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite
                            "tube_exits": int(runs.tube_exit.sum()),
                            "warm_solve_median_s": float(np.median(warm)) if warm.size else float("nan"),
                            "warm_solve_max_s": float(np.max(warm)) if warm.size else float("nan"),
+                           "warm_solve_cpu_median_s": float(np.median(runs.warm_cpu_s)) if warm.size else float("nan"),
+                           "warm_solve_cpu_max_s": float(np.max(runs.warm_cpu_s)) if warm.size else float("nan"),
                            "cold_solve_median_s": float(np.median(runs.cold_s)) if runs.cold_s.size else float("nan"),
+                           "cold_solve_cpu_median_s": float(np.median(runs.cold_cpu_s)) if runs.cold_s.size
+                           else float("nan"),
+                           "warm_start_gain": runs.warm_start_gain(), "warm_start_gain_cpu": runs.warm_start_gain(True),
                            "guarantee": runs.guarantee, "estimate_note": RECEDING_ESTIMATE_NOTE})
             for name, data in (("t", runs.t), ("plan_start", runs.plan_start), ("executed_x", runs.executed_x),
                                ("plan_x", runs.plan_x), ("plan_u", runs.plan_u), ("plan_x_ref", runs.plan_x_ref),
                                ("accepted", runs.accepted), ("solve_time_s", runs.solve_s),
                                ("iterations", runs.iterations), ("collided", runs.collided),
-                               ("tube_exit", runs.tube_exit), ("cold_solve_time_s", runs.cold_s)):
+                               ("tube_exit", runs.tube_exit), ("cold_solve_time_s", runs.cold_s),
+                               ("solve_cpu_time_s", runs.solve_cpu_s), ("cold_solve_cpu_time_s", runs.cold_cpu_s)):
                 g.create_dataset(name, data=data, compression="gzip" if np.asarray(data).size > 1000 else None)
             annotate(f)
 

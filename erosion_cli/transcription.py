@@ -136,14 +136,24 @@ class Nlp:
     def tail(self, v: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
              skip: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A solution's variables and multipliers from stage ``skip`` on: the point of the same problem
-        over the last ``N − skip`` intervals (a receding-horizon warm start); the first node's
-        multipliers are zero."""
+        over the last ``N − skip`` intervals (a receding-horizon warm start).
+
+        The new first node's rows fix ``(x, s)`` of stage ``skip``, which the old problem tied to stage
+        ``skip − 1`` by its gap-closing rows (the first ``n + g`` rows of a stage). Both enter the
+        Lagrangian as ``λᵀ (x, s)`` of that node, so the gap rows' multipliers are the first rows':
+        stationarity in stage ``skip`` then holds at the tail as it held in the old solution (the
+        costate carries over), and only the changed start and erosion remain for the re-solve.
+        ``skip = 0`` returns the point itself.
+        """
         L, m, mf = self.layout, self.stage_rows, self.first_rows
+        if skip == 0:
+            return v.copy(), lam_x.copy(), lam_g.copy()
         cut = skip * L.stage_size
         stages_g = np.concatenate([lam_g[:m], lam_g[m + mf:m + mf + (self.N - 1) * m]])
         last_g = lam_g[m + mf + (self.N - 1) * m:]
         kept = stages_g[skip * m:]
-        g = np.concatenate([kept[:m], np.zeros(mf), kept[m:], last_g])
+        costate = stages_g[(skip - 1) * m:(skip - 1) * m + mf]
+        g = np.concatenate([kept[:m], costate, kept[m:], last_g])
         return v[cut:].copy(), lam_x[cut:].copy(), g
 
     @property

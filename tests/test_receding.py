@@ -4,6 +4,8 @@
   horizon T − t_j, radius 0 at its start) on a grid 100 times finer, computed here;
 * each plan starts at the executed state of its node, the executed path at the start;
 * a re-solve of the built NLP from another start equals a solver built for that start;
+* the tail of a solution, with the multipliers ``Nlp.tail`` gives it, is stationary for the
+  problem over the remaining horizon (the costate carries over to the fixed first node);
 * the file holds the runs; bad input is refused with a message.
 """
 
@@ -19,6 +21,8 @@ from typer.testing import CliRunner
 from erosion_cli.cli import app
 from erosion_cli.initial_guess import straight
 from erosion_cli.ocp import OcpSolver, Plan, motion_groups
+from erosion_cli.ocp_problem import Erosion
+from erosion_cli.transcription import parameter_vector
 from erosion_cli.receding import _horizon, run_mpc
 from erosion_cli.receding_data import RECEDING_GUARANTEE
 from erosion_cli.results import save_receding
@@ -75,7 +79,9 @@ def test_replans_are_accepted_and_timed(mpc):
     _, data = mpc
     assert data.accepted[:, 1:].mean() >= 0.5
     assert np.all(np.isfinite(data.solve_s[data.accepted]))
-    assert data.cold_s.size == data.plan_start.size - 1
+    assert np.all(np.isfinite(data.solve_cpu_s[:, 1:])) and np.all(data.solve_cpu_s[:, 1:] > 0)
+    assert data.cold_s.size == data.cold_cpu_s.size == data.plan_start.size - 1
+    assert np.isfinite(data.warm_start_gain()) and np.isfinite(data.warm_start_gain(cpu=True))
     assert not data.collided.any()
 
 
@@ -95,6 +101,38 @@ def test_a_re_solve_from_another_start_equals_a_solver_built_for_it(scene):
     np.testing.assert_allclose(hz.cold.plan(reused.v).x, fresh.plan(built.v).x, atol=1e-5)
 
 
+def test_the_tail_of_a_solution_is_stationary_for_the_remaining_horizon(scene):
+    """Stationarity of the Lagrangian involves a node only through the rows next to it; the tail's
+    first rows take the multipliers of the gap rows they replace, so ∇f + J_gᵀ λ_g + λ_x vanishes at
+    the tail as it did at the solution (the primal start and the erosion do not enter)."""
+    s = scenario_of(scene)
+    setup = set_up(s)
+    hz0 = _horizon(setup, s, 0, 1e-4, cold=False)
+    hz1 = _horizon(setup, s, EVERY, 1e-4, cold=False)
+    line = straight(hz0.problem.t, setup.problem.start, hz0.problem.goal, setup.loop.p)
+    solved = hz0.solver.run(hz0.erosion, hz0.solver.initial_vector(line), "cold")
+    assert solved.success
+    v, lam_x, lam_g = hz0.solver.nlp.tail(solved.v, solved.lam_x, solved.lam_g, EVERY)
+    e = hz0.erosion
+    tail_erosion = Erosion(e.sets[:, EVERY:], e.states[:, EVERY:], e.applied[:, EVERY:])
+    nlp = hz1.solver.nlp
+    p = parameter_vector(tail_erosion, hz1.solver.offsets)
+    _, grad_f = nlp.nlp.grad_f(v, p)
+    _, jac_g = nlp.nlp.jac_g(v, p)
+
+    def residual(lam: np.ndarray) -> float:
+        return float(np.abs(np.asarray(grad_f, float).ravel() + np.asarray(jac_g.T @ lam, float).ravel()
+                            + lam_x).max())
+
+    scale = max(1.0, np.abs(lam_g).max())
+    assert residual(lam_g) <= 1e-6 * scale, residual(lam_g)
+    costate = lam_g[nlp.start_rows]
+    without = lam_g.copy()
+    without[nlp.start_rows] = 0.0
+    assert np.abs(costate).max() > 1e-3  # a real costate: zero first-row multipliers leave it as the residual
+    assert residual(without) >= 0.5 * np.abs(costate).max()
+
+
 def test_the_file_holds_the_runs(mpc, tmp_path):
     first, data = mpc
     path = tmp_path / "mpc.h5"
@@ -103,6 +141,8 @@ def test_the_file_holds_the_runs(mpc, tmp_path):
         g = f["receding"]
         assert g["executed_x"].shape == data.executed_x.shape
         assert g["plan_x"].shape == data.plan_x.shape
+        np.testing.assert_array_equal(g["solve_cpu_time_s"][()], data.solve_cpu_s)
+        assert g.attrs["warm_solve_cpu_median_s"] == pytest.approx(np.median(data.warm_cpu_s))
         assert g.attrs["guarantee"] == RECEDING_GUARANTEE == data.guarantee  # an LMI rate: certified
         assert g.attrs["collisions"] == 0 and g.attrs["runs"] == data.runs
         assert "ESTIMATE" in g["collided"].attrs["description"]
@@ -132,3 +172,17 @@ def test_mpc_refuses_bad_input(scene, tmp_path):
     out.write_text("x")
     result = runner.invoke(app, ["mpc", str(path), "--replan-every", "10", "--runs", "1", "-o", str(out)])
     assert result.exit_code != 0 and "exists" in result.stderr and out.read_text() == "x"
+
+
+def test_mpc_reports_and_writes(scene, tmp_path):
+    import yaml
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scene, sort_keys=False))
+    out = tmp_path / "mpc.h5"
+    result = runner.invoke(app, ["mpc", str(path), "--replan-every", str(EVERY), "--runs", "2", "-o", str(out)])
+    assert result.exit_code == 0, result.stderr
+    for key in ("warm re-solve", "CPU", "warm-start gain", "Clopper-Pearson", "guarantee"):
+        assert key in result.stdout + result.stderr, key
+    with h5py.File(out) as f:
+        assert f["receding"].attrs["runs"] == 2
