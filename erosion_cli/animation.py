@@ -17,12 +17,11 @@ import numpy as np
 from matplotlib import animation
 from matplotlib import pyplot as plt
 
-from .errors import OutputExists
 from .outlines import rounded_box
 from .figure_data import clearance_series
 from .geometry import moves
 from .plots import MAX_CURVES, NOMINAL, SAMPLE, STYLES, Scene, _draw_solid_obstacles, _ends, _limits, _space_axes, \
-    build_scene
+    build_scene, figure_folder_lock, refuse_existing
 from .results import load_result
 
 #: Frames of an animation, and its frame rate (frames per second).
@@ -82,9 +81,7 @@ def write_animation(results: str | Path, output: str | Path, overwrite: bool = F
     scene = build_scene(r, r.validation)
     gif = Path(output).with_suffix(".gif")
     targets = [gif] + ([gif.with_suffix(".mp4")] if animation.writers.is_available("ffmpeg") else [])
-    existing = [str(p) for p in targets if p.exists()]
-    if existing and not overwrite:
-        raise OutputExists(f"{', '.join(existing)}: exists; pass --overwrite to replace")
+    refuse_existing(targets, overwrite)  # before drawing: fail fast
     series = clearance_series(r)
     v = r.validation
     fine_t, nominal = (v.sample_t, v.nominal_fine_x) if v is not None else (series.t, series.x)
@@ -101,18 +98,19 @@ def write_animation(results: str | Path, output: str | Path, overwrite: bool = F
                                                          float(erosion[i]), limits), frames=len(times))
     written = []
     try:
-        for target in targets:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            tmp = target.with_name(f".{target.stem}.partial{target.suffix}")  # the writers go by the suffix
-            try:
-                writer = animation.PillowWriter(fps=fps) if target.suffix == ".gif" else \
-                    animation.FFMpegWriter(fps=fps)
-                anim.save(str(tmp), writer=writer, dpi=80)
-                os.replace(tmp, target)
-            finally:
-                if tmp.exists():
-                    tmp.unlink()
-            written.append(target)
+        with figure_folder_lock(gif.parent):
+            refuse_existing(targets, overwrite)  # again, with the writes: another run may have written them meanwhile
+            for target in targets:
+                tmp = target.with_name(f".{target.stem}.partial{target.suffix}")  # the writers go by the suffix
+                try:
+                    writer = animation.PillowWriter(fps=fps) if target.suffix == ".gif" else \
+                        animation.FFMpegWriter(fps=fps)
+                    anim.save(str(tmp), writer=writer, dpi=80)
+                    os.replace(tmp, target)
+                finally:
+                    if tmp.exists():
+                        tmp.unlink()
+                written.append(target)
     finally:
         plt.close(fig)
     return written

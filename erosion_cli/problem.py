@@ -41,6 +41,7 @@ from .scenario import (
     UnicycleTracking,
     error_at,
     model_dimensions,
+    polytope_faces,
 )
 
 
@@ -187,7 +188,7 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
         elif isinstance(o, BoxObstacle):
             out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float), motion))
         elif isinstance(o, PolytopeObstacle):
-            out.append(Polytope(o.name, axes, np.asarray(o.G, float), np.asarray(o.h, float), motion))
+            out.append(Polytope(o.name, axes, *polytope_faces(o), motion))
     if s.separation is not None:
         agents = [tuple(state_names.index(a) for a in agent) for agent in s.separation.agents]
         for i, j in combinations(range(len(agents)), 2):
