@@ -5,7 +5,8 @@
 * solved moving scenes clear of the moving inflated sets on a grid 100 times finer than the
   nodes, with the path integrated here (matrix exponential) and the motion interpolated here;
 * Monte Carlo counts collisions against the obstacle where it is at each time;
-* the file keeps the motion; gaps over time; the animation writes frames.
+* the file keeps the motion; gaps over time; the animation writes frames;
+* the corpus's moving blocker meets the straight line only because it moves.
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ from erosion_cli.gaps import gaps
 from erosion_cli.geometry import Box, Polytope, Sphere
 from erosion_cli.motion import Motion
 from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
+from erosion_cli.problem import build_obstacles
+from erosion_cli.scenario import load_scenario, model_dimensions, parse_scenario
 from erosion_cli.solving import run_solve
 from erosion_cli.validation import ValidationOptions, run_validation
 
-from .test_corpus import SUBSTEPS, exact_distance, fine_path, translation
+from .test_corpus import FEASIBLE, SUBSTEPS, exact_distance, fine_path, translation
 
 T = 4.0
 
@@ -174,3 +176,28 @@ def test_animation_writes_the_scene_over_time(solved_scenes, tmp_path):
     assert gif.format == "GIF" and gif.n_frames == 6
     with pytest.raises(Exception, match="exists"):
         write_animation(path, tmp_path / "figs" / "scene.gif", frames=2)
+
+
+def test_the_corpus_blocker_blocks_the_straight_line_only_by_moving():
+    """The corpus's moving obstacles each meet the straight-line guess where they are, at the time the line
+    passes, and would not if they stood still at t = 0: the case tests the motion, not the shape."""
+    blockers = 0
+    for path in FEASIBLE:
+        data = yaml.safe_load(path.read_text())
+        motions = {o["name"]: o["motion"] for o in data.get("obstacles", []) if "motion" in o}
+        if not motions:
+            continue
+        s = load_scenario(path)
+        T = float(data["horizon"]["T"])
+        t = np.linspace(0.0, T, 20001)
+        start, goal = np.asarray(data["start"], float), np.asarray(data["goal"]["state"], float)
+        line = start[:, None] + np.outer(goal - start, t / T)  # (n, k), the straight-line guess
+        for o in build_obstacles(s, tuple(model_dimensions(s.model)[0])):
+            if o.name not in motions:
+                continue
+            z = line[list(o.axes)]
+            moving = exact_distance(o, z - translation(motions[o.name], t, len(o.axes)))
+            frozen = exact_distance(o, z)
+            assert moving.min() < 0 < frozen.min(), (path.stem, o.name, float(moving.min()), float(frozen.min()))
+            blockers += 1
+    assert blockers >= 1
