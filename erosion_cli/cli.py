@@ -219,6 +219,9 @@ def plot(
                               "projections, not only the one of the largest spread), or 'paper': single-column "
                               "figures 3.5 in wide with small fonts and one-line titles."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing figure files."),
+    animate: bool = typer.Option(False, "--animate", help="Also write the scene over time as scene.gif (and "
+                                 "scene.mp4 where ffmpeg is present): obstacles where they are, the nominal, "
+                                 "the erosion ball and the sampled paths."),
     debug: Debug = False,
 ) -> None:
     """Figures of a result file: scene, snapshots, tube, cost and, with applied-input limits, inputs
@@ -226,6 +229,12 @@ def plot(
 
     def body() -> int:
         from .plots import DEFAULT_TIMES, make_figures, parse_times
+
+        if animate:
+            from .animation import write_animation
+
+            for path in write_animation(results, output / "scene.gif", overwrite=overwrite):
+                typer.echo(f"written         {path}")
 
         chosen = None if which is None else [w.strip() for w in which.split(",") if w.strip()]
         report = make_figures(results, output, times=DEFAULT_TIMES if times is None else parse_times(times),
@@ -303,6 +312,46 @@ def validate(
         code = exit_code(outcome)
         out.emit(validate_object(outcome, results, code))
         return code
+
+    _run(body, out, debug)
+
+
+@app.command()
+def mpc(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file (a linear closed loop, one joint tube)."),
+    replan_every: int = typer.Option(..., "--replan-every", help="Control intervals between replans (K)."),
+    runs: int = typer.Option(200, "--runs", help="Closed-loop runs to simulate (R)."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write the runs and every plan to this HDF5 file."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the noise (same seed, same runs)."),
+    substeps: int = typer.Option(10, "--substeps", min=1, help="Fine simulation steps per control interval."),
+    cold_runs: int = typer.Option(1, "--cold-runs", min=0, help="Runs whose replans are also solved cold, for the "
+                                  "warm-start gain."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
+    quiet: Quiet = False,
+    debug: Debug = False,
+) -> None:
+    """Receding horizon in closed loop: replan every K intervals from the sampled state, warm-started;
+    delta shared over the plans (docs/theory.md §15)."""
+    out = Output(False, quiet)
+
+    def body() -> int:
+        from . import api
+        from .errors import OutputExists
+        from .receding import summary_lines
+        from .results import save_receding
+
+        if output is not None and output.exists() and not overwrite:
+            raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
+        first, data = api.mpc(api.load_scenario(scenario), replan_every, runs, seed, substeps, cold_runs,
+                              progress=out.progress)
+        first.command_line = command_line()
+        if output is not None:  # written before the report, so that the runs are kept whatever happens next
+            save_receding(output, first, data, overwrite)
+        for line in summary_lines(first, data):
+            out.report(line)
+        if output is not None:
+            out.report(f"written         {output}")
+        return 4 if data.collisions.verdict == "violated" else 0
 
     _run(body, out, debug)
 

@@ -33,8 +33,9 @@ from .clearance import (DenseCheck, MotionGroup, dense_check, linear_groups, sel
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
+from .geometry import moves, relative
 from .premises import Premises, check_premises
-from .transcription import Nlp, parameter_vector, transcribe
+from .transcription import Nlp, node_offsets, parameter_vector, transcribe
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
@@ -74,6 +75,9 @@ class SolverSettings:
     initial_guess : {'auto', 'straight', 'waypoints'}
     mumps_pivot_order : int or None
         IPOPT's MUMPS ordering; None chooses by size (:data:`METIS_ABOVE`).
+    warm_start : bool
+        IPOPT starts from the given primal and dual point with a small barrier parameter
+        (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
     """
 
     name: str = "ipopt"
@@ -84,6 +88,14 @@ class SolverSettings:
     print_level: int = 0
     initial_guess: str = "auto"
     mumps_pivot_order: int | None = None
+    warm_start: bool = False
+
+
+#: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
+#: pushes off the bounds and its adaptive barrier. A replan's start state and tube differ from the
+#: previous plan's, so the shifted point violates some rows; pushes of 1e-8 with a monotone barrier
+#: from mu = 1e-6 then take 23-26 iterations on the paper's double integrator (K = 50), these 15-18.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes"}
 
 
 @dataclass(frozen=True)
@@ -218,12 +230,17 @@ def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
     return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
                      "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
                                "print_level": settings.print_level, "sb": "yes", "honor_original_bounds": "yes",
-                               "mu_strategy": "adaptive", "mumps_pivot_order": order}}
+                               "mu_strategy": "adaptive", "mumps_pivot_order": order,
+                               **(WARM_START_OPTIONS if settings.warm_start else {})}}
 
 
 @dataclass
 class Attempt:
     """One solver call.
+
+    ``seconds`` is the wall time of the call, ``cpu_seconds`` the CPU time this process spent in it
+    (all its threads): on a machine shared with other work the wall time grows with the load, the
+    CPU time hardly.
 
     ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
     its acceptable level (:data:`ACCEPTABLE`) instead.
@@ -237,6 +254,9 @@ class Attempt:
     seconds: float
     objective: float
     acceptable: bool = False
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    cpu_seconds: float = float("nan")
 
 
 def classify(solver: str, status: str) -> tuple[bool, bool]:
@@ -285,6 +305,8 @@ class OcpSolver:
         # IPOPT projects its result onto the original bounds (honor_original_bounds); FATROP does not.
         self.lbx, self.ubx = _shrunk(self.nlp.lbx, self.nlp.ubx) if settings.name == "fatrop" else \
             (self.nlp.lbx, self.nlp.ubx)
+        self.offsets = node_offsets(problem)
+        self.last: Attempt | None = None  # the latest solver call
         self.build_s = time.perf_counter() - started
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
@@ -307,7 +329,7 @@ class OcpSolver:
             last[L.last["M"]] = node[:, N]
         for i, set_index in enumerate(self.nlp.dual_sets):
             st = problem.sets[set_index]
-            lam = st.dual_guess(guess.x[:, list(st.axes)].T)
+            lam = st.dual_guess(relative(st, guess.x[:, list(st.axes)].T, problem.t))
             stages[L.blocks[f"dual{i}"]] = lam[:, :N]
             last[L.last[f"dual{i}"]] = lam[:, N]
         return self.nlp.join(stages, last)
@@ -319,21 +341,45 @@ class OcpSolver:
         step = np.diff(guess.x, axis=0)  # (N, n)
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
-    def run(self, erosion: Erosion, v0: np.ndarray, label: str) -> Attempt:
-        """One solver call from ``v0`` with the given erosion."""
+    def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
+            offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
+        """One solver call from ``v0`` with the given erosion, without rebuilding the NLP.
+
+        Parameters
+        ----------
+        erosion : Erosion
+        v0 : ndarray
+            Initial guess of the NLP's variables.
+        label : str
+        x0 : ndarray, shape (n,), optional
+            Another start state (the problem's start by default).
+        offsets : ndarray, shape (D, N+1), optional
+            Other translations of the moving obstacles at the nodes (their motion at the
+            problem's node times by default, :func:`erosion_cli.transcription.node_offsets`).
+        duals : (ndarray, ndarray), optional
+            Multipliers ``(lam_x, lam_g)`` to start from (a warm start, see ``SolverSettings.warm_start``).
+        """
         nlp = self.nlp
-        start = time.perf_counter()
+        lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
+        offsets = self.offsets if offsets is None else offsets
+        warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
+        start, start_cpu = time.perf_counter(), time.process_time()
         with interrupts_recorded() as interrupt:
-            result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=self.lbx, ubx=self.ubx,
-                                 lbg=nlp.lbg, ubg=nlp.ubg)
+            result = self.solver(x0=v0, p=parameter_vector(erosion, offsets), lbx=self.lbx, ubx=self.ubx,
+                                 lbg=lbg, ubg=ubg, **warm)
         if interrupt["hit"]:
             raise KeyboardInterrupt
-        seconds = time.perf_counter() - start
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
         stats = self.solver.stats()
-        return self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]))
+        self.last = self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]),
+                                 np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel(),
+                                 cpu_seconds)
+        return self.last
 
-    def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float) -> Attempt:
-        """The record of a solver call from its variables and the solver's ``stats()``.
+    def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float,
+                lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None,
+                cpu_seconds: float = float("nan")) -> Attempt:
+        """The record of a solver call from its variables, multipliers and the solver's ``stats()``.
 
         The verdict is read from the return status alone (:func:`classify`), never from CasADi's
         ``success``, which is also true at IPOPT's acceptable level.
@@ -341,7 +387,8 @@ class OcpSolver:
         status = str(stats.get("return_status", "unknown"))
         converged, acceptable = classify(self.settings.name, status)
         iterations = int(stats.get("iter_count", 0) or 0)
-        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable)
+        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable, lam_x, lam_g,
+                       cpu_seconds)
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""
@@ -398,6 +445,11 @@ def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
     ``t_{k+1}`` and a node, which serves two intervals, takes the larger of its
     neighbours'.
 
+    A set that moves adds its own motion between the nodes: the largest
+    distance of ``o(t)`` from its value at the nearer node on each of the
+    node's two intervals (:meth:`erosion_cli.motion.Motion.node_motion`,
+    docs/theory.md §14.2).
+
     Parameters
     ----------
     problem : OcpProblem
@@ -412,6 +464,10 @@ def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
         return np.maximum(np.maximum(padded[:, :-2], padded[:, 1:-1]), padded[:, 2:])
 
     sets = node_max(np.vstack([depth(s.name, t) for s in problem.sets])) if problem.sets else np.zeros((0, t.size))
+    for i, s in enumerate(problem.sets):
+        if moves(s):
+            moved = s.motion.node_motion(t)
+            sets[i] += np.maximum(np.concatenate([moved[:1], moved]), np.concatenate([moved, moved[-1:]]))
     bounded = problem.applied_bounded
     return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 

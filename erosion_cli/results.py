@@ -30,6 +30,7 @@ from .cost import CostModel
 from .errors import InputError, OutputExists
 from .expressions import ParseError
 from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, every_set
+from .motion import Motion
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
 from .display import html_table
@@ -40,6 +41,7 @@ from .gaussian_tube import GaussianRadius
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
+from .receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -415,6 +417,45 @@ class Result:
 
 
 # -------------------------------------------------------------- self-description
+def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite: bool = False) -> None:
+    """Write an ``erosion mpc`` file atomically: the first plan as a result, and ``/receding``.
+
+    Raises
+    ------
+    OutputExists
+        If the file exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    with atomic_path(path, overwrite) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_result(f, first)
+            g = f.create_group("receding")
+            c = runs.collisions
+            warm = runs.warm_s
+            _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
+                           "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
+                           "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,
+                           "tube_exits": int(runs.tube_exit.sum()),
+                           "warm_solve_median_s": float(np.median(warm)) if warm.size else float("nan"),
+                           "warm_solve_max_s": float(np.max(warm)) if warm.size else float("nan"),
+                           "warm_solve_cpu_median_s": float(np.median(runs.warm_cpu_s)) if warm.size else float("nan"),
+                           "warm_solve_cpu_max_s": float(np.max(runs.warm_cpu_s)) if warm.size else float("nan"),
+                           "cold_solve_median_s": float(np.median(runs.cold_s)) if runs.cold_s.size else float("nan"),
+                           "cold_solve_cpu_median_s": float(np.median(runs.cold_cpu_s)) if runs.cold_s.size
+                           else float("nan"),
+                           "warm_start_gain": runs.warm_start_gain(), "warm_start_gain_cpu": runs.warm_start_gain(True),
+                           "guarantee": runs.guarantee, "estimate_note": RECEDING_ESTIMATE_NOTE})
+            for name, data in (("t", runs.t), ("plan_start", runs.plan_start), ("executed_x", runs.executed_x),
+                               ("plan_x", runs.plan_x), ("plan_u", runs.plan_u), ("plan_x_ref", runs.plan_x_ref),
+                               ("accepted", runs.accepted), ("solve_time_s", runs.solve_s),
+                               ("iterations", runs.iterations), ("collided", runs.collided),
+                               ("tube_exit", runs.tube_exit), ("cold_solve_time_s", runs.cold_s),
+                               ("solve_cpu_time_s", runs.solve_cpu_s), ("cold_solve_cpu_time_s", runs.cold_cpu_s)):
+                g.create_dataset(name, data=data, compression="gzip" if np.asarray(data).size > 1000 else None)
+            annotate(f)
+
+
 def provenance(command_line: str) -> dict[str, str]:
     """Attributes saying what wrote a group: the command line and the versions of erosion, Python and its libraries.
 
@@ -900,14 +941,15 @@ def _read(path: Path, f: h5py.File) -> Result:
     for name, og in f["obstacles"].items():
         axes = tuple(int(a) for a in og.attrs["axes"])
         shape = _scalar(og.attrs["shape"])
+        motion = Motion.from_attributes(dict(og.attrs))
         if shape == "sphere":
-            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
+            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"]), motion))
         elif shape == "box":
-            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"], motion))
         elif shape == "separation":
             obstacles.append(PairSeparation(name, axes, float(og.attrs["distance"])))
         elif shape == "polytope":
-            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
+            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"], motion))
         else:
             raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
         scales[name] = og.attrs["erosion_scale"]

@@ -12,12 +12,13 @@ LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
-                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers", "display"},
+                 "montecarlo", "stats", "validation_data", "outlines", "agents", "workers", "display", "motion",
+                 "receding_data"},
     "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export", "progress",
-                 "json_report", "templates"},
+    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export",
+                 "progress", "json_report", "templates", "receding", "animation"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }
 ORDER = list(LAYERS)

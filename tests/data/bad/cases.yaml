@@ -205,3 +205,15 @@ reference_error_too_small.yaml:
   fragment:
     - "reference_error_too_small.yaml:24:24: tube.rate.region.reference_error: the rate's region is too small for the tube"
     - "px in [-0.4, 0.4] is 0.8 wide and needs 2 x (0.5568 tube + 0.00041 bow between nodes) = 1.114, 0.314 more"
+motion_velocity_wrong_length.yaml:
+  exit: 2
+  fragment: 'obstacles[0].motion.velocity: expected 2 values (one per axis), found 3'
+motion_path_times_decrease.yaml:
+  exit: 2
+  fragment: 'obstacles[0].motion.path[2].t: times must increase: 2 s does not come after 3 s'
+motion_velocity_and_path.yaml:
+  exit: 2
+  fragment: "obstacles[0].motion: expected exactly one of 'velocity'"
+goal_in_moving_obstacle.yaml:
+  exit: 2
+  fragment: "goal.state: lies inside obstacle 'walker'"
