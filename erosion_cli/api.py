@@ -20,7 +20,8 @@ import yaml
 
 from .errors import InputError
 from .results import Result
-from .scenario import Scenario, parse_scenario
+from .scenario import Origin, Scenario, parse_scenario
+from .schema_errors import format_loc
 from .scenario import load_scenario as _load_file
 from .validation_data import Validation
 
@@ -34,7 +35,8 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
         A :class:`~pathlib.Path` is a file. A ``str`` is a file name when it is
         one line ending in ``.yaml`` or ``.yml`` or naming an existing file, and
         YAML text otherwise. A mapping holds the scenario's sections as the
-        file would (``{"name": ..., "model": {...}, ...}``).
+        file would (``{"name": ..., "model": {...}, ...}``); numpy arrays and
+        scalars, and tuples, are accepted wherever the file has lists and numbers.
 
     Returns
     -------
@@ -47,7 +49,7 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
         For a missing file, invalid YAML or any schema error (with the field and, for text, the line).
     """
     if isinstance(source, Mapping):
-        return parse_scenario(yaml.safe_dump(dict(source), sort_keys=False), "<dict>")
+        return parse_scenario(yaml.safe_dump(_yaml_ready(source), sort_keys=False), "<dict>")
     if isinstance(source, Path):
         return _load_file(source)
     if isinstance(source, str):
@@ -58,15 +60,70 @@ def load_scenario(source: str | Path | Mapping) -> Scenario:
     raise TypeError(f"load_scenario takes a path, YAML text or a dict, not {type(source).__name__}")
 
 
-def _merged(base: dict, changes: Mapping) -> dict:
-    """``base`` with ``changes`` merged in: mappings recursively, anything else replaced."""
-    out = dict(base)
+def _yaml_ready(value):
+    """``value`` with numpy arrays and scalars as lists and numbers, tuples as lists, mappings as dicts (for YAML).
+
+    Anything with ``tolist`` (numpy, and arrays of libraries that follow it) becomes what that returns.
+    """
+    if isinstance(value, Mapping):
+        return {key: _yaml_ready(v) for key, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_yaml_ready(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars (a 0-d array's tolist is a number)
+        return _yaml_ready(value.tolist())
+    return value
+
+
+def _is_named_list(value) -> bool:
+    """A list of mappings that all have a ``name`` (the obstacles): overrides address its entries by name."""
+    return isinstance(value, list) and all(isinstance(v, dict) and "name" in v for v in value)
+
+
+def _merged(base: dict, changes: Mapping, loc: tuple, call: str) -> tuple[dict, dict]:
+    """``base`` with ``changes`` merged in, and the location of every changed field -> ``call``.
+
+    Mappings merge recursively; a mapping given for a list of named entries (``obstacles``) merges
+    into the entries it names; anything else replaces the value.
+    """
+    out, changed = dict(base), {}
     for key, value in changes.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
-            out[key] = _merged(out[key], value)
+        here, old = loc + (key,), out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, dict):
+            out[key], inner = _merged(old, value, here, call)
+        elif isinstance(value, Mapping) and _is_named_list(old) and old:
+            out[key], inner = _merged_by_name(old, value, here, call)
         else:
-            out[key] = value
-    return out
+            out[key], inner = value, {here: call}
+        changed.update(inner)
+    return out, changed
+
+
+def _merged_by_name(entries: list, changes: Mapping, loc: tuple, call: str) -> tuple[list, dict]:
+    """Named entries (obstacles) with the changes of ``{name: {field: value}}`` merged into the entries named.
+
+    Raises
+    ------
+    InputError
+        For a name that no entry has (with the names there are, and the closest one), or a change
+        that is not a mapping of fields.
+    """
+    import difflib
+
+    names = [e["name"] for e in entries]
+    out, changed = list(entries), {}
+    for name, change in changes.items():
+        if name not in names:
+            close = difflib.get_close_matches(str(name), [str(n) for n in names], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InputError(call, f"no entry named {name!r}{hint}; the names are {', '.join(map(repr, names))}",
+                             field=format_loc(loc))
+        if not isinstance(change, Mapping):
+            raise InputError(call, f"{name!r}: expected a mapping of the fields to change, found "
+                                   f"{type(change).__name__}", field=format_loc(loc))
+        i = names.index(name)
+        out[i], inner = _merged(entries[i], change, loc + (i,), call)
+        changed.update(inner)
+    return out, changed
 
 
 def with_overrides(scenario: Scenario, **overrides) -> Scenario:
@@ -74,30 +131,42 @@ def with_overrides(scenario: Scenario, **overrides) -> Scenario:
 
     Each keyword names a top-level section; a dict is merged into that section
     (recursively), any other value replaces it: ``with_overrides(s,
-    horizon={"intervals": 100}, tube={"delta": 1e-4})``.
+    horizon={"intervals": 100}, tube={"delta": 1e-4})``. Obstacles are changed
+    by name: ``with_overrides(s, obstacles={"pillar": {"center": [1.0, 2.0]}})``
+    (a list replaces them all). numpy arrays are accepted wherever lists are.
 
     Raises
     ------
     InputError
-        When the changed scenario is not valid (an unknown section included).
+        When the changed scenario is not valid (an unknown section included). A problem in a
+        changed field names the override (``lab.yaml, overridden by with_overrides(tube=...)``);
+        one in a field the override left alone is reported at its line in the file.
     """
-    data = yaml.safe_load(scenario.text) if scenario.text.strip() else scenario.model_dump(mode="json", exclude_none=True)
-    changed = _merged(data, overrides)
-    return parse_scenario(yaml.safe_dump(changed, sort_keys=False), f"{scenario.source} with overrides "
-                                                                     f"{', '.join(sorted(overrides))}")
+    data = (yaml.safe_load(scenario.text) if scenario.text.strip()
+            else scenario.model_dump(mode="json", exclude_none=True))
+    base = scenario.origin or Origin(scenario.source, scenario._root, {})
+    changed_data, changed = dict(data), dict(base.changed)
+    for key, value in overrides.items():
+        changed_data, inner = _merged(changed_data, {key: _yaml_ready(value)}, (),
+                                       f"{base.source}, overridden by with_overrides({key}=...)")
+        changed.update(inner)
+    origin = Origin(base.source, base.root, changed)
+    return parse_scenario(yaml.safe_dump(changed_data, sort_keys=False),
+                          f"{base.source} with overrides {', '.join(sorted(overrides))}", origin)
 
 
 def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str | Path | None = None,
-          progress: Callable[[str], None] | None = None, **overrides) -> Result:
+          progress: bool | Callable[[str], None] | None = None, **overrides) -> Result:
     """Contraction rate, tube, eroded OCP and its solution: ``erosion solve`` without the file.
 
     Parameters
     ----------
     scenario : Scenario, or anything :func:`load_scenario` takes
     warm_start : Result, str or Path, optional
-        Start the solver from this plan (same states and inputs; another grid is interpolated).
-    progress : callable, optional
-        Called with a short line as each stage starts.
+        Start the solver from this plan (same states and inputs; another grid is interpolated,
+        another horizon stretched in time).
+    progress : bool or callable, optional
+        A callable is called with a short line as each stage starts; True prints those lines on stderr.
     **overrides
         Sections to change first, as in :func:`with_overrides`.
 
@@ -120,11 +189,41 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     if overrides:
         s = with_overrides(s, **overrides)
     warm = warm_start_guess(s, warm_start) if warm_start is not None else None
-    return run_solve(s, warm, notify=progress)
+    notify = progress if callable(progress) else _print_line if progress else None
+    return run_solve(s, warm, notify=notify)
+
+
+def _print_line(line: str) -> None:
+    """One progress line on stderr, at once (a notebook shows it while the cell runs)."""
+    import sys
+
+    print(line, file=sys.stderr, flush=True)
+
+
+def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int = 200, seed: int = 0,
+        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None):
+    """Simulate receding-horizon replanning in closed loop (``erosion mpc``, docs/theory.md §15).
+
+    Every ``replan_every`` intervals the sampled state starts a new plan over the remaining
+    horizon, warm-started from the previous one on an NLP built once per horizon; each plan is
+    certified at δ/J by its own tube (J plans per run), a failed replan keeps the previous plan.
+    ``cold_runs`` runs also solve every replan cold, for the warm-start gain.
+
+    Returns
+    -------
+    (Result, RecedingRuns)
+        The first plan (its tube at δ/J) and the runs; save them with
+        :func:`erosion_cli.results.save_receding`.
+    """
+    from .receding import run_mpc
+
+    s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress)
 
 
 def validate(result: Result, paths: int | None = None, seed: int = 0, workers: int | None = None, *,
-             substeps: int = 10, force: bool = False, progress: bool = False) -> Validation:
+             substeps: int = 10, force: bool = False,
+             progress: bool | Callable[[int, int], None] = False) -> Validation:
     """Monte-Carlo simulation of the stochastic closed loop with the plan; attached to the result.
 
     Parameters
@@ -145,8 +244,10 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
         Fine simulation steps per control interval.
     force : bool
         Validate a plan whose status is not ``'solved'``.
-    progress : bool
-        A progress bar on stderr when it is a terminal.
+    progress : bool or callable
+        True: a bar on stderr when it is a terminal, else tqdm-style lines on stderr (a notebook, a
+        log), one per tenth of the paths. A callable is called with ``(paths done, paths in all)``
+        after each chunk of 2000 paths and nothing is printed.
 
     Returns
     -------
@@ -171,8 +272,8 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     return result.validation
 
 
-def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "default", dpi: int = 150,
-         overwrite: bool = False) -> dict:
+def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list[str] | None = None,
+         times=None, ax=None, style: str = "default", dpi: int = 150, overwrite: bool = False) -> dict:
     """The figures of a result, as matplotlib Figures; also written as PNG files to ``out_dir`` if given.
 
     Parameters
@@ -181,6 +282,16 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
         Validated or not: ``snapshots``, ``tube`` and ``cost`` need ``result.validation``.
     out_dir : str or Path, optional
         Folder for ``<name>.png`` (created if missing).
+    which : str or list of str, optional
+        The figures to draw, among ``scene``, ``snapshots``, ``tube``, ``cost`` and ``inputs``
+        (default: every one the result can have).
+    times : sequence of float, optional
+        Snapshot times, seconds; a time given beyond the horizon T is drawn at T, with a warning
+        (default: 1, 3 and 5 s, clipped to T).
+    ax : matplotlib Axes, optional
+        Draw the main panel of the one figure ``which`` names (``scene``: the plan in its first two
+        drawn coordinates; ``tube``: deviations in P against r_P(t); ``cost``: the running cost) into
+        this Axes instead of a new figure; not with ``out_dir`` (save ``ax.figure`` yourself).
     style : {'default', 'full', 'paper'}
         ``full``: a 3-D scene with all three projections (the default draws the one of the largest spread).
     dpi : int
@@ -191,29 +302,49 @@ def plot(result: Result, out_dir: str | Path | None = None, *, style: str = "def
     Returns
     -------
     dict
-        ``{name: matplotlib.figure.Figure}`` for the figures the result can have, among
-        ``scene``, ``snapshots``, ``tube``, ``cost`` and ``inputs``; close them when done.
+        ``{name: matplotlib.figure.Figure}`` for the figures drawn (with ``ax``: ``{name: ax.figure}``);
+        close the new ones when done.
 
     Raises
     ------
+    InputError
+        For an unknown or unavailable figure (naming why), bad times, or ``ax`` with other than one
+        figure of ``scene``, ``tube``, ``cost``.
     OutputExists
         If a figure file exists and ``overwrite`` is False: checked before drawing, and again
         with the writes under the folder's write lock (another process may have written them meanwhile).
     """
-    from .plots import (check_dpi, draw_figure, figure_choice, figure_folder_lock, parse_style, refuse_existing,
-                        save_figure)
+    import warnings
+
+    from .plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
+                        figure_folder_lock, parse_style, refuse_existing, save_figure, select_figures)
 
     chosen, dpi = parse_style(style), check_dpi(dpi)
-    scene, names, _ = figure_choice(result)
+    scene, available, skipped = figure_choice(result)
+    names = select_figures(which, available, skipped)
+    note = None
+    if times is None:
+        times = DEFAULT_TIMES
+    else:
+        times = check_times(times)
+        note = clamp_note(times, float(result.plan.t[-1])) if "snapshots" in names else None
+    if note:
+        warnings.warn(note, UserWarning, stacklevel=2)
+    if ax is not None:
+        if len(names) != 1 or out_dir is not None:
+            raise InputError("ax", f"draws one figure's panel and writes no file: pass which='scene', 'tube' or "
+                                   f"'cost' and no out_dir (found which={which!r}, out_dir={out_dir!r})")
+        draw_panel(scene, names[0], ax, chosen)
+        return {names[0]: ax.figure}
     if out_dir is not None:
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(str(out), "exists and is not a folder")
-        refuse_existing([out / f"{n}.png" for n in names], overwrite)
-    figures = {name: draw_figure(scene, name, style=chosen) for name in names}
+        refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")
+    figures = {name: draw_figure(scene, name, times, style=chosen) for name in names}
     if out_dir is not None:
         with figure_folder_lock(out):
-            refuse_existing([out / f"{n}.png" for n in names], overwrite)  # another writer may have been faster
+            refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")  # another writer may have been faster
             for name, fig in figures.items():
                 save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
     return figures

@@ -161,7 +161,8 @@ class DenseCheck:
     substeps : int
     min_clearance : float
         ``min over t and sets of distance(x_t) − depth(t)``, in each set's
-        coordinates; ≥ 0 means the path stays outside every inflated set.
+        coordinates (a moving set where it is at t); ≥ 0 means the path stays
+        outside every inflated set.
     worst : str
         Name of the set where the minimum is attained.
     worst_time : float
@@ -234,7 +235,7 @@ def witness_clearance(times: np.ndarray, x: np.ndarray, sets: list[ConstraintSet
     """
     worst, worst_name, worst_time = np.inf, "none", 0.0
     for s in sets:
-        clearance = s.distance(x[:, list(s.axes)].T) - depth(s.name, times)
+        clearance = s.distance(x[:, list(s.axes)].T, times) - depth(s.name, times)
         k = int(np.argmin(clearance))
         if clearance[k] < worst:
             worst, worst_name, worst_time = float(clearance[k]), s.name, float(times[k])

@@ -33,9 +33,10 @@ from .clearance import (DenseCheck, MotionGroup, dense_check, linear_groups, sel
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
+from .geometry import moves, relative
 from .premises import PremiseCheck, Premises, check_premises
 from . import screening
-from .transcription import SMOOTHING, Nlp, Transcription, parameter_vector
+from .transcription import SMOOTHING, Nlp, Transcription, node_offsets, parameter_vector
 
 #: IPOPT options of a re-solve from a converged plan and its multipliers (screened pairs added).
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-6,
@@ -80,6 +81,9 @@ class SolverSettings:
     initial_guess : {'auto', 'straight', 'waypoints'}
     mumps_pivot_order : int or None
         IPOPT's MUMPS ordering; None chooses by size (:data:`METIS_ABOVE`).
+    warm_start : bool
+        IPOPT starts from the given primal and dual point with a small barrier parameter
+        (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
     """
 
     name: str = "ipopt"
@@ -90,6 +94,14 @@ class SolverSettings:
     print_level: int = 0
     initial_guess: str = "auto"
     mumps_pivot_order: int | None = None
+    warm_start: bool = False
+
+
+#: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
+#: pushes off the bounds and its adaptive barrier. A replan's start state and tube differ from the
+#: previous plan's, so the shifted point violates some rows; pushes of 1e-8 with a monotone barrier
+#: from mu = 1e-6 then take 23-26 iterations on the paper's double integrator (K = 50), these 15-18.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes"}
 
 
 @dataclass(frozen=True)
@@ -234,12 +246,17 @@ def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
     return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
                      "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
                                "print_level": settings.print_level, "sb": "yes", "honor_original_bounds": "yes",
-                               "mu_strategy": "adaptive", "mumps_pivot_order": order}}
+                               "mu_strategy": "adaptive", "mumps_pivot_order": order,
+                               **(WARM_START_OPTIONS if settings.warm_start else {})}}
 
 
 @dataclass
 class Attempt:
     """One solver call.
+
+    ``seconds`` is the wall time of the call, ``cpu_seconds`` the CPU time this process spent in it
+    (all its threads): on a machine shared with other work the wall time grows with the load, the
+    CPU time hardly.
 
     ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
     its acceptable level (:data:`ACCEPTABLE`) instead.
@@ -253,8 +270,10 @@ class Attempt:
     seconds: float
     objective: float
     acceptable: bool = False
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    cpu_seconds: float = float("nan")
     calls: int = 1
-    multipliers: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def classify(solver: str, status: str) -> tuple[bool, bool]:
@@ -287,15 +306,19 @@ class OcpSolver:
     settings : SolverSettings
     length_scale : float
         Length of the scene, for the smoothing of the margins.
+    screen : bool
+        Screen the pairwise separations with IPOPT (default); False puts every pair's rows in every stage.
 
     With IPOPT the pairwise separations are screened (:mod:`erosion_cli.screening`): their rows
     are in the NLP only at the (pair, node) items near activity, and :meth:`run` adds items and
     solves again until every pair meets its node rule at every node. FATROP, which needs every
-    row in its stage, gets every pair at every node.
+    row in its stage, gets every pair at every node, and so does IPOPT with ``screen=False``
+    (``erosion mpc``, whose warm start takes the tail of the previous NLP, :meth:`Nlp.tail`).
     """
 
     def __init__(self, problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
-                 applied_groups: list[MotionGroup], settings: SolverSettings, length_scale: float) -> None:
+                 applied_groups: list[MotionGroup], settings: SolverSettings, length_scale: float,
+                 screen: bool = True) -> None:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
         axes_groups = state_groups(list(problem.sets))
@@ -303,12 +326,14 @@ class OcpSolver:
                              for st in problem.sets]
         self.groups = groups
         self.eta = SMOOTHING * length_scale
-        self.screened = screening.screened_sets(list(problem.sets)) if settings.name == "ipopt" else ()
+        self.screened = screening.screened_sets(list(problem.sets)) if screen and settings.name == "ipopt" else ()
         self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
                                            settings.rk4_steps, length_scale, self.screened)
         self.items = np.zeros((0, 2), np.int64)
         self.warm = False
         self._build(self.items)
+        self.offsets = node_offsets(problem)
+        self.last: Attempt | None = None  # the latest call of run()
         self.build_s = time.perf_counter() - started
 
     def _build(self, items: np.ndarray, warm: bool = False) -> None:
@@ -385,7 +410,7 @@ class OcpSolver:
             last[L.last["M"]] = node[:, N]
         for i, set_index in enumerate(self.nlp.dual_sets):
             st = problem.sets[set_index]
-            lam = st.dual_guess(guess.x[:, list(st.axes)].T)
+            lam = st.dual_guess(relative(st, guess.x[:, list(st.axes)].T, problem.t))
             stages[L.blocks[f"dual{i}"]] = lam[:, :N]
             last[L.last[f"dual{i}"]] = lam[:, N]
         return self.nlp.join(stages, last)
@@ -397,45 +422,69 @@ class OcpSolver:
         step = np.diff(guess.x, axis=0)  # (N, n)
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
-    def run(self, erosion: Erosion, v0: np.ndarray, label: str) -> Attempt:
+    def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
+            offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
         """Solve from ``v0`` with the given erosion; with screened pairs, until every pair meets its node rule.
 
-        The rows near activity on ``v0`` are added first. After a converged call, a violated
-        (pair, node) adds the rows near activity on the new plan and the solve repeats from it,
-        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times. The attempt says whether the
-        last call converged; whether its plan meets every pair's node rule is decided by
-        :func:`solve`, which re-checks it (:meth:`pair_check`) before accepting it.
+        Without screened pairs this is one solver call, without rebuilding the NLP. With them, the
+        rows near activity on ``v0`` are added first. After a converged call, a violated (pair, node)
+        adds the rows near activity on the new plan and the solve repeats from it and its multipliers,
+        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times. The attempt says whether the last call
+        converged (its ``lam_x``, ``lam_g`` are the last call's, on the rows of the final ``self.nlp``;
+        iterations, wall and CPU seconds are summed over the calls); whether its plan meets every
+        pair's node rule is decided by :func:`solve`, which re-checks it (:meth:`pair_check`) before
+        accepting it. The attempt is also kept as :attr:`last`.
+
+        Parameters
+        ----------
+        erosion : Erosion
+        v0 : ndarray
+            Initial guess of the NLP's variables.
+        label : str
+        x0 : ndarray, shape (n,), optional
+            Another start state (the problem's start by default).
+        offsets : ndarray, shape (D, N+1), optional
+            Other translations of the moving obstacles at the nodes (their motion at the
+            problem's node times by default, :func:`erosion_cli.transcription.node_offsets`).
+        duals : (ndarray, ndarray), optional
+            Multipliers ``(lam_x, lam_g)`` on the current ``self.nlp`` to start from (a warm start,
+            see ``SolverSettings.warm_start``).
         """
+        offsets = self.offsets if offsets is None else offsets
         if not self.screened:
-            return self._call(erosion, v0, label)
+            self.last = self._call(erosion, v0, label, x0, offsets, duals)
+            return self.last
         _, near = self.screen(erosion, v0)
         calls: list[Attempt] = []
-        v, multipliers = v0, None
+        v, multipliers = v0, duals
         for _ in range(screening.MAX_ROUNDS + 1):
             items = screening.merge(self.items, near)
-            if items.shape[0] != self.items.shape[0] or (multipliers is not None) != self.warm:
+            resolve = bool(calls)  # a re-solve from a converged plan of this loop
+            if items.shape[0] != self.items.shape[0] or resolve != self.warm:
                 started = time.perf_counter()
                 previous = self.nlp
-                self._build(items, warm=multipliers is not None)
-                self.warm = multipliers is not None
+                self._build(items, warm=resolve)
+                self.warm = resolve
                 if multipliers is not None:
                     multipliers = (multipliers[0], self._moved_rows(previous, multipliers[1]))
                 self.build_s += time.perf_counter() - started
             elif calls:  # a violated pair whose rows are in already: no new rows, no progress
                 break
-            calls.append(self._call(erosion, v, label, multipliers))
+            calls.append(self._call(erosion, v, label, x0, offsets, multipliers))
             a = calls[-1]
             if not (a.success or a.acceptable):
                 break
             slack, near = self.screen(erosion, a.v)
             if slack.min(initial=np.inf) >= 0.0:
                 break
-            v, multipliers = a.v, a.multipliers
+            v, multipliers = a.v, (a.lam_x, a.lam_g)
         a = calls[-1]
         rows, total = self.pair_count
         note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
-        return Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
-                       sum(c.seconds for c in calls), a.objective, a.acceptable, calls=len(calls))
+        self.last = Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
+                            sum(c.seconds for c in calls), a.objective, a.acceptable, a.lam_x, a.lam_g,
+                            sum(c.cpu_seconds for c in calls), calls=len(calls))
+        return self.last
 
     def _moved_rows(self, previous: Nlp, lam_g: np.ndarray) -> np.ndarray:
         """Constraint multipliers of ``previous`` placed on the current NLP's rows (0 on new rows).
@@ -451,25 +500,29 @@ class OcpSolver:
                 out[rows[tuple(item)]] = lam_g[base + i]
         return out
 
-    def _call(self, erosion: Erosion, v0: np.ndarray, label: str,
-              multipliers: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
-        """One solver call from ``v0`` with the given erosion, and the multipliers ``(lam_x, lam_g)`` to start from."""
+    def _call(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None, offsets: np.ndarray,
+              duals: tuple[np.ndarray, np.ndarray] | None) -> Attempt:
+        """One solver call on the current NLP from ``v0``, start ``x0`` (the problem's if None), the
+        obstacles' translations ``offsets`` (D, N+1) and the multipliers ``(lam_x, lam_g)`` to start from."""
         nlp = self.nlp
-        start = time.perf_counter()
-        warm = {} if multipliers is None else {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+        lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
+        warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
+        start, start_cpu = time.perf_counter(), time.process_time()
         with interrupts_recorded() as interrupt:
-            result = self.solver(x0=v0, p=parameter_vector(erosion), lbx=self.lbx, ubx=self.ubx,
-                                 lbg=nlp.lbg, ubg=nlp.ubg, **warm)
+            result = self.solver(x0=v0, p=parameter_vector(erosion, offsets), lbx=self.lbx, ubx=self.ubx,
+                                 lbg=lbg, ubg=ubg, **warm)
         if interrupt["hit"]:
             raise KeyboardInterrupt
-        seconds = time.perf_counter() - start
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
         stats = self.solver.stats()
         return self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]),
-                            (np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel()))
+                            np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel(),
+                            cpu_seconds)
 
     def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float,
-                multipliers: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
-        """The record of a solver call from its variables, the solver's ``stats()`` and its multipliers.
+                lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None,
+                cpu_seconds: float = float("nan")) -> Attempt:
+        """The record of a solver call from its variables, multipliers and the solver's ``stats()``.
 
         The verdict is read from the return status alone (:func:`classify`), never from CasADi's
         ``success``, which is also true at IPOPT's acceptable level.
@@ -477,8 +530,8 @@ class OcpSolver:
         status = str(stats.get("return_status", "unknown"))
         converged, acceptable = classify(self.settings.name, status)
         iterations = int(stats.get("iter_count", 0) or 0)
-        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable,
-                       multipliers=multipliers)
+        return Attempt(label, v, status, converged, iterations, seconds, objective, acceptable, lam_x, lam_g,
+                       cpu_seconds)
 
     def plan(self, v: np.ndarray) -> Plan:
         """The plan stored in a variable vector."""
@@ -535,6 +588,11 @@ def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
     ``t_{k+1}`` and a node, which serves two intervals, takes the larger of its
     neighbours'.
 
+    A set that moves adds its own motion between the nodes: the largest
+    distance of ``o(t)`` from its value at the nearer node on each of the
+    node's two intervals (:meth:`erosion_cli.motion.Motion.node_motion`,
+    docs/theory.md §14.2).
+
     Parameters
     ----------
     problem : OcpProblem
@@ -549,6 +607,10 @@ def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
         return np.maximum(np.maximum(padded[:, :-2], padded[:, 1:-1]), padded[:, 2:])
 
     sets = node_max(np.vstack([depth(s.name, t) for s in problem.sets])) if problem.sets else np.zeros((0, t.size))
+    for i, s in enumerate(problem.sets):
+        if moves(s):
+            moved = s.motion.node_motion(t)
+            sets[i] += np.maximum(np.concatenate([moved[:1], moved]), np.concatenate([moved, moved[-1:]]))
     bounded = problem.applied_bounded
     return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 

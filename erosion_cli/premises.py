@@ -25,7 +25,7 @@ tube's statement rests on is measured there, from the tube's own extent:
   estimate, an accurate integration and not a bound.
 
 With IPOPT, :func:`erosion_cli.ocp.solve` adds **screened pairs**: every pairwise
-separation's node rule at every node (docs/theory.md §14.1), its margin the least
+separation's node rule at every node (docs/theory.md §16.1), its margin the least
 slack in the pair's coordinates, at the node's time.
 
 Every margin is ``≥ 0`` exactly when its premise holds; no tolerance is allowed
@@ -283,7 +283,7 @@ def _integration_margin(sets: list[ConstraintSet], bounds: TubeBounds, times: np
         axes = list(s.axes)
         node = np.linalg.norm(at_nodes[:, axes], axis=1)                     # (N+1,)
         error = np.maximum(np.linalg.norm(along[:, axes], axis=1), np.maximum(node[interval], node[interval + 1]))
-        margin = s.distance(x[:, axes].T) - np.asarray(bounds.depth(s.name, times), float) - error
+        margin = s.distance(x[:, axes].T, times) - np.asarray(bounds.depth(s.name, times), float) - error
         j = int(np.argmin(margin))
         if margin[j] < worst:
             worst, name, when = float(margin[j]), s.name, float(times[j])

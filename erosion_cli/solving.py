@@ -25,7 +25,7 @@ from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned,
 from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
-from .gaps import blocked_gaps, gaps
+from .gaps import blocked_gaps, gap_times, gaps
 from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_problem, build_region,
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
                       waypoint_guess)
@@ -233,7 +233,7 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
         for o in every_set(obstacles, workspace):
             if loc == ("goal", "state") and any(modes[i] != "equality" for i in o.axes):
                 continue  # the goal is not imposed in this set's coordinates
-            d = float(o.distance(point[list(o.axes)][:, None])[0])
+            d = float(o.distance(point[list(o.axes)][:, None], np.array([time_s]))[0])
             depth = float(tube.depth(o.name, time_s))
             what = "the workspace" if o.shape == "workspace" else f"obstacle {o.name!r}"
             if d < 0:
@@ -487,7 +487,8 @@ def diagnose(setup: Setup, ocp: OcpSolution) -> tuple[str, ...]:
             return tuple(lines + causes)
         lines += causes
         lines += violations(setup.problem, setup.loop, ocp.plan, erosion, setup.settings.rk4_steps)
-    lines += blocked_gaps(gaps(setup.obstacles, setup.workspace, setup.loop.state_names), largest)
+    lines += blocked_gaps(gaps(setup.obstacles, setup.workspace, setup.loop.state_names,
+                               gap_times(setup.obstacles, setup.problem.t[-1])), largest)
     return tuple(lines)
 
 
@@ -504,7 +505,11 @@ def _converges(setup: Setup, relaxed: OcpProblem) -> bool:
 
 
 def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:
-    """The plan of a result (or result file) as an initial guess for scenario s (``erosion solve --warm-start``).
+    """The plan of a result (or result file) as an initial guess for scenario s (``warm_start=``, ``--warm-start``).
+
+    A plan of another grid is interpolated onto the scenario's nodes; a plan of another horizon is
+    stretched in time first (node k of the stored plan at ``t_k T / T_stored``): only a guess, its
+    path kept and its speeds not.
 
     Raises
     ------
@@ -515,11 +520,13 @@ def warm_start_guess(s: Scenario, source: Path | str | Result) -> InitialGuess:
     path = stored.path or stored.name
     states, inputs = model_dimensions(s.model)
     if list(stored.loop.state_names) != list(states) or list(stored.loop.input_names) != list(inputs):
-        raise InputError(str(path), f"--warm-start: its states {list(stored.loop.state_names)} and inputs "
+        raise InputError(str(path), f"warm start: its states {list(stored.loop.state_names)} and inputs "
                                     f"{list(stored.loop.input_names)} differ from the scenario's {states} and {inputs}")
-    t = np.linspace(0.0, float(s.horizon.T), s.horizon.intervals + 1)
+    T = float(s.horizon.T)
+    t = np.linspace(0.0, T, s.horizon.intervals + 1)
     plan = stored.plan
-    if abs(float(plan.t[-1]) - float(t[-1])) > 1e-9 * max(1.0, float(t[-1])):
-        raise InputError(str(path), f"--warm-start: its horizon {plan.t[-1]:g} s differs from the scenario's "
-                                    f"{t[-1]:g} s")
-    return from_plan(f"warm start from {path}", t, plan.t, plan.x, plan.u, plan.x_ref)
+    T_stored = float(plan.t[-1])
+    label = f"warm start from {path}"
+    if abs(T_stored - T) > 1e-9 * max(1.0, T):
+        label += f" (its horizon {T_stored:g} s stretched to {T:g} s)"
+    return from_plan(label, t, plan.t * (T / T_stored), plan.x, plan.u, plan.x_ref)

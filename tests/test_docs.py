@@ -40,7 +40,9 @@ SECTIONS = (
     "11. What `--json` and the file's attributes claim",
     "12. Per-agent tubes for swarms (`tube.split: agents`)",
     "13. The exact Gaussian tube of linear loops (`tube.bound`)",
-    "14. Pairwise separations only where a pair can meet (screening)",
+    "14. Obstacles that move (`motion:`)",
+    "15. Receding horizon (`erosion mpc`)",
+    "16. Pairwise separations only where a pair can meet (screening)",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.

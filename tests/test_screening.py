@@ -1,4 +1,4 @@
-"""Screened pairwise separations (docs/theory.md §14): the accepted plan meets every pair's rule, rows or not.
+"""Screened pairwise separations (docs/theory.md §16): the accepted plan meets every pair's rule, rows or not.
 
 The swarms are random (seeded): k double integrators in 3-D crossing a disc to random goals,
 one random sphere, every pair at least D apart. Every property is checked against an
