@@ -16,10 +16,12 @@ import yaml
 
 from erosion_cli import ocp, screening
 from erosion_cli.geometry import PairSeparation
+from erosion_cli.initial_guess import straight
 from erosion_cli.integrate import replay
+from erosion_cli.receding import _horizon, run_mpc
 from erosion_cli.results import load_result
 from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.solving import build_solver, run_solve, set_up
 
 #: Agents of the random swarms, and their separation (m).
 AGENTS = 4
@@ -207,3 +209,64 @@ def test_the_pair_counts_are_stored(swarms, tmp_path):
     stored = load_result(path).report
     assert (stored.pair_items, stored.pair_rows) == (result.report.pair_items, result.report.pair_rows)
     assert stored.pair_min_slack == result.report.pair_min_slack
+
+
+def swarm_solver(seed: int, **kwargs):
+    """The set-up and the IPOPT solver (screened pairs) of a random swarm."""
+    setup = set_up(parse_scenario(yaml.safe_dump(random_swarm(seed, **kwargs)), f"random_swarm_{seed}"))
+    return setup, build_solver(setup)
+
+
+def test_screened_rows_follow_the_stages_so_with_start_moves_only_the_start_and_tail_is_refused():
+    """g is [stages ; screened items]: with_start replaces the bounds of the first node's x rows only,
+    whatever the items; a tail of an NLP with items has no counterpart (docs/theory.md §16.2)."""
+    setup, solver = swarm_solver(21, k=3, intervals=12)
+    assert solver.screened
+    n, N = setup.loop.n, setup.problem.N
+    items = np.array([[solver.screened[0], 0], [solver.screened[-1], N], [solver.screened[1], 5]])
+    nlp = solver.transcription.nlp(items)
+    base = solver.transcription.lbg.size
+    assert nlp.lbg.size > base and nlp.items.shape == (3, 2)
+    assert nlp.start_rows == solver.transcription.nlp().start_rows and nlp.start_rows.stop <= base
+    x0 = setup.problem.start + np.linspace(0.01, 0.02, n)
+    lbg, ubg = nlp.with_start(x0)
+    np.testing.assert_array_equal(lbg[nlp.start_rows], x0)
+    np.testing.assert_array_equal(ubg[nlp.start_rows], x0)
+    changed = np.flatnonzero((lbg != nlp.lbg) | (ubg != nlp.ubg))
+    assert set(changed) <= set(range(nlp.start_rows.start, nlp.start_rows.stop))
+    zeros = np.zeros(nlp.size), np.zeros(nlp.size), np.zeros(nlp.lbg.size)
+    with pytest.raises(ValueError, match="screened"):
+        nlp.tail(*zeros, 2)
+    plain = solver.transcription.nlp()  # no items: the stages alone, whose tail is defined
+    v, lam_x, lam_g = plain.tail(np.zeros(plain.size), np.zeros(plain.size), np.zeros(plain.lbg.size), 2)
+    assert v.size == plain.size - 2 * plain.layout.stage_size and lam_g.size == plain.lbg.size - 2 * plain.stage_rows
+
+
+def test_a_screened_solve_from_another_start_starts_there_with_multipliers_of_its_last_nlp():
+    """run(x0=...) keeps the start through the screening loop's rebuilds; lam_x, lam_g fit the final NLP."""
+    setup, solver = swarm_solver(22, k=3, intervals=16)
+    x0 = setup.problem.start.copy()
+    x0[:3] += np.array([0.05, -0.05, 0.02])
+    line = straight(setup.problem.t, x0, setup.problem.goal, setup.loop.p)
+    a = solver.run(setup.erosion(), solver.initial_vector(line), "moved start", x0=x0)
+    assert a.success and solver.last is a
+    np.testing.assert_allclose(solver.plan(a.v).x[0], x0, atol=1e-7)
+    assert a.lam_x.shape == (solver.nlp.size,) and a.lam_g.shape == (solver.nlp.lbg.size,)
+    assert a.cpu_seconds > 0.0 and a.calls >= 1
+
+
+def test_erosion_mpc_on_a_swarm_keeps_every_pair_in_every_stage():
+    """Receding horizon on a swarm: no screening (tails are points of the next NLP), every accepted
+    plan keeps every pair at least D apart at its nodes (its rows ask for D + √2 (depth + margin))."""
+    scenario = parse_scenario(yaml.safe_dump(random_swarm(23, k=2, intervals=20)), "random_swarm_23")
+    first, data = run_mpc(scenario, 10, runs=2, seed=5, cold_runs=0)
+    assert first.status == "solved" and data.accepted.all()
+    agents = random_swarm(23, k=2)["separation"]["agents"]
+    axes = [[int(name[1:]) - 1 for name in agent] for agent in agents]
+    for run in range(data.runs):
+        for j, start in enumerate(data.plan_start):
+            x = data.plan_x[run, j, start:]
+            gap = np.linalg.norm(x[:, axes[0]] - x[:, axes[1]], axis=1)
+            assert gap.min() >= DISTANCE - 1e-7, (run, j, gap.min())
+    setup = set_up(scenario)
+    assert _horizon(setup, scenario, 10, data.delta_plan, cold=False).solver.screened == ()
