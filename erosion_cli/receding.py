@@ -18,7 +18,6 @@ is then the same Ornstein–Uhlenbeck process, sampled exactly).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Callable
 
