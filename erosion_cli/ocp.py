@@ -260,6 +260,10 @@ class Attempt:
 
     ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
     its acceptable level (:data:`ACCEPTABLE`) instead.
+
+    ``lam_x`` (variables,) and ``lam_g`` (rows of g,) are the multipliers of the (last) call, on the
+    NLP it solved. With screened pairs :meth:`OcpSolver.run` may make several calls (``calls``):
+    its attempt sums their iterations and times and keeps the last call's point and multipliers.
     """
 
     label: str
