@@ -660,6 +660,8 @@ class Certificate:
         Whether ``bound ≤ best + gap allowance`` was reached within the box budget.
     enclosure : str
         How boxes were bounded.
+    parts : ndarray, shape (m,)
+        ``sup μ_P ≤ parts[k]`` over the k-th piece (one entry, ``bound``, for a single region).
     """
 
     bound: float
@@ -669,6 +671,7 @@ class Certificate:
     seconds: float
     converged: bool
     enclosure: str
+    parts: np.ndarray
 
 
 def allowed_gap(best: float, tolerance: float, scale: float) -> float:
@@ -681,23 +684,30 @@ def allowed_gap(best: float, tolerance: float, scale: float) -> float:
 
 
 def branch_and_bound(measure: MetricMeasure, region: Region, best: float, best_point: np.ndarray,
-                     tolerance: float, scale: float, max_boxes: int, batch: int = 1024) -> Certificate:
-    """Certified upper bound of μ_P over ``region`` by branch and bound.
+                     tolerance: float, scale: float, max_boxes: int, batch: int = 1024,
+                     pieces: list[Region] | None = None) -> Certificate:
+    """Certified upper bound of μ_P over ``region`` (or the union of ``pieces``) by branch and bound.
 
     Boxes whose bound exceeds ``best + allowed_gap(best)`` are split, the
     largest bounds first, ``batch`` at a time, each at the midpoint of the
     coordinate that contributes most to its enclosure's width. Box centres
     raise ``best``. Stops when no box is above the allowance or after
-    ``max_boxes`` boxes; the bound is the largest over all final boxes.
+    ``max_boxes`` boxes; the bound is the largest over all final boxes, and
+    each piece's bound the largest over the final boxes split from it.
 
     Parameters
     ----------
+    region : Region
+        Holds every piece (its rounding allowance is used for all boxes).
     best, best_point : float, ndarray (2n + p,)
         The best value found at a point so far, and where (e.g. from :func:`sampled_supremum`).
     tolerance, scale : float
         See :func:`allowed_gap`.
     max_boxes : int
         Budget of evaluated boxes.
+    pieces : list of Region, optional
+        Boxes inside ``region`` whose union is bounded instead of ``region`` (e.g. the
+        neighbourhood of a plan, :mod:`erosion_cli.plan_rate`).
     """
     start = time.perf_counter()
     allowance = measure.rounding_allowance(region)
@@ -709,17 +719,18 @@ def branch_and_bound(measure: MetricMeasure, region: Region, best: float, best_p
             return float(value[k]), 0.5 * (lower[k] + upper[k])
         return best, best_point
 
-    lower, upper = measure.faces(region)
+    faces = [measure.faces(piece) for piece in (pieces if pieces is not None else [region])]
+    lower, upper = np.vstack([lo for lo, _ in faces]), np.vstack([hi for _, hi in faces])
+    owner = np.concatenate([np.full(lo.shape[0], k) for k, (lo, _) in enumerate(faces)])
     bound, value, score = measure.bounds(lower, upper, best + allowed_gap(best, tolerance, scale), allowance)
     boxes = bound.size
     best, best_point = raised(best, best_point, value, lower, upper)
-    closed = -np.inf  # largest bound of the boxes that need no split
+    closed = np.full(len(faces), -np.inf)  # per piece, the largest bound of its boxes that need no split
     while True:
         target = best + allowed_gap(best, tolerance, scale)
         keep = bound > target
-        if (~keep).any():
-            closed = max(closed, float(bound[~keep].max()))
-        lower, upper, bound, score = lower[keep], upper[keep], bound[keep], score[keep]
+        np.maximum.at(closed, owner[~keep], bound[~keep])
+        lower, upper, bound, score, owner = lower[keep], upper[keep], bound[keep], score[keep], owner[keep]
         if not keep.any() or boxes >= max_boxes:
             break
         take = np.argsort(bound)[::-1][:max(1, min(batch, (max_boxes - boxes) // 2))]
@@ -737,7 +748,10 @@ def branch_and_bound(measure: MetricMeasure, region: Region, best: float, best_p
         best, best_point = raised(best, best_point, value, new_lower, new_upper)
         lower, upper = np.vstack([lower[rest], new_lower]), np.vstack([upper[rest], new_upper])
         bound, score = np.concatenate([bound[rest], new_bound]), np.vstack([score[rest], new_score])
-    final = max(closed, float(bound.max()) if bound.size else -np.inf)
+        owner = np.concatenate([owner[rest], owner[take], owner[take]])
+    parts = closed.copy()
+    np.maximum.at(parts, owner, bound)
+    final = float(parts.max())
     if not final >= best:
         raise InternalError(
             f"the certified bound {final:+.6g} 1/s of the contraction rate is below the value {best:+.6g} 1/s "
@@ -747,7 +761,7 @@ def branch_and_bound(measure: MetricMeasure, region: Region, best: float, best_p
                  else "interval arithmetic") + "; lambda_max by Weyl's inequality, the matrix box's vertices" + \
         (" and the mean-value form in the centre's eigenbasis" if measure.continuous else "")
     return Certificate(final, best, best_point, boxes, time.perf_counter() - start,
-                       bool(final <= best + allowed_gap(best, tolerance, scale)), enclosure)
+                       bool(final <= best + allowed_gap(best, tolerance, scale)), enclosure, parts)
 
 
 def metric_sdp(jacobians: np.ndarray, selectors: list[np.ndarray],

@@ -323,6 +323,8 @@ class IntervalRate(Strict):
     and the region's corners refine it; the certified bound does not depend on them,
     only the time to reach it: 2e4 find the same best point as 2e5 for the scenarios).
     ``max_boxes``: budget of boxes (the bound reached is still a proof).
+    ``along_plan``: how many times the plan is re-solved with the rate certified along
+    the previous plan's tube (docs/theory.md §4.7); 0 keeps the region's rate.
     """
 
     method: Literal["interval"]
@@ -332,6 +334,7 @@ class IntervalRate(Strict):
     samples: Annotated[int, Field(ge=100, le=10_000_000)] = 20_000
     seed: Annotated[int, Field(ge=0)] = 0
     max_boxes: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
+    along_plan: Annotated[int, Field(ge=0, le=10)] = 3
 
 
 class DeclaredRate(Strict):

@@ -15,7 +15,7 @@ import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
 from .clearance import region_acceleration, region_bounds
-from .certify import certified_rate, drift_discontinuity
+from .certify import allowed_gap, certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
 from .diagnose import region_problems, relaxed_causes, violations
@@ -26,6 +26,7 @@ from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
 from .gaps import blocked_gaps, gaps
+from .plan_rate import PlanRate, plan_rate
 from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_problem, build_region,
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
                       waypoint_guess)
@@ -410,8 +411,100 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     else:
         ocp = ocp_solve(solver, setup.erosion(), guesses, setup.depth())
     timings["ocp_s"] = time.perf_counter() - start
+    if _rate_along_plan(s, setup) and ocp.status == "solved":
+        start = time.perf_counter()
+        setup, ocp = along_plan(s, setup, solver, ocp, say)
+        timings["along_plan_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
     return make_result(s, setup, ocp, timings, diagnosis)
+
+
+def _rate_along_plan(s: Scenario, setup: Setup) -> bool:
+    """Whether the scenario asks for the rate along the plan: a certified region rate of one joint tube."""
+    spec = s.tube.rate
+    return (isinstance(spec, IntervalRate) and spec.along_plan > 0 and not setup.tube.split
+            and setup.problem.region is not None and setup.tube.contraction.method == "interval")
+
+
+def with_rate(s: Scenario, setup: Setup, contraction: Contraction) -> Setup:
+    """The same problem with the tube of another certified rate (same metric), its endpoints checked.
+
+    Raises
+    ------
+    InputError
+        As :func:`check_endpoints`.
+    """
+    tube = design_tube(s, setup.loop, setup.obstacles, setup.workspace, setup.problem.region, contraction,
+                       setup.tube.timings.get("contraction_s", 0.0))
+    check_endpoints(s, setup.loop, setup.obstacles, setup.workspace, tube)
+    return replace(setup, tube=tube)
+
+
+def _check_plan(s: Scenario, setup: Setup, ocp: OcpSolution) -> PlanRate:
+    """The rate certified over the neighbourhood of the plan that the set-up tube visits."""
+    spec = s.tube.rate
+    return plan_rate(setup.loop, setup.tube.contraction.metric, ocp.plan, setup.problem.region,
+                     setup.tube.state_extent(ocp.plan.t), tolerance=spec.tolerance, max_boxes=spec.max_boxes)
+
+
+def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,
+               say: Callable[[str], None]) -> tuple[Setup, OcpSolution]:
+    """Re-solve with the rate certified along the plan's tube, keeping only plans the rate covers (§4.7).
+
+    Iteration k certifies ``c'_k`` over the neighbourhood of plan k that plan k's own tube
+    (rate ``c_k``) visits. Plan k is accepted when ``c'_k ≤ c_k``: then μ_P ≤ c_k wherever its tube
+    goes, which is all §4.1 asks. Plan 0 is the region's (``c_0`` holds over the whole region, which
+    contains its tube). While the check lowers the rate by more than the branch and bound's
+    tolerance, plan k+1 is solved with ``c_{k+1} = c'_k``, warm-started from plan k, at most
+    ``tube.rate.along_plan`` times. The last accepted plan is returned, with every iteration's
+    rates in its contraction's details.
+    """
+    spec = s.tube.rate
+    region_c = setup.tube.contraction
+    accepted, solved_with, checks, windows = (setup, ocp), [region_c.rate], [], None
+    note = "the region's rate: no lower rate was certified along the plan"
+    current_setup, current = setup, ocp
+    for k in range(spec.along_plan + 1):
+        check = _check_plan(s, current_setup, current)
+        checks.append(check.rate)
+        c_k = solved_with[-1]
+        say(f"rate along plan {k}: certified {check.rate:+.5f} 1/s over its tube (solved with {c_k:+.5f}) "
+            f"in {check.seconds:.2f} s")
+        if check.rate > c_k:
+            note = f"plan {k} was rejected: its tube reaches rates up to {check.rate:+.5g} > {c_k:+.5g}"
+            break
+        accepted, windows = (current_setup, current), check
+        note = f"plan {k} accepted" if k else note
+        gap = allowed_gap(c_k, spec.tolerance, 1.0 / float(s.horizon.T))
+        if k == spec.along_plan or check.rate >= c_k - gap:
+            break
+        contraction = replace(region_c, rate=check.rate)
+        try:
+            candidate = with_rate(s, setup, contraction)
+        except InputError:
+            note = f"plan {k} accepted; the rate {check.rate:+.5g} gives a tube whose ends do not fit"
+            break
+        warm = from_plan(f"plan {k}", current.plan.t, current.plan.t, current.plan.x, current.plan.u,
+                         current.plan.x_ref)
+        say(f"re-solving with the rate along plan {k}, c = {check.rate:+.5f} 1/s ...")
+        solution = ocp_solve(solver, candidate.erosion(), [warm], candidate.depth())
+        if solution.status != "solved":
+            note = f"plan {k} accepted; the re-solve with c = {check.rate:+.5g} ended {solution.status}"
+            break
+        solved_with.append(check.rate)
+        current_setup, current = candidate, solution
+    final_setup, final = accepted
+    used = final_setup.tube.contraction.rate
+    details = {**region_c.details, "rate_basis": "region" if used == region_c.rate else "along the plan",
+               "region_rate": region_c.rate, "plan_rates_solved": solved_with, "plan_rates_certified": checks,
+               "plan_note": note, "plan_iterations": len(checks)}
+    if windows is not None:
+        details.update({"plan_window_edges": windows.edges.tolist(), "plan_window_rates": windows.window_rates.tolist(),
+                        "plan_certified": windows.rate, "plan_best": windows.best, "plan_boxes": windows.boxes,
+                        "plan_converged": windows.converged})
+    contraction = replace(final_setup.tube.contraction, details=details)
+    tube = replace(final_setup.tube, contraction=contraction)
+    return replace(final_setup, tube=tube), final
 
 
 def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | None = None,
