@@ -62,6 +62,8 @@ class Contraction:
     @property
     def kind(self) -> str:
         """What the rate is, in the words stored in the result file (``/contraction.kind``)."""
+        if self.method == "interval" and self.details.get("rate_basis") == "along the plan":
+            return "certified along the plan (interval branch and bound over the plan's tube)"
         return {"lmi": "certificate (LMI)",
                 "interval": "certified over the region (interval branch and bound)",
                 "sampled": "estimate: sampled bound over a region, not a certificate"}.get(

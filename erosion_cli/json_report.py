@@ -66,8 +66,17 @@ def error_object(messages: list[str], exit_code: int) -> dict:
 
 def contraction_object(c: "Contraction") -> dict:
     """The rate and how it was obtained: ``certified`` is true only for an LMI or interval certificate."""
-    return {"rate": c.rate, "units": "1/s", "method": c.method, "certified": c.certified, "kind": c.kind,
-            "label": describe_method(c), "metric_condition": float(np.linalg.cond(c.metric))}
+    out = {"rate": c.rate, "units": "1/s", "method": c.method, "certified": c.certified, "kind": c.kind,
+           "label": describe_method(c), "metric_condition": float(np.linalg.cond(c.metric))}
+    if c.method == "interval":
+        d = c.details
+        out["basis"] = d.get("rate_basis", "region")
+        out["region_rate"] = d.get("region_rate", d.get("certified_bound"))
+        if "plan_iterations" in d:
+            out["along_plan"] = {"rates_solved": d["plan_rates_solved"], "rates_certified": d["plan_rates_certified"],
+                                 "note": d["plan_note"], "window_edges": d.get("plan_window_edges"),
+                                 "window_rates": d.get("plan_window_rates")}
+    return out
 
 
 def _erosion_per_set(depth: Callable[[str, np.ndarray], np.ndarray], scales: dict, t: np.ndarray) -> dict:

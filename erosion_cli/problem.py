@@ -281,6 +281,9 @@ def build_region(s: Scenario, loop: ClosedLoop) -> Region | None:
     if spec is None:
         return None
     error = spec.reference_error if loop.uses_reference else None
+    if error == "auto":  # sized by erosion_cli.auto_region once the rate can be certified: zero for now
+        box = (np.zeros(loop.n), np.zeros(loop.n))
+    else:
+        box = (np.asarray(error.lower, float), np.asarray(error.upper, float)) if error else None
     return Region.of_boxes((np.asarray(spec.state.lower, float), np.asarray(spec.state.upper, float)),
-                           (np.asarray(spec.input.lower, float), np.asarray(spec.input.upper, float)),
-                           (np.asarray(error.lower, float), np.asarray(error.upper, float)) if error else None)
+                           (np.asarray(spec.input.lower, float), np.asarray(spec.input.upper, float)), box)

@@ -29,6 +29,9 @@ def describe_method(c: Contraction) -> str:
     """How the rate was obtained, in words that cannot be mistaken for a certificate when it is not one."""
     if c.method == "lmi":
         return "certified by LMI"
+    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+        return (f"certified along the plan (interval branch and bound over the plan's tube, "
+                f"{c.details.get('plan_boxes')} boxes; {c.details.get('plan_iterations')} check(s))")
     if c.method == "interval":
         return f"certified over the region (interval branch and bound, {c.details.get('boxes')} boxes)"
     if c.method == "sampled":
@@ -50,6 +53,18 @@ def rate_detail_lines(c: Contraction) -> list[str]:
              f"{d['best']:+.5f}; certified {d['certified_bound']:+.5f} (gap {d['gap']:.2g}{share}"
              f"{'' if d['converged'] else ', box budget reached'}) after {d['boxes']} boxes in {d['seconds']:.2f} s; "
              f"cond(P) = {d['cond']:.3g}"]
+    if d.get("error_box") == "auto":
+        lines.append(f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
+                     f"after {d['error_box_iterations']} certified rates "
+                     f"({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; tube/box ratios "
+                     f"{', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s")
+    if "plan_iterations" in d:
+        lines.append(f"                along the plan: solved with {', '.join(f'{v:+.5f}' for v in d['plan_rates_solved'])}; "
+                     f"certified over each plan's tube {', '.join(f'{v:+.5f}' for v in d['plan_rates_certified'])}; "
+                     f"{d['plan_note']}; the region's rate is {d['region_rate']:+.5f}")
+    elif d.get("along_plan"):
+        lines.append(f"                this is the region's rate; solve certifies the rate along the plan's tube and "
+                     f"re-solves with it (at most {d['along_plan']} times, tube.rate.along_plan)")
     if "identity_erosion" in d:
         lines.append(f"                metric search: searched metric certified {d['search_certified']:+.5f}, "
                      f"erosion {d['search_erosion']:.4f} (cond {d['search_cond']:.3g}); identity certified "

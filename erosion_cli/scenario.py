@@ -293,12 +293,14 @@ class RegionSpec(Strict):
     """Region over which the closed-loop Jacobian's matrix measure is sampled.
 
     ``state`` bounds the state, ``input`` the feed-forward input and
-    ``reference_error`` the tracking error ``x_ref − x``.
+    ``reference_error`` the tracking error ``x_ref − x``: a box, or ``auto`` for the
+    smallest symmetric box that holds the tube of the rate certified over it
+    (docs/theory.md §4.8).
     """
 
     state: BoxSpec
     input: BoxSpec
-    reference_error: BoxSpec | None = None
+    reference_error: BoxSpec | Literal["auto"] | None = None
 
 
 class SampledRate(Strict):
@@ -860,7 +862,7 @@ def _tube_problems(s: Scenario, n: int, p: int) -> Problems:
     region = getattr(rate, "region", None)
     for key, size in (("state", n), ("input", p), ("reference_error", n)) if region is not None else ():
         box = getattr(region, key)
-        if box is None:
+        if box is None or box == "auto":
             continue
         loc = ("tube", "rate", "region", key)
         wrong = [(loc + (side,), f"expected {size} values, found {len(getattr(box, side))}")

@@ -14,6 +14,7 @@ from typing import Callable
 import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
+from .auto_region import size_error_box, with_box_details
 from .clearance import region_acceleration, region_bounds
 from .certify import allowed_gap, certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
@@ -83,10 +84,34 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
                                samples=spec.samples, seed=spec.seed, tolerance=spec.tolerance, metric=spec.metric,
                                max_boxes=spec.max_boxes)
         return Contraction(rate=found.rate, method="interval", metric=found.metric, certified=True,
-                           details=found.details)
+                           details={**found.details, "along_plan": spec.along_plan})
     P = np.asarray(spec.metric, float) if spec.metric is not None else np.eye(loop.n)
     return Contraction(rate=float(spec.value), method="declared", metric=P, certified=False,
                        details={"note": "rate declared by the user, not checked"})
+
+
+def auto_error_region(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
+                      region: Region) -> tuple[Region, Contraction, float]:
+    """``reference_error: auto``: the error box that holds its own tube, its rate, and the seconds it took.
+
+    Raises
+    ------
+    InputError
+        At ``tube.rate.region.reference_error`` when no box closes, with the best ratio and the levers.
+    """
+    _, objective = erosion_objective(s, loop.n, loop.noise, obstacles, workspace)
+    sized = size_error_box(
+        region, float(s.horizon.T) / s.horizon.intervals, lambda r: rate_from_spec(s, loop, r, objective),
+        lambda c: sigma_in_metric(loop.noise, c.metric) * objective.radius_per_sigma(c.rate),
+        lambda r: region_bounds(loop, r))
+    if not sized.closed:
+        steps = ", ".join(f"{max(b, default=0):.3g} -> c = {c:+.4g}" for b, c in zip(sized.half_widths, sized.rates))
+        raise error_at(s, ("tube", "rate", "region", "reference_error"), (
+            f"auto: no tracking-error box holds its own tube: the rate grows with the box faster than the box "
+            f"(half-width -> certified rate: {steps}); at best the tube needed {sized.best_ratio:.3g} times the "
+            f"box. Expected a closed loop that contracts over larger tracking errors: raise the gains, lower the "
+            f"noise or shorten the horizon (T = {s.horizon.T:g} s)"))
+    return sized.region, with_box_details(sized.contraction, sized), sized.seconds
 
 
 def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
@@ -320,6 +345,8 @@ def set_up(s: Scenario) -> Setup:
     loop = build_closed_loop(s, gain)
     cost = build_cost(s, loop)
     region = build_region(s, loop)
+    if region is not None and loop.uses_reference and s.tube.rate.region.reference_error == "auto":
+        region, given, given_s = auto_error_region(s, loop, obstacles, workspace, region)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
     problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)

@@ -1,0 +1,131 @@
+"""``reference_error: auto``: the smallest tracking-error box that holds its own tube (docs/theory.md §4.8).
+
+The certified rate grows with the tracking-error box ``b`` (a larger box holds
+more Jacobians), the tube grows with the rate, and the box must hold the tube
+with room for the plan's own ``x_ref − x``: a fixed point ``b → c(b) → r(T; c(b))``.
+From the zero box, each iteration certifies the rate over the current box and
+asks for ``need = (1 + ROOM) · r_P(T) sqrt(diag P⁻¹) + a h²/8`` per component
+(the tube's extent at its widest, the room, and the bow of §4.5); the next box
+is the larger of the box and ``GROWTH · need``. The box *closes* when ``need ≤ b``:
+then the tube of the rate certified over the box fits inside it, which is all
+§4.5 asks. The box only grows, so the iteration stops at the first box that
+closes, or reports the best ratio ``max(need / b)`` it reached.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from .clearance import region_bounds
+from .contraction import Contraction
+from .region import Region
+
+#: Share of the tube's extent at T added for the plan's own tracking error ``x_ref − x`` inside the
+#: box (earlier the tube is narrower and leaves more room).
+ROOM = 0.05
+
+#: Each new box is this factor above what the last one needed, so that the iteration closes in
+#: finitely many steps when the map ``b → need(b)`` has a fixed point it approaches from below.
+GROWTH = 1.02
+
+#: Largest number of certified rates the search computes.
+MAX_ITERATIONS = 12
+
+
+@dataclass(frozen=True)
+class SizedBox:
+    """The outcome of the search.
+
+    Attributes
+    ----------
+    region : Region
+        The last box tried (the closed one when ``closed``).
+    contraction : Contraction or None
+        Its certified rate (None when its rate could not be certified).
+    closed : bool
+    half_widths : list of list of float
+        The half-width of the error box per iteration (n each).
+    rates : list of float
+        The rate certified over each box, 1/s.
+    ratios : list of float
+        ``max_i need_i / b_i`` per iteration (≤ 1 closes).
+    seconds : float
+    """
+
+    region: Region
+    contraction: Contraction | None
+    closed: bool
+    half_widths: list
+    rates: list
+    ratios: list
+    seconds: float
+
+    @property
+    def best_ratio(self) -> float:
+        return float(min(self.ratios)) if self.ratios else float("inf")
+
+    def details(self) -> dict:
+        """The search as result-file attributes (``/contraction``)."""
+        return {"error_box": "auto", "error_box_iterations": len(self.rates), "error_box_rates": self.rates,
+                "error_box_ratios": self.ratios, "error_box_half_width": self.half_widths[-1],
+                "error_box_seconds": self.seconds}
+
+
+def size_error_box(base: Region, h: float, certify: Callable[[Region], Contraction],
+                   radius_T: Callable[[Contraction], float], bounds: Callable[[Region], Region] | None = None,
+                   max_iterations: int = MAX_ITERATIONS) -> SizedBox:
+    """Search the smallest symmetric error box that holds the tube of the rate certified over it.
+
+    Parameters
+    ----------
+    base : Region
+        The state and input boxes; its error box is ignored.
+    h : float
+        Control interval, s (the bow ``a h²/8`` of §4.5 is part of the need).
+    certify : callable
+        ``certify(region) -> Contraction``, the certified rate and metric over a region.
+    radius_T : callable
+        ``radius_T(contraction)``: the tube radius ``r_P(T)`` for that rate and metric.
+    bounds : callable, optional
+        ``bounds(region)``: the region with its motion bounds (default
+        :func:`erosion_cli.clearance.region_bounds` needs the loop, so it is passed in).
+    """
+    start = time.perf_counter()
+    n = base.n
+    b = np.zeros(n)
+    half_widths, rates, ratios = [], [], []
+    region, contraction = base, None
+    for _ in range(max_iterations):
+        region = Region(np.concatenate([base.lower[:base.n + base.p], -b]),
+                        np.concatenate([base.upper[:base.n + base.p], b]), base.n, base.p, True)
+        contraction = certify(region)
+        extent = np.sqrt(np.diag(np.linalg.inv(contraction.metric)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            pad = radius_T(contraction) * extent
+        bow = np.zeros(n)
+        if bounds is not None and np.all(np.isfinite(pad)):
+            try:
+                bow = bounds(region).acceleration * h * h / 8
+            except ValueError:
+                bow = np.full(n, np.inf)
+        need = (1 + ROOM) * pad + bow
+        half_widths.append(b.tolist())
+        rates.append(float(contraction.rate))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = float(np.max(np.where(b > 0, need / np.where(b > 0, b, 1.0), np.inf)))
+        ratios.append(ratio if np.isfinite(ratio) else float("inf"))
+        if np.all(need <= b):
+            return SizedBox(region, contraction, True, half_widths, rates, ratios, time.perf_counter() - start)
+        if not np.all(np.isfinite(need)) or (len(ratios) > 3 and ratios[-1] > ratios[-2] > ratios[-3]):
+            break  # no finite tube, or the ratio grows: the box runs away from its tube
+        b = np.maximum(b, GROWTH * need)
+    return SizedBox(region, contraction, False, half_widths, rates, ratios, time.perf_counter() - start)
+
+
+def with_box_details(contraction: Contraction, sized: SizedBox) -> Contraction:
+    """The contraction with the search's record in its details."""
+    return replace(contraction, details={**contraction.details, **sized.details()})
