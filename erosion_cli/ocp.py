@@ -292,8 +292,8 @@ class OcpSolver:
         return Plan(self.problem.t, x, head[L.blocks["u"]].T, x_ref)
 
 
-def motion_groups(problem: OcpProblem, loop: ClosedLoop,
-                  acceleration: Callable[[np.ndarray], float] | None) -> tuple[list[MotionGroup], list[MotionGroup]]:
+def motion_groups(problem: OcpProblem, loop: ClosedLoop, acceleration: Callable[[np.ndarray], float] | None,
+                  law_acceleration: np.ndarray | None = None) -> tuple[list[MotionGroup], list[MotionGroup]]:
     """Motion groups of the sets' coordinates and of the bounded applied inputs.
 
     Parameters
@@ -302,11 +302,15 @@ def motion_groups(problem: OcpProblem, loop: ClosedLoop,
     loop : ClosedLoop
     acceleration : callable or None
         For nonlinear loops, ``acceleration(C)``: a bound on ``‖C ẍ‖`` over the region.
+    law_acceleration : ndarray, shape (p,), optional
+        For a nonlinear law with applied limits: bounds on ``|d²w_i/dt²|`` over the region
+        (:mod:`erosion_cli.law_bounds`).
 
     Raises
     ------
     ValueError
-        For a nonlinear loop without an acceleration bound, or applied-input limits on a nonlinear law.
+        For a nonlinear loop without an acceleration bound, or applied-input limits on a nonlinear law
+        without ``law_acceleration``.
     """
     n, h = loop.n, problem.h
     matrices = [selector_of(axes, n) for axes in state_groups(list(problem.sets))]
@@ -314,13 +318,14 @@ def motion_groups(problem: OcpProblem, loop: ClosedLoop,
     if loop.is_linear:
         K = _gain(loop)
         return linear_groups(loop, matrices, h), linear_groups(loop, [K[[i]] for i in bounded], h)
-    if bounded.size:
-        raise ValueError("applied-input limits (inputs.applied) need a linear feedback law for now: the deviation "
-                         "of a nonlinear law's applied input is not bounded yet")
     if acceleration is None:
         raise ValueError("no bound on the path's acceleration between nodes for this nonlinear closed loop: "
                          "declare the region where the rate holds (tube.rate.region)")
-    return [MotionGroup(C, float("nan"), acceleration(C)) for C in matrices], []
+    if bounded.size and law_acceleration is None:
+        raise ValueError("applied-input limits (inputs.applied) of a nonlinear law need the law's bounds over the "
+                         "region (tube.rate.region)")
+    applied = [MotionGroup(np.zeros((1, n)), float("nan"), float(law_acceleration[i])) for i in bounded]
+    return [MotionGroup(C, float("nan"), acceleration(C)) for C in matrices], applied
 
 
 def _gain(loop: ClosedLoop) -> np.ndarray:

@@ -269,7 +269,8 @@ def between_grid_lines(o: Validation) -> list[str]:
 def validation_lines(o: Validation) -> list[str]:
     """Human-readable summary of a validation (stdout)."""
     if o.rate_certified:
-        rate_note = "; the tube's contraction rate is certified over its region" if o.rate_method == "interval" else ""
+        rate_note = ("; the tube's contraction rate is certified by interval branch and bound (over its region or "
+                     "along the plan, see /contraction)") if o.rate_method == "interval" else ""
     else:
         how = "a sampled (not certified) contraction rate" if o.rate_method == "sampled" else \
             "a declared (unchecked) contraction rate"

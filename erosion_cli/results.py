@@ -269,15 +269,19 @@ class Result:
 
     @property
     def input_erosion(self) -> np.ndarray | None:
-        """The applied input's largest deviation on the tube's edge at the nodes (N+1, p); None for nonlinear laws.
+        """The applied input's largest deviation on the tube's edge at the nodes (N+1, p); None for a nonlinear law
+        without applied limits.
 
         The feedback's share of the applied input within the tube: a linear law
         ``u + K(X − x_ref)`` with ``‖X − x‖_P ≤ r_P`` moves input i by at most
         ``r_P · sqrt((K P⁻¹ Kᵀ)_ii)`` (docs/theory.md §6.1), which the plan keeps away from the applied limits;
         with per-agent tubes, ``Σ_a r_a · sqrt((K_a P_a⁻¹ K_aᵀ)_ii)`` over the agents' blocks ``K_a`` of K.
+        A nonlinear law moves it by at most ``r_P · L_i``, ``L_i`` its gain in the metric over the region
+        (``/contraction.law_gains``, §6.3; 0 for inputs without limits).
         """
         if not self.loop.is_linear:
-            return None
+            gains = self.contraction.details.get("law_gains")
+            return None if gains is None else np.outer(self.radius, np.asarray(gains, float))
         K = self.loop.parameters.get("K")
         gain = np.asarray(K, float) if K is not None else np.zeros((self.loop.p, self.loop.n))
         if self.agents is not None:

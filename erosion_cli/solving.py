@@ -27,6 +27,7 @@ from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
 from .gaps import blocked_gaps, gaps
+from .law_bounds import LawBounds, law_bounds
 from .plan_rate import PlanRate, plan_rate
 from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_problem, build_region,
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
@@ -276,6 +277,9 @@ class Setup:
         The guess through the scenario's waypoints.
     notes : tuple of str
         Warnings for the user (an unstable closed loop).
+    law : LawBounds or None
+        A nonlinear law's gains and accelerations over the region, for its applied-input limits
+        (docs/theory.md §6.3); None otherwise.
     """
 
     loop: ClosedLoop
@@ -287,6 +291,7 @@ class Setup:
     settings: SolverSettings
     waypoints: InitialGuess | None = None
     notes: tuple[str, ...] = ()
+    law: LawBounds | None = None
 
     @property
     def extent(self) -> np.ndarray:
@@ -297,11 +302,11 @@ class Setup:
                 scales: dict[str, float] | None = None) -> Erosion:
         """The node erosion of the tube (or of another rule's radius and scales, with the tube's metric)."""
         K = _gain_matrix(self.loop)
-        if radius is None and scales is None:
+        if radius is None and scales is None and self.law is None:
             tube = self.tube
             return node_erosion(self.problem, tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
         radius, scales = radius or self.tube.radius, scales or self.tube.scales
-        applied = applied_input_scales(K, self.tube.contraction.metric)
+        applied = self.law.gains if self.law is not None else applied_input_scales(K, self.tube.contraction.metric)
         return node_erosion(self.problem, self.depth(radius, scales),
                             lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
                             lambda t: np.outer(applied, np.asarray(radius(t), float)))
@@ -350,9 +355,33 @@ def set_up(s: Scenario) -> Setup:
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
     problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
+    law = None
+    if problem.applied_bounded.size and not loop.is_linear:
+        tube, law = _law_limits(s, loop, problem, tube)
     note = unstable_note(loop)
     return Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
-                 waypoint_guess(s, problem, loop), (note,) if note else ())
+                 waypoint_guess(s, problem, loop), (note,) if note else (), law)
+
+
+def _law_limits(s: Scenario, loop: ClosedLoop, problem: OcpProblem, tube: Tube) -> tuple[Tube, LawBounds]:
+    """A nonlinear law's gains and accelerations over the region (§6.3), also recorded in the contraction's details.
+
+    Raises
+    ------
+    InputError
+        At ``inputs.applied`` without a rate region, or when the law has no bound over it.
+    """
+    if problem.region is None:
+        raise error_at(s, ("inputs", "applied"), "limits on a nonlinear law's applied input need the region where "
+                                                 "the rate holds (tube.rate.region): the law is bounded over it")
+    try:
+        law = law_bounds(loop, tube.contraction.metric, problem.region, problem.applied_bounded)
+    except ValueError as exc:
+        raise error_at(s, ("inputs", "applied"), str(exc)) from None
+    c = tube.contraction
+    details = {**c.details, "law_gains": law.gains.tolist(), "law_gains_found": law.gains_found.tolist(),
+               "law_accelerations": law.accelerations.tolist(), "law_boxes": law.boxes}
+    return replace(tube, contraction=replace(c, details=details)), law
 
 
 def length_scale(problem: OcpProblem) -> float:
@@ -399,7 +428,8 @@ def build_solver(setup: Setup) -> OcpSolver:
     acceleration = None
     if problem.region is not None:
         acceleration = lambda C: region_acceleration(loop, problem.region, C)  # noqa: E731
-    groups, applied_groups = motion_groups(problem, loop, acceleration)
+    law = setup.law.accelerations if setup.law is not None else None
+    groups, applied_groups = motion_groups(problem, loop, acceleration, law)
     return OcpSolver(problem, loop, groups, applied_groups, setup.settings, length_scale(problem))
 
 
@@ -446,6 +476,11 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     return make_result(s, setup, ocp, timings, diagnosis)
 
 
+#: Each check along the plan gets this fraction 1/PLAN_BOX_SHARE of ``tube.rate.max_boxes`` (its bound is a proof
+#: whenever it stops; near a zero rate the branch and bound rarely converges and would spend the whole budget).
+PLAN_BOX_SHARE = 4
+
+
 def _rate_along_plan(s: Scenario, setup: Setup) -> bool:
     """Whether the scenario asks for the rate along the plan: a certified region rate of one joint tube."""
     spec = s.tube.rate
@@ -471,7 +506,8 @@ def _check_plan(s: Scenario, setup: Setup, ocp: OcpSolution) -> PlanRate:
     """The rate certified over the neighbourhood of the plan that the set-up tube visits."""
     spec = s.tube.rate
     return plan_rate(setup.loop, setup.tube.contraction.metric, ocp.plan, setup.problem.region,
-                     setup.tube.state_extent(ocp.plan.t), tolerance=spec.tolerance, max_boxes=spec.max_boxes)
+                     setup.tube.state_extent(ocp.plan.t), tolerance=spec.tolerance,
+                     max_boxes=max(1, spec.max_boxes // PLAN_BOX_SHARE))
 
 
 def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,

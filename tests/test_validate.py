@@ -217,12 +217,12 @@ def test_nonlinear_loop_uses_euler_maruyama(copy_of):
 
 
 def test_certified_nonlinear_rate_carries_no_sampling_caveat(solved_paper, tmp_path):
-    _, source = solved_paper["unicycle"]  # scenarios/unicycle.yaml: rate certified over its region
+    _, source = solved_paper["unicycle"]  # scenarios/unicycle.yaml: rate certified along the plan
     path = tmp_path / "unicycle.h5"
     shutil.copyfile(source, path)
     result = invoke("validate", path, "-n", 200, "--workers", 1, "--substeps", 2)
     assert result.exit_code == 0, result.output
-    assert "contraction rate is certified over its region" in result.output
+    assert "contraction rate is certified by interval branch and bound" in result.output
     assert "sampled" not in result.output and "rests on" not in result.output
     with h5py.File(path, "r") as f:
         assert f["validation"].attrs["rate_certified"] and f["validation"].attrs["rate_method"] == "interval"
