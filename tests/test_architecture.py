@@ -12,7 +12,7 @@ LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge", "montecarlo",
-                 "stats", "validation_data", "outlines", "agents"},
+                 "stats", "validation_data", "outlines", "agents", "plan_rate", "auto_region", "law_bounds"},
     "files": {"file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
