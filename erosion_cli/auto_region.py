@@ -21,7 +21,6 @@ from typing import Callable
 
 import numpy as np
 
-from .clearance import region_bounds
 from .contraction import Contraction
 from .region import Region
 
@@ -93,8 +92,8 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
     radius_T : callable
         ``radius_T(contraction)``: the tube radius ``r_P(T)`` for that rate and metric.
     bounds : callable, optional
-        ``bounds(region)``: the region with its motion bounds (default
-        :func:`erosion_cli.clearance.region_bounds` needs the loop, so it is passed in).
+        ``bounds(region)``: the region with its motion bounds (e.g.
+        :func:`erosion_cli.clearance.region_bounds` of the loop); without it the need has no motion term.
     """
     start = time.perf_counter()
     n = base.n

@@ -273,7 +273,9 @@ def _delta_text(delta: float) -> str:
 
 def _rate_text(r: Result) -> str:
     c = r.contraction
-    if c.method == "interval":
+    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+        how = "certified along the plan's tube (interval branch and bound)"
+    elif c.method == "interval":
         how = "certified over the region (interval branch and bound)"
     elif c.certified:
         how = f"certified ({c.method.upper()})"
@@ -286,6 +288,8 @@ def _rate_text(r: Result) -> str:
 
 def _rate_short(r: Result) -> str:
     c = r.contraction
+    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+        return "c certified along the plan"
     if c.method == "interval":
         return "c certified over the region"
     if c.certified:
@@ -867,7 +871,30 @@ def tube_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
         (np.linalg.norm(dev @ C.T, axis=-1), r.erosion, rf"$\|X_t - x_t\|$ in {', '.join(names)}",
          "erosion depth", f"deviation in {', '.join(names)} ({scene.unit(names)})"),
     ]
-    return _tube_panels(scene, style, series)
+    fig = _tube_panels(scene, style, series)
+    _plan_rates(fig.axes[0], r, style)
+    return fig
+
+
+def _plan_rates(ax, r: Result, style: Style) -> None:
+    """The rate certified over each window of the plan's tube, and the constant rate the radius uses, on a twin axis.
+
+    Drawn only when the windows' rates vary (docs/theory.md §4.7); the radius uses their largest.
+    """
+    d = r.contraction.details
+    rates = np.asarray(d.get("plan_window_rates", []), float)
+    if rates.size < 2 or np.ptp(rates) <= 1e-9 * max(1.0, float(np.abs(rates).max())):
+        return
+    edges = np.asarray(d["plan_window_edges"], float)
+    twin = ax.twinx()
+    twin.step(edges, np.append(rates, rates[-1]), where="post", color="tab:green", linewidth=style.line * 0.6,
+              label="rate certified per window of the plan's tube")
+    twin.axhline(r.contraction.rate, color="tab:green", linestyle="--", linewidth=style.line * 0.5,
+                 label=f"rate used, c = {r.contraction.rate:+.4g} 1/s")
+    twin.set_ylabel("contraction rate (1/s)", color="tab:green")
+    twin.legend(loc="lower right", fontsize=style.legend, framealpha=0.9)
+    if not style.paper:
+        ax.figure.subplots_adjust(wspace=0.32)
 
 
 def _agent_tube_figure(scene: Scene, style: Style, dev: np.ndarray) -> Figure:
@@ -967,7 +994,7 @@ def inputs_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     """The nominal applied input against its limits tightened by the input erosion, and the sampled ones.
 
     One panel per input with a finite applied limit. The nominal applied input
-    ``w = u + K(x − x_ref)`` is drawn on the grid of the solver's witness; the
+    ``w = u + K(x − x_ref)`` (or the nonlinear law's ``w(x, u, x_ref)``) is drawn on the grid of the solver's witness; the
     plan keeps it within ``[lower + e(t), upper − e(t)]``, ``e`` the stored
     ``/tube/input_erosion`` (the deviation of the feedback on the tube's edge),
     so the applied input of a path inside the tube stays within the limits.
@@ -1005,7 +1032,8 @@ def inputs_figure(scene: Scene, style: Style = STYLES["default"]) -> Figure:
     handles = [Line2D([], [], color="black", linewidth=style.line * 0.5, label="applied-input limits"),
                Line2D([], [], color=OBSTACLE, linewidth=style.line * 0.6, label="tightened by the input erosion"),
                Patch(color=OBSTACLE, alpha=0.15, label="kept for the feedback on the tube's edge"),
-               Line2D([], [], color=NOMINAL, linewidth=style.line * 0.7, label="nominal u + K(x − x_ref)")]
+               Line2D([], [], color=NOMINAL, linewidth=style.line * 0.7,
+                      label="nominal u + K(x − x_ref)" if r.loop.is_linear else "nominal w(x, u, x_ref)")]
     title = None
     if sampled is not None:
         lower, upper = limits.applied_lower[bounded], limits.applied_upper[bounded]

@@ -45,19 +45,14 @@ def rate_detail_lines(c: Contraction) -> list[str]:
     d = c.details
     if c.method == "sampled":
         return [f"                sampled max {d['sampled_raw']:+.5f} over {d['samples']} points, refined "
-                f"{d['sampled_refined']:+.5f} by local ascent and the corners (both ESTIMATES)"]
+                f"{d['sampled_refined']:+.5f} by local ascent and the corners (both ESTIMATES)", *_error_box_lines(d)]
     if c.method != "interval":
         return []
     share = f" = {100 * d['gap'] / abs(d['best']):.1f} %" if abs(d["best"]) > 1e-12 else ""
     lines = [f"                sampled {d['sampled_raw']:+.5f}, refined {d['sampled_refined']:+.5f}, best point "
              f"{d['best']:+.5f}; certified {d['certified_bound']:+.5f} (gap {d['gap']:.2g}{share}"
              f"{'' if d['converged'] else ', box budget reached'}) after {d['boxes']} boxes in {d['seconds']:.2f} s; "
-             f"cond(P) = {d['cond']:.3g}"]
-    if d.get("error_box") == "auto":
-        lines.append(f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
-                     f"after {d['error_box_iterations']} certified rates "
-                     f"({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; tube/box ratios "
-                     f"{', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s")
+             f"cond(P) = {d['cond']:.3g}", *_error_box_lines(d)]
     if "plan_iterations" in d:
         lines.append(f"                along the plan: solved with {', '.join(f'{v:+.5f}' for v in d['plan_rates_solved'])}; "
                      f"certified over each plan's tube {', '.join(f'{v:+.5f}' for v in d['plan_rates_certified'])}; "
@@ -65,12 +60,25 @@ def rate_detail_lines(c: Contraction) -> list[str]:
     elif d.get("along_plan"):
         lines.append(f"                this is the region's rate; solve certifies the rate along the plan's tube and "
                      f"re-solves with it (at most {d['along_plan']} times, tube.rate.along_plan)")
+    if "law_gains" in d:
+        lines.append(f"                applied inputs of the nonlinear law: gains in the metric "
+                     f"{', '.join(f'{v:.4g}' for v in d['law_gains'])} (best points "
+                     f"{', '.join(f'{v:.4g}' for v in d['law_gains_found'])}), accelerations "
+                     f"{', '.join(f'{v:.4g}' for v in d['law_accelerations'])} over the region")
     if "identity_erosion" in d:
         lines.append(f"                metric search: searched metric certified {d['search_certified']:+.5f}, "
                      f"erosion {d['search_erosion']:.4f} (cond {d['search_cond']:.3g}); identity certified "
                      f"{d['identity_certified']:+.5f}, erosion {d['identity_erosion']:.4f}; kept {d['metric_chosen']}")
     return lines
 
+
+def _error_box_lines(d: dict) -> list[str]:
+    """The search of ``reference_error: auto`` (docs/theory.md §4.8), one line; none for a hand-set box."""
+    if d.get("error_box") != "auto":
+        return []
+    return [f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
+            f"after {d['error_box_iterations']} rates ({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; "
+            f"tube/box ratios {', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s"]
 
 
 def synthesis_lines(c: Contraction, K: np.ndarray, input_names: tuple[str, ...]) -> list[str]:
