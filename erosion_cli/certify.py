@@ -130,6 +130,16 @@ def rewritten_drift(loop: ClosedLoop) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     return x, u, r, _replay(f, [x, u, r], _interval_friendly)
 
 
+def rewritten_law(loop: ClosedLoop, x: ca.SX, u: ca.SX, r: ca.SX) -> ca.SX:
+    """The applied input ``w(x, u, r)`` (SX, p) rebuilt for interval arithmetic, as :func:`rewritten_drift` does.
+
+    The same real function as the loop's law; its derivatives' enclosures contain the Clarke gradient at kinks.
+    """
+    xs, us, rs = ca.SX.sym("x", loop.n), ca.SX.sym("u", loop.p), ca.SX.sym("r", loop.n)
+    w = ca.Function("w", [xs, us, rs], [loop.applied(xs, us, rs, CasadiOps)])
+    return _replay(w, [x, u, r], _interval_friendly)
+
+
 def switch_parameters(m: ca.SX, z: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """``m`` with each ``sign(g(z))`` it is affine in replaced by a parameter, (m_s, s, g).
 

@@ -35,9 +35,10 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
+from .certify import drift_discontinuity, rewritten_drift
 from .geometry import ConstraintSet
 from .integrate import replay_closed_loop
-from .models import CasadiOps, ClosedLoop
+from .models import ClosedLoop
 from .region import Region
 
 #: Grid points over [0, h] on which ‖C A e^{As}‖ is evaluated before the remainder is added.
@@ -208,16 +209,19 @@ def dense_check(loop: ClosedLoop, t: np.ndarray, x0: np.ndarray, u: np.ndarray, 
 
 
 def _flow(loop: ClosedLoop, C: np.ndarray | None) -> ca.Function:
-    """SX function of ``(x, u, e)``: the drift f (C is None) or ``C ẍ = C J f`` with u and x_ref held."""
-    x, u, e = ca.SX.sym("x", loop.n), ca.SX.sym("u", loop.p), ca.SX.sym("e", loop.n)
-    f = loop.drift(x, u, x + e, CasadiOps)
+    """SX function of ``(x, u, e)``: the drift f (C is None) or ``C ẍ = C J f`` with u and x_ref held.
+
+    The drift is the :func:`erosion_cli.certify.rewritten_drift`, so that where
+    it has a kink (``fabs``, ``fmin``, ``fmax``) the enclosure of ``J`` contains
+    the Clarke gradient and bounds ``ẍ`` almost everywhere, as the Lipschitz
+    argument of docs/theory.md §5.4 needs.
+    """
+    x, u, r, f_r = rewritten_drift(loop)
+    e = ca.SX.sym("e", loop.n)
     if C is None:
-        return ca.Function("f", [ca.vertcat(x, u, e)], [f])
+        return ca.Function("f", [ca.vertcat(x, u, e)], [ca.substitute(f_r, r, x + e)])
     # x_ref = x + e is held on the interval: differentiate along the flow with x_ref fixed.
-    r = ca.SX.sym("r", loop.n)
-    f_r = loop.drift(x, u, r, CasadiOps)
-    accel = ca.mtimes(ca.jacobian(f_r, x), f_r)
-    accel = ca.substitute(accel, r, x + e)
+    accel = ca.substitute(ca.mtimes(ca.jacobian(f_r, x), f_r), r, x + e)
     return ca.Function("accel", [ca.vertcat(x, u, e)], [ca.mtimes(ca.DM(C), accel)])
 
 
@@ -238,6 +242,11 @@ def region_bounds(loop: ClosedLoop, region: Region) -> Region:
         When the drift or its derivative along the flow is not bounded over the region
         (an unbounded box, a singularity).
     """
+    jumps = drift_discontinuity(loop, region)
+    if jumps:
+        raise ValueError(f"the drift may jump in the state over the declared region (through {', '.join(jumps)}), "
+                         "so the motion between nodes has no bound: expected a drift that is Lipschitz in the "
+                         "state over the region (keep atan2 away from its cut, avoid sign, floor, comparisons)")
     lower, upper = region.lower, region.upper
     speed = _enclosure_magnitude(_flow(loop, None), lower, upper)
     acceleration = _enclosure_magnitude(_flow(loop, np.eye(loop.n)), lower, upper)

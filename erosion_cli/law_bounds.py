@@ -22,8 +22,9 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from .certify import rewritten_drift, rewritten_law
 from .interval import IntervalFunction, norm_bound
-from .models import CasadiOps, ClosedLoop
+from .models import ClosedLoop
 from .region import Region
 
 
@@ -38,7 +39,9 @@ class LawBounds:
     gains_found : ndarray, shape (p,)
         The largest value found at a point (an estimate, a lower bound of the supremum).
     accelerations : ndarray, shape (p,)
-        ``a_i ≥ sup |d²w_i/dt²|`` over the region, u and x_ref held (applied units/s²).
+        ``a_i`` with the nominal applied input within ``a_i h²/8`` of its chord on every interval:
+        ``sup |d²w_i/dt²|`` over the region, u and x_ref held (applied units/s²), or ``4 sup |dw_i/dt| / h``
+        where ``dw_i/dt`` may jump (:func:`law_bounds`).
     boxes : int
         Boxes evaluated by all the branch and bounds.
     """
@@ -49,22 +52,26 @@ class LawBounds:
     boxes: int
 
 
-def law_functions(loop: ClosedLoop, P: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Expressions in ``z = (x, u, e)`` (2n + p): the rows ``∇_x w_i Θ⁻¹`` (p, n), ``d²w/dt²`` (p,) and ``w`` (p,).
+def law_functions(loop: ClosedLoop, P: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Expressions in ``z = (x, u, e)`` (2n + p): the rows ``∇_x w_i Θ⁻¹`` (p, n), ``d²w/dt²`` (p,), ``w`` (p,)
+    and ``dw/dt`` (p,), along the flow with u and x_ref held.
 
     The reference ``x_ref = x + e`` is held while differentiating in x (the segment
-    and the flow between nodes move x with u and x_ref fixed).
+    and the flow between nodes move x with u and x_ref fixed). The law and the drift are
+    rebuilt for interval arithmetic (:func:`erosion_cli.certify.rewritten_drift`): the same
+    functions, with derivative enclosures that contain the Clarke gradient at kinks.
     """
     n, p = loop.n, loop.p
     theta = np.linalg.cholesky(np.asarray(P, float)).T
     inverse = solve_triangular(theta, np.eye(n), lower=False)
-    x, u, r, e = ca.SX.sym("x", n), ca.SX.sym("u", p), ca.SX.sym("r", n), ca.SX.sym("e", n)
-    w = loop.applied(x, u, r, CasadiOps)
-    f = loop.drift(x, u, r, CasadiOps)
+    x, u, r, f = rewritten_drift(loop)
+    w = rewritten_law(loop, x, u, r)
+    e = ca.SX.sym("e", n)
     rows = ca.mtimes(ca.jacobian(w, x), ca.DM(inverse))
-    accel = ca.jtimes(ca.jtimes(w, x, f), x, f)
+    speed = ca.jtimes(w, x, f)
+    accel = ca.jtimes(speed, x, f)
     at = lambda expr: ca.densify(ca.substitute(expr, r, x + e))  # noqa: E731
-    return ca.vertcat(x, u, e), at(rows), at(accel), at(w)
+    return ca.vertcat(x, u, e), at(rows), at(accel), at(w), at(speed)
 
 
 def supremum_bound(function: ca.Function, bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
@@ -127,9 +134,14 @@ def supremum_bound(function: ca.Function, bound: Callable[[np.ndarray, np.ndarra
         b = np.concatenate([b[rest], new_b])
 
 
-def law_bounds(loop: ClosedLoop, P: np.ndarray, region: Region, inputs: np.ndarray, tolerance: float = 0.02,
-               max_boxes: int = 20_000) -> LawBounds:
+def law_bounds(loop: ClosedLoop, P: np.ndarray, region: Region, inputs: np.ndarray, h: float,
+               tolerance: float = 0.02, max_boxes: int = 20_000) -> LawBounds:
     """:class:`LawBounds` of the applied inputs ``inputs`` (indices) over the region; 0 for the others.
+
+    Where ``dw_i/dt`` is continuous (no operation that can jump, e.g. no ``sign`` from a kink of the
+    law), ``a_i ≥ sup |d²w_i/dt²|``: a function whose derivative is ``a_i``-Lipschitz stays within
+    ``a_i h²/8`` of its chord. Otherwise only ``|dw_i/dt| ≤ v_i`` is used, which keeps it within
+    ``v_i h/2`` of its chord (``|g(t) − chord(t)| ≤ 2 v_i t (1 − t/h)``), stored as ``a_i = 4 v_i / h``.
 
     Raises
     ------
@@ -138,7 +150,7 @@ def law_bounds(loop: ClosedLoop, P: np.ndarray, region: Region, inputs: np.ndarr
         differences), or a bound is not finite (the law or its derivatives undefined somewhere).
     """
     n, p = loop.n, loop.p
-    z, rows, accel, w = law_functions(loop, P)
+    z, rows, accel, w, speed = law_functions(loop, P)
     jumps, names = IntervalFunction(ca.Function("w", [z], [w])).may_jump(
         region.lower, region.upper, np.r_[np.ones(n, bool), np.zeros(n + p, bool)])
     if np.any(jumps):
@@ -150,9 +162,14 @@ def law_bounds(loop: ClosedLoop, P: np.ndarray, region: Region, inputs: np.ndarr
         gains[i], found[i], k1 = supremum_bound(
             ca.Function("row", [z], [rows[i, :].T]), norm_bound, lambda v: np.linalg.norm(v, axis=1), region,
             tolerance, max_boxes)
+        rate = ca.Function("v", [z], [speed[i]])
+        smooth = IntervalFunction(rate).continuous
         accelerations[i], _, k2 = supremum_bound(
-            ca.Function("a", [z], [accel[i]]), lambda lo, hi: np.maximum(np.abs(lo), np.abs(hi))[:, 0],
-            lambda v: np.abs(v[:, 0]), region, tolerance, max_boxes)
+            ca.Function("a", [z], [accel[i]]) if smooth else rate,
+            lambda lo, hi: np.maximum(np.abs(lo), np.abs(hi))[:, 0], lambda v: np.abs(v[:, 0]), region,
+            tolerance, max_boxes)
+        if not smooth:
+            accelerations[i] *= 4 / h
         boxes += k1 + k2
     if not (np.all(np.isfinite(gains)) and np.all(np.isfinite(accelerations))):
         raise ValueError("the feedback law or its derivatives are not bounded over the region (a singularity or "

@@ -354,7 +354,11 @@ def set_up(s: Scenario) -> Setup:
         region, given, given_s = auto_error_region(s, loop, obstacles, workspace, region)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     check_endpoints(s, loop, obstacles, workspace, tube)
-    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, region_bounds(loop, region) if region is not None else None)
+    try:
+        bounds = region_bounds(loop, region) if region is not None else None
+    except ValueError as exc:
+        raise error_at(s, ("tube", "rate", "region"), str(exc)) from None
+    problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, bounds)
     law = None
     if problem.applied_bounded.size and not loop.is_linear:
         tube, law = _law_limits(s, loop, problem, tube)
@@ -375,7 +379,7 @@ def _law_limits(s: Scenario, loop: ClosedLoop, problem: OcpProblem, tube: Tube) 
         raise error_at(s, ("inputs", "applied"), "limits on a nonlinear law's applied input need the region where "
                                                  "the rate holds (tube.rate.region): the law is bounded over it")
     try:
-        law = law_bounds(loop, tube.contraction.metric, problem.region, problem.applied_bounded)
+        law = law_bounds(loop, tube.contraction.metric, problem.region, problem.applied_bounded, problem.h)
     except ValueError as exc:
         raise error_at(s, ("inputs", "applied"), str(exc)) from None
     c = tube.contraction

@@ -150,7 +150,7 @@ def test_law_gain_of_a_linear_row_is_its_norm_in_the_metric():
     region = Region.of_boxes((np.array([-1.0, -1.0]), np.array([1.0, 1.0])), (np.array([-1.0, -1.0]),
                              np.array([1.0, 1.0])), (np.full(2, -0.3), np.full(2, 0.3)))
     P = np.array([[2.0, 0.3], [0.3, 1.0]])
-    bounds = law_bounds(loop, P, region, np.array([0, 1]))
+    bounds = law_bounds(loop, P, region, np.array([0, 1]), 0.05)
     theta_inv = np.linalg.inv(np.linalg.cholesky(P).T)
     assert bounds.gains[0] == pytest.approx(np.linalg.norm(np.array([-k, 0.0]) @ theta_inv), rel=1e-9)
     # the second row, (0.5 cos a, -k), is largest at a = 0: the bound is within the 2 % tolerance of it
@@ -164,14 +164,35 @@ def test_law_bounds_of_the_unicycle_hold_at_random_points():
     loop = _unicycle()
     region = _region(0.5)
     P = np.diag([1.0, 1.2, 0.8])
-    bounds = law_bounds(loop, P, region, np.array([0, 1]))
-    z, rows, accel, _ = law_functions(loop, P)
+    bounds = law_bounds(loop, P, region, np.array([0, 1]), 0.05)
+    z, rows, accel, _, _ = law_functions(loop, P)
     f = ca.Function("f", [z], [ca.vec(rows.T), accel])
     pts = region.sample(np.random.default_rng(1), 3000)
     g, a = (np.asarray(v) for v in f.map(pts.shape[0])(pts.T))
     norms = np.linalg.norm(g.reshape(3, 2, -1, order="F"), axis=0)  # (p, k)
     assert np.all(norms.max(axis=1) <= bounds.gains) and np.all(np.abs(a).max(axis=1) <= bounds.accelerations)
     assert np.all(bounds.gains <= 1.02 * bounds.gains_found + 1e-12)
+
+
+def test_kinked_law_bows_at_most_the_lipschitz_bound_between_nodes():
+    data = _integrator_scenario(1.0)
+    data["feedback"]["law"]["w1"] = "w1 + k * (ref_a - a) + 0.8 * abs(a - 0.3)"
+    from erosion_cli.problem import build_closed_loop
+    loop = build_closed_loop(parse_scenario(yaml.safe_dump(data)))
+    region = Region.of_boxes((np.array([-1.0, -1.0]), np.array([1.0, 1.0])), (np.array([-1.0, -1.0]),
+                             np.array([1.0, 1.0])), (np.full(2, -0.3), np.full(2, 0.3)))
+    h = 0.2
+    bounds = law_bounds(loop, np.eye(2), region, np.array([0]), h)
+    # intervals whose state crosses the kink a = 0.3: the applied input along them against its chord
+    worst = 0.0
+    for a0, u1 in ((0.1, 1.0), (0.2, 0.8), (0.5, -1.0), (0.35, -0.6)):
+        x0, u, r = np.array([a0, 0.0]), np.array([[u1, 0.0]]), np.array([[a0 + 0.2 * np.sign(u1), 0.0]])
+        x = replay_closed_loop(loop, x0, u, r, h, 400)
+        w = loop.applied(x.T, np.tile(u.T, (1, x.shape[0])), np.tile(r.T, (1, x.shape[0])))[0]
+        s = np.linspace(0.0, 1.0, x.shape[0])
+        worst = max(worst, float(np.max(np.abs(w - (w[0] + s * (w[-1] - w[0]))))))
+    assert worst > 0.01  # the kink is crossed: the chord is visibly off
+    assert worst <= bounds.accelerations[0] * h * h / 8
 
 
 def _scenario_loop(k: float):

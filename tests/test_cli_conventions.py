@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import subprocess
 import sys
@@ -22,11 +23,14 @@ BAD_START = ROOT / "tests" / "data" / "bad" / "start_in_obstacle.yaml"
 COMMANDS = sorted(c.name or c.callback.__name__ for c in app.registered_commands)
 
 
-def test_version_is_the_packages():
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+def test_version_is_written_once_and_is_the_packages():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "erosion_cli.__version__"}
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0
-    assert result.stdout == f"erosion {declared}\n" == f"erosion {erosion_cli.__version__}\n"
+    assert result.stdout == f"erosion {erosion_cli.__version__}\n"
+    assert importlib.metadata.version("erosion-cli") == erosion_cli.__version__
 
 
 def test_python_m_runs_the_same_cli():

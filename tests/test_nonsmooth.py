@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from erosion_cli.certify import (MetricMeasure, branch_and_bound, certified_rate, drift_discontinuity,
+from erosion_cli.certify import (MetricMeasure, branch_and_bound, drift_discontinuity,
                                  rewritten_jacobian, sampled_supremum)
 from erosion_cli.errors import InputError, InternalError
 from erosion_cli.interval import IntervalFunction
@@ -58,6 +58,31 @@ def test_the_saturating_scenario_is_certified_at_plus_one(tmp_path):
     assert 1.0 <= c.rate <= 1.02 + 1e-6
     assert c.details["certified_bound"] >= c.details["best"] >= c.details["sampled_refined"] - 1e-12
     assert c.details["gap"] >= 0
+
+
+SCENARIO_DRIFTS = {  # the py dynamics of SATURATING_SCENARIO, other kinks of the same kind
+    "dead zone": "vy + a * (py - (abs(py + 0.3) - abs(py - 0.3)) / 2)",
+    "hat": "vy + a * max(0, 1 - abs(py))",
+    "leaky switch": "vy + max(a * py, 0.2 * py)",
+    "oblique kink": "vy + 0.8 * abs(py - px)",
+}
+
+
+@pytest.mark.parametrize("drift", SCENARIO_DRIFTS.values(), ids=SCENARIO_DRIFTS.keys())
+def test_kinked_scenarios_are_certified_at_least_at_their_sampled_supremum(tmp_path, drift):
+    from erosion_cli.scenario import load_scenario
+    from erosion_cli.solving import build_closed_loop, build_region, set_up
+
+    path = tmp_path / "kinked.yaml"
+    path.write_text(SATURATING_SCENARIO.replace("vy + a * (abs(py + 1) - abs(py - 1)) / 2", drift))
+    s = load_scenario(path)
+    c = set_up(s).tube.contraction
+    loop = build_closed_loop(s)
+    region = build_region(s, loop)
+    z = region.lower + (region.upper - region.lower) * np.random.default_rng(7).random((20_000, region.lower.size))
+    sampled = measures_at(loop, np.eye(2), z).max()
+    assert c.certified and c.details["gap"] >= 0
+    assert sampled - 1e-9 <= c.rate <= sampled + 0.02 * max(abs(sampled), 1.0) + 1e-6
 
 
 def test_a_bound_below_a_value_found_is_refused_as_an_internal_error(monkeypatch):
@@ -127,6 +152,40 @@ def test_solve_refuses_an_interval_rate_for_a_drift_that_jumps(tmp_path):
         set_up(load_scenario(path))
     assert caught.value.field == "tube.rate.method" and "atan2" in caught.value.message
     assert "Lipschitz" in caught.value.message and caught.value.exit_code == 2
+
+
+def test_the_motion_bound_between_nodes_refuses_a_drift_that_jumps():
+    """atan2 across its cut (a < 0, b = 0): the Jacobian is bounded there but the velocity jumps."""
+    from erosion_cli.clearance import region_bounds
+
+    loop = expression_loop({"a": "-a + w", "b": "-b + 0.1 * atan2(b, a)"})
+    with pytest.raises(ValueError, match="atan2"):
+        region_bounds(loop, box_region([-1.0, -1.0], [-0.5, 1.0]))
+    assert np.all(np.isfinite(region_bounds(loop, box_region([0.5, -1.0], [1.0, 1.0])).acceleration))
+
+
+def test_a_min_max_saturation_has_a_finite_motion_bound_that_holds(tmp_path):
+    """fmin/fmax in the drift: |ẍ| is enclosed through the Clarke gradient, not refused as unbounded."""
+    from erosion_cli.clearance import region_bounds
+    from erosion_cli.scenario import load_scenario
+    from erosion_cli.solving import build_closed_loop, build_region
+
+    path = tmp_path / "minmax.yaml"
+    path.write_text(SATURATING_SCENARIO.replace("(abs(py + 1) - abs(py - 1)) / 2", "max(-1, min(1, py))"))
+    s = load_scenario(path)
+    loop = build_closed_loop(s)
+    region = region_bounds(loop, build_region(s, loop))
+    assert np.all(np.isfinite(region.acceleration))
+    # Independent check: |J f| at random points of the region, with x_ref = x + e held.
+    rng = np.random.default_rng(3)
+    z = region.lower + (region.upper - region.lower) * rng.random((4000, region.lower.size))
+    x, u, e = z[:, :2], z[:, 2:4], z[:, 4:]
+    a = 2.0
+    sat_slope = (np.abs(x[:, 1]) < 1.0).astype(float)
+    vy = u[:, 1] + e[:, 1]  # the law vy + kp (ref_py − py) with kp = 1 and ref = x + e
+    fy = vy + a * np.clip(x[:, 1], -1, 1)
+    accel_y = (a * sat_slope - 1.0) * fy  # ∂f_y/∂py · f_y (f_y does not depend on px)
+    assert np.abs(accel_y).max() <= region.acceleration[1] + 1e-9
 
 
 # ------------------------------------------------------------------- fuzz test
