@@ -230,7 +230,7 @@ def test_solve_with_auto_box_applied_limits_and_the_rate_along_the_plan():
     assert d["error_box"] == "auto" and d["error_box_ratios"][-1] <= 1
     # the rate used was certified over the accepted plan's own tube, and never exceeds the region's
     assert result.contraction.rate <= d["region_rate"]
-    accepted = d["plan_rates_solved"].index(result.contraction.rate)
+    accepted = list(d["plan_rates_solved"]).index(result.contraction.rate)
     assert d["plan_rates_certified"][accepted] <= result.contraction.rate
     assert result.tube.c == result.contraction.rate
     # applied limits: the nominal keeps L_i r_P(t) inside the limits at every node
