@@ -4,9 +4,9 @@ The certified rate grows with the tracking-error box ``b`` (a larger box holds
 more Jacobians), the tube grows with the rate, and the box must hold the tube
 with room for the plan's own ``x_ref − x``: a fixed point ``b → c(b) → r(T; c(b))``.
 From the zero box, each iteration certifies the rate over the current box and
-asks for ``need = (1 + ROOM) · r_P(T) sqrt(diag P⁻¹) + speed·h + a h²/8`` per
-component (the tube's extent at its widest, the room, the state's motion over one
-interval while the reference is held, and the bow of §4.5); the next box
+asks for ``need = (1 + ROOM) · r_P(T) sqrt(diag P⁻¹) + speed·h/2 + a h²/8`` per
+component (the tube's extent at its widest, the room, half the state's motion over
+one interval while the reference is held, and the bow of §4.5); the next box
 is the larger of the box and ``GROWTH · need``. The box *closes* when ``need ≤ b``:
 then the tube of the rate certified over the box fits inside it, which is all
 §4.5 asks. The box only grows, so the iteration stops at the first box that
@@ -85,7 +85,7 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
     base : Region
         The state and input boxes; its error box is ignored.
     h : float
-        Control interval, s (the motion ``speed·h`` over an interval and the bow ``a h²/8`` of §4.5 are
+        Control interval, s (half the motion ``speed·h`` over an interval and the bow ``a h²/8`` of §4.5 are
         part of the need).
     certify : callable
         ``certify(region) -> Contraction``, the certified rate and metric over a region.
@@ -111,7 +111,7 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
         if bounds is not None and np.all(np.isfinite(pad)):
             try:
                 moving = bounds(region)
-                motion = moving.speed * h + moving.acceleration * h * h / 8
+                motion = moving.speed * h / 2 + moving.acceleration * h * h / 8
             except ValueError:
                 motion = np.full(n, np.inf)
         need = (1 + ROOM) * pad + motion

@@ -13,6 +13,10 @@
 # metric with cond 1.3 certified at 0.079, erosion 0.400, in about 10 times the
 # time.) The straight line from start to goal runs through the cone; the wall
 # below and the tree above leave one passage, between cone and tree.
+# The tracking-error box is set by hand: `reference_error: auto` finds a smaller
+# box (about +-0.4) with a lower region rate, but it leaves the plan so little
+# room for its own tracking error that J_d more than doubles (docs/theory.md
+# section 4.8); with this box the rate certified along the plan's tube does better.
 name: kinematic_car
 description: Kinematic bicycle with a curvature-domain tracking law, slalom between obstacles, delta = 1e-3
 model:

@@ -2,13 +2,15 @@
 # tracking law (K_x = K_y = 0.5, K_theta = 0.8), noise g = 0.04 I3, from (0, 0)
 # to (2, 2) in T = 3 s, avoiding the obstacles with probability 1 - 1e-3.
 # The closed loop is nonlinear: its contraction rate is an upper bound of the
-# Jacobian's Euclidean matrix measure certified over the region below by
-# interval branch and bound (0.3309; the best point found is 0.3269, at speed
-# 1.5 with tracking errors (-0.6, 0.6)). The region holds tracking errors up to
-# 0.6 per component, which contains the tube (largest radius 0.594); the
-# optimiser keeps the tube inside it. `method: sampled` gives the estimate
-# instead; `metric: search` a metric with erosion 0.586 instead of 0.594, but a
-# larger J_d (its tube is wider early on).
+# Jacobian's Euclidean matrix measure certified by interval branch and bound.
+# `reference_error: auto` sizes the tracking-error box: the smallest box whose
+# certified rate gives a tube that fits inside it (docs/theory.md section 4.8).
+# The rate is then certified again along the plan's tube, which the plan visits
+# rather than the whole box, and the plan re-solved with it (section 4.7).
+# The paper's hand-set box is `reference_error: {lower: [-0.6, -0.6, -0.6],
+# upper: [0.6, 0.6, 0.6]}` (rate 0.3309 over it; the best point found is 0.3269,
+# at speed 1.5 with tracking errors (-0.6, 0.6)). `method: sampled` gives an
+# estimate instead; `metric: search` a constant metric chosen for the erosion.
 name: unicycle
 description: Paper Sec. IV-B, unicycle with tracking controller, delta = 1e-3
 model:
@@ -54,4 +56,4 @@ tube:
     region:
       state: {lower: [-1.0, -1.0, -3.141592653589793], upper: [3.0, 3.0, 3.141592653589793]}
       input: {lower: [0.0, -2.0], upper: [1.5, 2.0]}
-      reference_error: {lower: [-0.6, -0.6, -0.6], upper: [0.6, 0.6, 0.6]}
+      reference_error: auto

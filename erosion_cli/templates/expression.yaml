@@ -63,10 +63,12 @@ tube:
   rate:
     # Nonlinear closed loop: the rate is certified over this region by interval branch and
     # bound; the optimiser keeps the tube inside it. method: sampled gives an ESTIMATE instead.
+    # reference_error: auto picks the smallest tracking-error box that holds the tube of
+    # the rate certified over it; a box {lower: [...], upper: [...]} sets it by hand.
     method: interval
     samples: 20000
     seed: 0
     region:
       state: {lower: [-1.0, -2.0, -3.141592653589793], upper: [4.0, 2.0, 3.141592653589793]}
       input: {lower: [0.5, -0.5], upper: [1.5, 0.5]}
-      reference_error: {lower: [-0.5, -0.5, -0.5], upper: [0.5, 0.5, 0.5]}
+      reference_error: auto

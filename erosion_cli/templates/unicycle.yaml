@@ -26,7 +26,7 @@ goal:
   terminal: [equality, equality, free]  # one mode per state: the final heading is free
 
 horizon:
-  T: 3.0                              # s
+  T: 2.5                              # s
   intervals: 60                       # control intervals (u and x_ref are held on each)
 
 inputs:
@@ -54,10 +54,12 @@ tube:
     # The closed loop is nonlinear: its rate is certified over this region of states,
     # feed-forward inputs and tracking errors (interval branch and bound); the optimiser
     # keeps the whole tube inside it. method: sampled gives an ESTIMATE instead.
+    # reference_error: auto picks the smallest tracking-error box that holds the tube of
+    # the rate certified over it; a box {lower: [...], upper: [...]} sets it by hand.
     method: interval
     samples: 20000
     seed: 0
     region:
       state: {lower: [-1.0, -2.0, -3.141592653589793], upper: [3.0, 2.0, 3.141592653589793]}
       input: {lower: [0.0, -2.0], upper: [1.5, 2.0]}
-      reference_error: {lower: [-0.6, -0.6, -0.6], upper: [0.6, 0.6, 0.6]}  # at least the tube's radius
+      reference_error: auto
