@@ -71,13 +71,13 @@ def random_case(rng: np.random.Generator, index: int) -> tuple[str, str, dict]:
     """A template with random gains, noise and horizon (and wheelbase for the bicycle)."""
     kind = "unicycle" if index % 2 == 0 else "bicycle"
     data = _base(kind)
-    T = float(rng.uniform(3.0, 6.0))
-    g = float(rng.uniform(0.02, 0.05))
+    T = float(rng.uniform(2.0, 4.0) if kind == "unicycle" else rng.uniform(3.0, 5.0))
+    g = float(rng.uniform(0.01, 0.04) if kind == "unicycle" else rng.uniform(0.01, 0.03))
     data["noise"] = {"g": round(g, 3)}
     _horizon(data, T)
     if kind == "unicycle":
-        k = (round(float(rng.uniform(0.3, 1.0)), 2), round(float(rng.uniform(0.3, 1.0)), 2),
-             round(float(rng.uniform(0.5, 1.5)), 2))
+        k = (round(float(rng.uniform(0.4, 1.2)), 2), round(float(rng.uniform(0.4, 1.2)), 2),
+             round(float(rng.uniform(0.6, 1.6)), 2))
         data["feedback"].update(kx=k[0], ky=k[1], ktheta=k[2])
         label = f"unicycle k {k}, g {g:.3f}, T {T:.1f}"
     else:
@@ -96,9 +96,10 @@ def attempt(data: dict, name: str) -> dict:
     try:
         r = run_solve(parse_scenario(yaml.safe_dump(data, sort_keys=False), name))
     except ErosionError as exc:
-        return {"outcome": "input error", "cause": str(exc).splitlines()[0][:80], "seconds": time.perf_counter() - start}
+        return {"outcome": "input error", "cause": _short(str(exc)), "seconds": time.perf_counter() - start,
+                "needed": None}
     out = {"outcome": r.status, "rate": r.contraction.rate, "seconds": time.perf_counter() - start,
-           "cause": r.diagnosis[0][:80] if r.diagnosis else ""}
+           "cause": _short(r.diagnosis[0]) if r.diagnosis else ""}
     if r.status == "solved":
         out.update(erosion=float(r.erosion.max()), J=float(r.objective),
                    box=r.contraction.details.get("error_box_half_width"))
@@ -165,6 +166,12 @@ def _with_box(data: dict, box) -> dict:
     out["tube"]["rate"]["region"]["reference_error"] = (
         box if box == "auto" else {"lower": [-box] * 3, "upper": [box] * 3})
     return out
+
+
+def _short(message: str) -> str:
+    """The first line of a message without its ``file:line:col:`` prefix, cut to fit a table cell."""
+    line = re.sub(r"^\S+:\d+:\d+: ", "", message.splitlines()[0])
+    return line if len(line) <= 110 else line[:107] + "..."
 
 
 def _f(out: dict, key: str) -> str:

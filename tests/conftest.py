@@ -22,6 +22,17 @@ def scenario_dict(name: str) -> dict:
     return yaml.safe_load((SCENARIOS / name).read_text())
 
 
+#: The tracking-error box of the paper's unicycle (Sec. IV-B), set by hand before ``reference_error: auto``:
+#: the figures of issue 10 (rate 0.33094, corner (−0.6, 0.6)) refer to it.
+PAPER_ERROR_BOX = {"lower": [-0.6, -0.6, -0.6], "upper": [0.6, 0.6, 0.6]}
+
+
+def with_paper_box(data: dict) -> dict:
+    """A unicycle scenario dict with the paper's hand-set tracking-error box in place of ``auto``."""
+    data["tube"]["rate"]["region"]["reference_error"] = copy.deepcopy(PAPER_ERROR_BOX)
+    return data
+
+
 def write_scenario(path: Path, data: dict) -> Path:
     """Dump a scenario dict to ``path`` and return it."""
     path.write_text(yaml.safe_dump(copy.deepcopy(data), sort_keys=False))

@@ -28,11 +28,13 @@ from erosion_cli.solving import rate_from_spec
 from erosion_cli.tube import ErosionObjective
 from erosion_cli.scenario import IntervalRate, Scenario
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, with_paper_box
 
 
 def scenario(name: str) -> Scenario:
-    return Scenario.model_validate(yaml.safe_load((SCENARIOS / name).read_text()))
+    """A scenario of scenarios/; the unicycle with the paper's hand-set box, which the figures below refer to."""
+    data = yaml.safe_load((SCENARIOS / name).read_text())
+    return Scenario.model_validate(with_paper_box(data) if name == "unicycle.yaml" else data)
 
 
 def expression_loop(dynamics: dict[str, str], states=("a", "b"), parameters=None):

@@ -35,4 +35,4 @@ tube:
     region:
       state: {lower: [-1.0, -2.0, -2.5, -2.5], upper: [4.0, 2.0, 2.5, 2.5]}
       input: {lower: [-5.0, -5.0], upper: [5.0, 5.0]}
-      reference_error: {lower: [-0.7, -0.7, -0.7, -0.7], upper: [0.7, 0.7, 0.7, 0.7]}
+      reference_error: auto

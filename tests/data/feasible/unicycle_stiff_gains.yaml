@@ -20,4 +20,4 @@ tube:
     region:
       state: {lower: [-1.0, -1.0, -3.141592653589793], upper: [3.0, 3.0, 3.141592653589793]}
       input: {lower: [0.0, -2.0], upper: [1.5, 2.0]}
-      reference_error: {lower: [-0.5, -0.5, -0.5], upper: [0.5, 0.5, 0.5]}
+      reference_error: auto
