@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli import app
 
-from .conftest import SCENARIOS, scenario_dict, write_scenario
+from .conftest import SCENARIOS, scenario_dict, with_paper_box, write_scenario
 
 runner = CliRunner()
 
@@ -23,8 +23,10 @@ def test_check_reports_rate_tube_and_gaps():
     assert "blocked" in out
 
 
-def test_check_labels_the_unicycle_rate_certified_over_the_region():
-    result = runner.invoke(app, ["check", str(SCENARIOS / "unicycle.yaml")])
+def test_check_labels_the_unicycle_rate_certified_over_the_region(tmp_path):
+    # The paper's hand-set box, which the figures of issue 10 refer to (the file sizes its box with auto).
+    path = write_scenario(tmp_path / "u.yaml", with_paper_box(scenario_dict("unicycle.yaml")))
+    result = runner.invoke(app, ["check", str(path)])
     assert result.exit_code == 0, result.output
     assert "certified over the region" in result.stdout and "c>=0 branch" in result.stdout
     assert "ESTIMATE" not in result.stdout

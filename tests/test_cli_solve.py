@@ -6,7 +6,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli import app
 
-from .conftest import scenario_dict, write_scenario
+from .conftest import scenario_dict, with_paper_box, write_scenario
 
 runner = CliRunner()
 
@@ -32,7 +32,7 @@ def test_solve_writes_a_result_and_a_summary(small_di, tmp_path):
 
 
 def test_sampled_rate_is_labelled_as_an_estimate(tmp_path):
-    data = scenario_dict("unicycle.yaml")
+    data = with_paper_box(scenario_dict("unicycle.yaml"))
     data["horizon"]["intervals"] = 150  # coarser grids leave no room in the region for the motion between nodes
     data["tube"]["rate"].update(method="sampled", samples=2000)
     path = write_scenario(tmp_path / "u.yaml", data)

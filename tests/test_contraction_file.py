@@ -16,7 +16,7 @@ from erosion_cli.results import CONTRACTION_FIELDS, load_result
 from erosion_cli.scenario import parse_scenario
 from erosion_cli.solving import run_solve
 
-from .conftest import scenario_dict
+from .conftest import scenario_dict, with_paper_box
 from .same import differences
 
 
@@ -29,7 +29,7 @@ def _declared() -> dict:
 
 def _sampled() -> dict:
     """The expression unicycle (string parameters in /closed_loop) with a sampled rate over its region."""
-    data = scenario_dict("unicycle_expr.yaml")
+    data = with_paper_box(scenario_dict("unicycle_expr.yaml"))  # on 60 intervals auto finds no box
     data["horizon"]["intervals"] = 60
     data["tube"]["rate"] = {"method": "sampled", "samples": 2000, "seed": 3, "region": data["tube"]["rate"]["region"]}
     return data

@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli import app
 
-from .conftest import scenario_dict
+from .conftest import scenario_dict, with_paper_box
 
 runner = CliRunner()
 
@@ -37,6 +37,8 @@ def _paths(node, prefix=()):
 def _small(name: str) -> dict:
     data = scenario_dict(name)
     data["horizon"]["intervals"] = 20
+    if data["tube"]["rate"].get("region", {}).get("reference_error") == "auto":
+        with_paper_box(data)  # on 20 intervals auto finds no box; these tests mutate other fields
     if data["tube"]["rate"]["method"] in ("sampled", "interval"):
         data["tube"]["rate"]["samples"] = 500
     if data["tube"]["rate"]["method"] == "interval":

@@ -23,6 +23,7 @@ from erosion_cli.outlines import projected_outline, rounded_box
 from erosion_cli.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
                                scene_figure, snapshot_times)
 from erosion_cli.results import load_result
+from .conftest import with_paper_box
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -34,6 +35,8 @@ def _scenario(tmp: Path, source: Path, **changes) -> Path:
     """A copy of a scenario file with a coarser grid (and other changes, ``a__b=value`` for ``a.b``) for speed."""
     data = yaml.safe_load(source.read_text())
     data["horizon"]["intervals"] = changes.pop("intervals")
+    if data.get("tube", {}).get("rate", {}).get("region", {}).get("reference_error") == "auto":
+        with_paper_box(data)  # coarse grids leave auto no box; the figures are what these tests check
     for dotted, value in changes.items():
         *parents, key = dotted.split("__")
         node = data

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import re
 from dataclasses import replace
 
@@ -22,14 +23,16 @@ from erosion_cli.results import load_result
 from erosion_cli.scenario import parse_scenario
 from erosion_cli.solving import build_solver, initial_guesses, make_result, set_up
 
-from .conftest import SCENARIOS
+from .conftest import PAPER_ERROR_BOX, SCENARIOS
 
 runner = CliRunner()
 
 
 def coarse(name: str, intervals: int) -> str:
-    """A scenario of scenarios/ on a coarser grid (a fast solve)."""
-    return re.sub(r"intervals: \d+", f"intervals: {intervals}", (SCENARIOS / name).read_text())
+    """A scenario of scenarios/ on a coarser grid (a fast solve), with the paper's hand-set tracking-error box:
+    on this grid ``auto`` finds no box (the motion between nodes is larger), and these tests are of premises."""
+    text = re.sub(r"intervals: \d+", f"intervals: {intervals}", (SCENARIOS / name).read_text())
+    return text.replace("reference_error: auto", f"reference_error: {json.dumps(PAPER_ERROR_BOX)}")
 
 
 def solved(text: str):
