@@ -133,7 +133,7 @@ def main() -> None:
     print("| case | fixed: first run | fixed: edits -> outcome (box) | auto: outcome | auto box | "
           "rate fixed / auto | erosion fixed / auto | J_d fixed / auto | s fixed / auto |")
     print("|---|---|---|---|---|---|---|---|---|")
-    first_fixed = first_auto = plans_fixed = edits_used = 0
+    first_fixed = first_auto = plans_fixed = edits_used = edits_saved = 0
     for i, (label, kind, data) in enumerate(cases):
         name = f"case_{i}"
         first = attempt(_with_box(data, FIXED[kind]), name)
@@ -148,6 +148,7 @@ def main() -> None:
         first_auto += auto["outcome"] == "solved"
         plans_fixed += fixed["outcome"] == "solved"
         edits_used += edits if fixed["outcome"] == "solved" else 0
+        edits_saved += edits if fixed["outcome"] == "solved" and auto["outcome"] == "solved" else 0
         box = auto.get("box")
         print(f"| {label} | {first['outcome']}{': ' + first['cause'] if first['cause'] else ''} | "
               f"{edits} -> {fixed['outcome']} (±{fixed['half']:g}) | {auto['outcome']}"
@@ -158,7 +159,8 @@ def main() -> None:
     n = len(cases)
     print(f"\nfirst run yields a plan: fixed box {first_fixed} of {n}, auto {first_auto} of {n}; "
           f"with up to {args.edits} box edits the fixed box yields {plans_fixed} of {n}, "
-          f"after {edits_used} edits in all (edits saved by auto where both yield a plan)")
+          f"after {edits_used} box edits in all; {edits_saved} of them are saved by auto (cases where auto "
+          f"yields a plan on its first run)")
 
 
 def _with_box(data: dict, box) -> dict:

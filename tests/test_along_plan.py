@@ -125,7 +125,8 @@ def test_auto_box_closes_on_its_own_tube():
     assert sized.closed
     b = np.asarray(sized.half_widths[-1])
     moving = region_bounds(loop, sized.region)
-    need = (1 + ROOM) * radius_T(sized.contraction) + moving.speed * h + moving.acceleration * h * h / 8
+    # Half the motion over an interval: a reference held at the chord's midpoint is that close to both ends.
+    need = (1 + ROOM) * radius_T(sized.contraction) + moving.speed * h / 2 + moving.acceleration * h * h / 8
     assert np.all(need <= b) and np.allclose(sized.region.error_upper, b)
     assert sized.ratios[-1] <= 1 and all(np.isinf(sized.ratios[0]) or r > 1 for r in sized.ratios[:-1])
     assert sized.rates == sorted(sized.rates)  # the box only grows, and the rate with it
