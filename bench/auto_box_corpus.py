@@ -153,7 +153,7 @@ def main() -> None:
         print(f"| {label} | {first['outcome']}{': ' + first['cause'] if first['cause'] else ''} | "
               f"{edits} -> {fixed['outcome']} (±{fixed['half']:g}) | {auto['outcome']}"
               f"{': ' + auto['cause'] if auto['cause'] else ''} | "
-              f"{'±' + '/'.join(f'{b:.3g}' for b in box) if box else '–'} | "
+              f"{'±' + '/'.join(f'{b:.3g}' for b in box) if box is not None else '–'} | "
               f"{_f(fixed, 'rate')} / {_f(auto, 'rate')} | {_f(fixed, 'erosion')} / {_f(auto, 'erosion')} | "
               f"{_f(fixed, 'J')} / {_f(auto, 'J')} | {fixed['seconds']:.0f} / {auto['seconds']:.0f} |", flush=True)
     n = len(cases)
