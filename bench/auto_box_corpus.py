@@ -9,7 +9,7 @@ L = 0.4 and gains (0.4, 0.8, 1.8)). Each case is solved twice:
 - ``fixed``: the tracking-error box the templates had before ``auto`` (±0.6 for the
   unicycle, ±0.5 for the bicycle). When the solve fails because the box is too small
   for the tube, the box is widened as a user would, to 1.25 times the largest
-  extent the message names, and solved again, up to ``--edits`` times. Other
+  half-width the message names, and solved again, up to ``--edits`` times. Other
   failures end the case: widening the box does not cure them.
 - ``auto``: ``reference_error: auto``, solved once.
 
@@ -41,7 +41,8 @@ TEMPLATES = Path(__file__).resolve().parents[1] / "erosion_cli" / "templates"
 FIXED = {"unicycle": 0.6, "bicycle": 0.5}
 #: The widening a user applies to the extent the "too small" message names.
 WIDEN = 1.25
-TOO_SMALL = re.compile(r"against the tube's ([0-9.eE+-]+) on each side")
+#: The room a too-small box needs, per component: "needs 2 x (tube + bow between nodes) = W" (a full width).
+TOO_SMALL = re.compile(r"needs 2 x \([^)]*\) = ([0-9.eE+-]+)")
 
 
 def _base(kind: str) -> dict:
@@ -95,17 +96,23 @@ def attempt(data: dict, name: str) -> dict:
     start = time.perf_counter()
     try:
         r = run_solve(parse_scenario(yaml.safe_dump(data, sort_keys=False), name))
-    except ErosionError as exc:
+    except ErosionError as exc:  # check_endpoints and the region's check refuse a too-small box before any solve
         return {"outcome": "input error", "cause": _short(str(exc)), "seconds": time.perf_counter() - start,
-                "needed": None}
+                "needed": _needed([str(exc)])}
     out = {"outcome": r.status, "rate": r.contraction.rate, "seconds": time.perf_counter() - start,
            "cause": _short(r.diagnosis[0]) if r.diagnosis else ""}
     if r.status == "solved":
         out.update(erosion=float(r.erosion.max()), J=float(r.objective),
                    box=r.contraction.details.get("error_box_half_width"))
-    extents = [float(v) for line in r.diagnosis if "region is too small" in line for v in TOO_SMALL.findall(line)]
-    out["needed"] = max(extents) if extents else None
+    out["needed"] = _needed(r.diagnosis)
     return out
+
+
+def _needed(messages) -> float | None:
+    """The largest half-width a "region is too small" message asks of the tracking-error box, or None."""
+    widths = [float(v) for text in messages for line in text.splitlines()
+              if "region is too small" in line and "reference_error" in line for v in TOO_SMALL.findall(line)]
+    return max(widths) / 2 if widths else None
 
 
 def fixed_box(data: dict, kind: str, name: str, edits: int) -> tuple[dict, int]:
