@@ -571,8 +571,11 @@ def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,
         c_k = solved_with[-1]
         say(f"rate along plan {k}: certified {check.rate:+.5f} 1/s over its tube (solved with {c_k:+.5f}) "
             f"in {check.seconds:.2f} s")
-        if check.rate > c_k:
-            note = f"plan {k} was rejected: its tube reaches rates up to {check.rate:+.5g} > {c_k:+.5g}"
+        if check.rate > c_k:  # plan 0 needs no check (the region's rate covers it); a later plan is dropped
+            note = (f"plan {k} was rejected: its tube reaches rates up to {check.rate:+.5g} > {c_k:+.5g}; "
+                    f"plan {k - 1} is kept" if k else
+                    f"the bound along plan 0 ({check.rate:+.5g}) is not below the region's rate {c_k:+.5g}, "
+                    "which plan 0 keeps")
             break
         accepted, windows = (current_setup, current), check
         note = f"plan {k} accepted" if k else note
