@@ -10,7 +10,11 @@ one interval while the reference is held, and the bow of §4.5); the next box
 is the larger of the box and ``GROWTH · need``. The box *closes* when ``need ≤ b``:
 then the tube of the rate certified over the box fits inside it, which is all
 §4.5 asks. The box only grows, so the iteration stops at the first box that
-closes, or reports the best ratio ``max(need / b)`` it reached.
+closes. When none closes, the visited box where the tube alone (``GROWTH · (r_P(T)
+sqrt(diag P⁻¹) + a h²/8)``, what the OCP's rows need with no room for the plan's own
+error) fits best is used if it fits there: the need's room and motion terms are an
+estimate for the worst speed in the box, which the plan may avoid where its tube is
+widest. Otherwise the search reports the best ratio ``max(need / b)`` it reached.
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ class SizedBox:
     contraction : Contraction or None
         Its certified rate (None when its rate could not be certified).
     closed : bool
+        Whether the tube of ``region``'s rate fits inside it (with the room, or alone: ``room``).
     half_widths : list of list of float
         The half-width of the error box per iteration (n each).
     rates : list of float
@@ -54,6 +59,13 @@ class SizedBox:
     ratios : list of float
         ``max_i need_i / b_i`` per iteration (≤ 1 closes).
     seconds : float
+    tube_ratios : list of float
+        ``max_i GROWTH (pad_i + bow_i) / b_i`` per iteration: the tube alone, without the room.
+    index : int
+        The iteration whose box is ``region``.
+    room : bool
+        Whether that box also leaves the estimated room (``ratios[index] ≤ 1``); False when only the
+        tube fits (``tube_ratios[index] ≤ 1``) or nothing closed.
     """
 
     region: Region
@@ -63,6 +75,9 @@ class SizedBox:
     rates: list
     ratios: list
     seconds: float
+    tube_ratios: list
+    index: int
+    room: bool
 
     @property
     def best_ratio(self) -> float:
@@ -71,8 +86,9 @@ class SizedBox:
     def details(self) -> dict:
         """The search as result-file attributes (``/contraction``)."""
         return {"error_box": "auto", "error_box_iterations": len(self.rates), "error_box_rates": self.rates,
-                "error_box_ratios": self.ratios, "error_box_half_width": self.half_widths[-1],
-                "error_box_seconds": self.seconds}
+                "error_box_ratios": self.ratios, "error_box_half_width": self.half_widths[self.index],
+                "error_box_seconds": self.seconds, "error_box_tube_ratios": self.tube_ratios,
+                "error_box_index": self.index, "error_box_room": self.room}
 
 
 def size_error_box(base: Region, h: float, certify: Callable[[Region], Contraction],
@@ -98,7 +114,7 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
     start = time.perf_counter()
     n = base.n
     b = np.zeros(n)
-    half_widths, rates, ratios = [], [], []
+    half_widths, rates, ratios, tube_ratios, tried = [], [], [], [], []
     region, contraction = base, None
     for _ in range(max_iterations):
         region = Region(np.concatenate([base.lower[:base.n + base.p], -b]),
@@ -107,25 +123,39 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
         extent = np.sqrt(np.diag(np.linalg.inv(contraction.metric)))
         with np.errstate(over="ignore", invalid="ignore"):
             pad = radius_T(contraction) * extent
-        motion = np.zeros(n)
+        motion, bow = np.zeros(n), np.zeros(n)
         if bounds is not None and np.all(np.isfinite(pad)):
             try:
                 moving = bounds(region)
-                motion = moving.speed * h / 2 + moving.acceleration * h * h / 8
+                bow = moving.acceleration * h * h / 8
+                motion = moving.speed * h / 2 + bow
             except ValueError:
-                motion = np.full(n, np.inf)
+                motion = bow = np.full(n, np.inf)
         need = (1 + ROOM) * pad + motion
         half_widths.append(b.tolist())
         rates.append(float(contraction.rate))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = float(np.max(np.where(b > 0, need / np.where(b > 0, b, 1.0), np.inf)))
-        ratios.append(ratio if np.isfinite(ratio) else float("inf"))
+        tried.append((region, contraction))
+        ratios.append(_ratio(need, b))
+        tube_ratios.append(_ratio(GROWTH * (pad + bow), b))
         if np.all(need <= b):
-            return SizedBox(region, contraction, True, half_widths, rates, ratios, time.perf_counter() - start)
+            return SizedBox(region, contraction, True, half_widths, rates, ratios, time.perf_counter() - start,
+                            tube_ratios, len(rates) - 1, True)
         if not np.all(np.isfinite(need)) or (len(ratios) > 3 and ratios[-1] > ratios[-2] > ratios[-3]):
             break  # no finite tube, or the ratio grows: the box runs away from its tube
         b = np.maximum(b, GROWTH * need)
-    return SizedBox(region, contraction, False, half_widths, rates, ratios, time.perf_counter() - start)
+    best = int(np.argmin(tube_ratios))
+    fits = tube_ratios[best] <= 1
+    if fits:
+        region, contraction = tried[best]
+    return SizedBox(region, contraction, fits, half_widths, rates, ratios, time.perf_counter() - start,
+                    tube_ratios, best if fits else len(rates) - 1, False)
+
+
+def _ratio(need: np.ndarray, b: np.ndarray) -> float:
+    """``max_i need_i / b_i``, infinite where the box is empty or the need is not finite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = float(np.max(np.where(b > 0, need / np.where(b > 0, b, 1.0), np.inf)))
+    return ratio if np.isfinite(ratio) else float("inf")
 
 
 def with_box_details(contraction: Contraction, sized: SizedBox) -> Contraction:

@@ -15,6 +15,7 @@ import numpy as np
 from . import montecarlo as mc
 from . import stats
 from .agents import AgentTubes
+from .auto_region import GROWTH
 from .contraction import Contraction
 from .results import Result
 from .validation import REPLAY_TOLERANCE
@@ -76,9 +77,16 @@ def _error_box_lines(d: dict) -> list[str]:
     """The search of ``reference_error: auto`` (docs/theory.md §4.8), one line; none for a hand-set box."""
     if d.get("error_box") != "auto":
         return []
-    return [f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
-            f"after {d['error_box_iterations']} rates ({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; "
-            f"tube/box ratios {', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s"]
+    lines = [f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
+             f"after {d['error_box_iterations']} rates ({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; "
+             f"tube/box ratios {', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s"]
+    if not d.get("error_box_room", True):  # files written before the fallback have no such key: they had the room
+        j = d["error_box_index"]
+        lines.append(f"                no box left room for the plan's own tracking error at the box's top speed: "
+                     f"box {j + 1} is used, where the tube alone fits best (tube + bow at "
+                     f"{d['error_box_tube_ratios'][j] / GROWTH:.3g} of the box); the plan must keep x_ref - x "
+                     f"within the rest")
+    return lines
 
 
 def synthesis_lines(c: Contraction, K: np.ndarray, input_names: tuple[str, ...]) -> list[str]:
