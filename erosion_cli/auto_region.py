@@ -10,9 +10,9 @@ one interval while the reference is held, and the bow of §4.5); the next box
 is the larger of the box and ``GROWTH · need``. The box *closes* when ``need ≤ b``:
 then the tube of the rate certified over the box fits inside it, which is all
 §4.5 asks. The box only grows, so the iteration stops at the first box that
-closes. When none closes, the visited box where the tube alone (``GROWTH · (r_P(T)
-sqrt(diag P⁻¹) + a h²/8)``, what the OCP's rows need with no room for the plan's own
-error) fits best is used if it fits there: the need's room and motion terms are an
+closes. When none closes, the visited box where the tube alone (``r_P(T) sqrt(diag P⁻¹)
++ a h²/8``, what the OCP's rows and the check before the solve need with no room for the
+plan's own error) fits best is used if it fits there: the need's room and motion terms are an
 estimate for the worst speed in the box, which the plan may avoid where its tube is
 widest. Otherwise the search reports the best ratio ``max(need / b)`` it reached.
 """
@@ -60,7 +60,7 @@ class SizedBox:
         ``max_i need_i / b_i`` per iteration (≤ 1 closes).
     seconds : float
     tube_ratios : list of float
-        ``max_i GROWTH (pad_i + bow_i) / b_i`` per iteration: the tube alone, without the room.
+        ``max_i (pad_i + bow_i) / b_i`` per iteration: the tube alone, without the room.
     index : int
         The iteration whose box is ``region``.
     room : bool
@@ -136,7 +136,7 @@ def size_error_box(base: Region, h: float, certify: Callable[[Region], Contracti
         rates.append(float(contraction.rate))
         tried.append((region, contraction))
         ratios.append(_ratio(need, b))
-        tube_ratios.append(_ratio(GROWTH * (pad + bow), b))
+        tube_ratios.append(_ratio(pad + bow, b))
         if np.all(need <= b):
             return SizedBox(region, contraction, True, half_widths, rates, ratios, time.perf_counter() - start,
                             tube_ratios, len(rates) - 1, True)

@@ -15,7 +15,6 @@ import numpy as np
 from . import montecarlo as mc
 from . import stats
 from .agents import AgentTubes
-from .auto_region import GROWTH
 from .contraction import Contraction
 from .results import Result
 from .validation import REPLAY_TOLERANCE
@@ -84,7 +83,7 @@ def _error_box_lines(d: dict) -> list[str]:
         j = d["error_box_index"]
         lines.append(f"                no box left room for the plan's own tracking error at the box's top speed: "
                      f"box {j + 1} is used, where the tube alone fits best (tube + bow at "
-                     f"{d['error_box_tube_ratios'][j] / GROWTH:.3g} of the box); the plan must keep x_ref - x "
+                     f"{d['error_box_tube_ratios'][j]:.3g} of the box); the plan must keep x_ref - x "
                      f"within the rest")
     return lines
 

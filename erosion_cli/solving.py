@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
-from .auto_region import GROWTH, size_error_box, with_box_details
+from .auto_region import size_error_box, with_box_details
 from .clearance import region_acceleration, region_bounds
 from .certify import allowed_gap, certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
@@ -111,7 +111,7 @@ def auto_error_region(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], 
         raise error_at(s, ("tube", "rate", "region", "reference_error"), (
             f"auto: no tracking-error box holds its own tube: the rate grows with the box faster than the box "
             f"(half-width -> certified rate: {steps}); at best the tube needed {sized.best_ratio:.3g} times the "
-            f"box (the tube alone {min(sized.tube_ratios, default=float('inf')) / GROWTH:.3g} times, with no room "
+            f"box (the tube alone {min(sized.tube_ratios, default=float('inf')):.3g} times, with no room "
             f"for the plan's own error). Expected a closed loop that contracts over larger tracking errors: raise "
             f"the gains, lower the noise or shorten the horizon (T = {s.horizon.T:g} s)"))
     return sized.region, with_box_details(sized.contraction, sized), sized.seconds

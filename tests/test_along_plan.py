@@ -146,7 +146,7 @@ def test_auto_box_reports_that_no_box_closes_when_the_noise_is_too_large():
 
 def test_auto_box_falls_back_to_the_box_where_the_tube_alone_fits():
     # A made-up map b -> pad(b) = 0.23 + b^2: pad/b is at least 2 sqrt(0.23) = 0.959, so the room of 5 %
-    # never fits (1.05 x 0.959 > 1), while the tube alone with the 2 % step does for b in [0.39, 0.59].
+    # never fits (1.05 x 0.959 > 1), while the tube alone does for b^2 - b + 0.23 <= 0, b in [0.358, 0.642].
     def certify(region: Region) -> Contraction:
         return Contraction(float(np.max(region.error_upper)), "interval", np.eye(3), True, {})
 
@@ -156,7 +156,7 @@ def test_auto_box_falls_back_to_the_box_where_the_tube_alone_fits():
     sized = size_error_box(_region(0.0), 0.05, certify, radius_T)
     assert sized.closed and not sized.room and min(sized.ratios) > 1
     b = np.asarray(sized.half_widths[sized.index])
-    assert np.all(GROWTH * (0.23 + b.max() ** 2) <= b) and 0.39 <= b.max() <= 0.59
+    assert np.all(0.23 + b.max() ** 2 <= b) and 0.358 <= b.max() <= 0.642
     assert sized.tube_ratios[sized.index] == min(sized.tube_ratios)
     assert np.allclose(sized.region.error_upper, b) and sized.contraction.rate == b.max()
     d = sized.details()
