@@ -448,7 +448,7 @@ def test_kinematic_car_is_solved_and_validated(tmp_path):
     # The tube uses the rate certified along the accepted plan's own tube (docs/theory.md §4.7): below the
     # region's, and with it the erosion (0.4384 with the region's rate).
     assert c.details["region_rate"] == region and c.details["rate_basis"] == "along the plan" and c.rate < region
-    accepted = c.details["plan_rates_solved"].index(c.rate)
+    accepted = list(c.details["plan_rates_solved"]).index(c.rate)
     assert c.details["plan_rates_certified"][accepted] <= c.rate
     assert result.erosion.max() <= 0.38
     result.save(tmp_path / "car.h5", overwrite=False)

@@ -208,8 +208,11 @@ def test_titles_say_how_the_rate_was_obtained(validated, planar, solved_paper, s
     sampled = build_scene(load_result(planar), None).title("x", STYLES[style])
     assert "ESTIMATE" in sampled and "not certified" in sampled
     assert ("\n" in sampled) == (style == "default")  # the paper style's titles are one line
-    interval = build_scene(load_result(solved_paper["unicycle"][1]), None).title("x", STYLES[style])
-    assert "certified over the region" in interval and "ESTIMATE" not in interval
+    unicycle = load_result(solved_paper["unicycle"][1])
+    interval = build_scene(unicycle, None).title("x", STYLES[style])
+    # The paper's unicycle re-solves with the rate certified along its plan's tube (docs/theory.md §4.7).
+    assert unicycle.contraction.details["rate_basis"] == "along the plan"
+    assert "certified along the plan" in interval and "ESTIMATE" not in interval
 
 
 def test_bad_times(validated, tmp_path):
