@@ -278,7 +278,7 @@ def _integration_margin(sets: list[ConstraintSet], bounds: TubeBounds, times: np
         axes = list(s.axes)
         node = np.linalg.norm(at_nodes[:, axes], axis=1)                     # (N+1,)
         error = np.maximum(np.linalg.norm(along[:, axes], axis=1), np.maximum(node[interval], node[interval + 1]))
-        margin = s.distance(x[:, axes].T) - np.asarray(bounds.depth(s.name, times), float) - error
+        margin = s.distance(x[:, axes].T, times) - np.asarray(bounds.depth(s.name, times), float) - error
         j = int(np.argmin(margin))
         if margin[j] < worst:
             worst, name, when = float(margin[j]), s.name, float(times[j])

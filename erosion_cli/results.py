@@ -30,8 +30,10 @@ from .cost import CostModel
 from .errors import InputError, OutputExists
 from .expressions import ParseError
 from .geometry import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace, every_set
+from .motion import Motion
 from .models import ClosedLoop, make_closed_loop
 from .clearance import DenseCheck
+from .display import html_table
 from .ocp import Plan, SolverReport
 from .premises import PremiseCheck, Premises
 from .agents import AgentTubes
@@ -39,6 +41,7 @@ from .gaussian_tube import GaussianRadius
 from .tube import TubeRadius, applied_input_scales
 from .montecarlo import EULER_MARUYAMA
 from .validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
+from .receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -177,7 +180,7 @@ class InputBounds:
         return self.applied_lower, self.applied_upper
 
 
-@dataclass
+@dataclass(repr=False)
 class Result:
     """A solve's result: what ``erosion solve`` writes and ``load_result`` reads back.
 
@@ -332,6 +335,73 @@ class Result:
         """What the plan is guaranteed to do (``tube/guarantee``): ``'certified'``, conditional on the rate, or none."""
         return guarantee_text(self.contraction.certified, self.status)
 
+    def _summary(self) -> list[tuple[str, object]]:
+        """The rows of :meth:`__repr__` and :meth:`_repr_html_`."""
+        plan, c = self.plan, self.contraction
+        rows = [("status", self.status + (f" ({self.status_reason})" if self.status_reason else "")),
+                ("guarantee", self.guarantee), ("objective J_d", f"{self.objective:.6g}"),
+                ("plan", f"{plan.t.size - 1} intervals over {plan.t[-1] - plan.t[0]:g} s, {self.loop.n} states "
+                         f"({', '.join(self.loop.state_names)}), {self.loop.p} inputs"),
+                ("contraction", f"c = {c.rate:.4g} 1/s, {c.kind}"),
+                ("erosion", f"max {self.erosion.max():.4g} at delta = {self.delta:g}"),
+                ("validation", "none (erosion_cli.validate(result))" if self.validation is None
+                 else self.validation.headline)]
+        return rows + ([("file", str(self.path))] if self.path is not None else [])
+
+    def __repr__(self) -> str:
+        return f"Result({self.name!r}: " + "; ".join(f"{k} {v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        return html_table(f"Result {self.name}", self._summary())
+
+    def to_xarray(self):
+        """The plan (and its validation, if any) as an :class:`xarray.Dataset` with labelled axes and units.
+
+        Needs xarray (``pip install xarray``). Coordinates: ``t`` (node times, s), ``t_interval`` (start of
+        each hold interval), ``state``, ``input`` (names) and, after a validation, ``t_fine`` and ``path``.
+        Variables: ``x`` (t, state), ``u`` and ``x_ref`` (t_interval, ·), ``radius`` and ``erosion`` (t),
+        ``K`` (input, state_j) for a linear law, ``metric`` (state, state_j); after a validation
+        ``nominal_fine_x``, ``sample_paths`` and the running costs. Every variable has the ``description``
+        and ``units`` of the result file; Monte-Carlo figures are labelled as estimates. The dataset
+        holds numbers and strings only, so ``ds.to_netcdf(...)`` writes it.
+        """
+        import xarray as xr
+
+        loop, plan = self.loop, self.plan
+        context = file_format.Context(loop.model, loop.state_names, loop.input_names,
+                                      file_format.set_axes_units(loop.model, loop.state_names,
+                                                                 sorted({a for st in self.sets for a in st.axes})))
+
+        def var(dims: tuple, data, path: str | None, description: str = "", units: str = ""):
+            if path is not None:
+                description, units = file_format.describe(path, context)
+            return xr.Variable(dims, np.asarray(data), {"description": description, "units": units})
+
+        radius_dims = ("agent", "t") if self.agents is not None else ("t",)
+        data = {"x": var(("t", "state"), plan.x, "nominal/x"), "u": var(("t_interval", "input"), plan.u, "nominal/u"),
+                "x_ref": var(("t_interval", "state"), plan.x_ref, "nominal/x_ref"),
+                "radius": var(radius_dims, self.radius, "tube/radius"),
+                "erosion": var(("t",), self.erosion, "tube/erosion"),
+                "metric": var(("state", "state_j"), self.contraction.metric, "contraction/metric")}
+        if "K" in loop.parameters:
+            data["K"] = var(("input", "state_j"), np.asarray(loop.parameters["K"], float), "closed_loop/K")
+        coords = {"t": var(("t",), plan.t, "nominal/t"), "t_interval": var(("t_interval",), plan.t[:-1],
+                                                                           "nominal/t_interval"),
+                  "state": list(loop.state_names), "state_j": list(loop.state_names), "input": list(loop.input_names)}
+        attrs = {"name": self.name, "status": self.status, "guarantee": self.guarantee, "delta": self.delta,
+                 "objective_J_d": self.objective, "contraction_rate": self.contraction.rate,
+                 "contraction_kind": self.contraction.kind}
+        v = self.validation
+        if v is not None:
+            coords["t_fine"] = var(("t_fine",), v.sample_t, "validation/sample_t")
+            for name, dims in (("nominal_fine_x", ("t_fine", "state")), ("sample_paths", ("path", "t_fine", "state")),
+                               ("running_cost_mean", ("t_fine",)), ("running_cost_std", ("t_fine",)),
+                               ("running_cost_nominal", ("t_fine",))):
+                data[name] = var(dims, getattr(v, name), f"validation/{name}")
+            attrs.update({"validation": v.headline, "validation_kind": "Monte-Carlo estimate",
+                          "validation_note": v.estimate_note})
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def save(self, path: str | Path, overwrite: bool = False) -> "Result":
         """Write the result (and its validation, if any) to an HDF5 file atomically; sets and returns ``path``.
 
@@ -351,6 +421,45 @@ class Result:
 
 
 # -------------------------------------------------------------- self-description
+def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite: bool = False) -> None:
+    """Write an ``erosion mpc`` file atomically: the first plan as a result, and ``/receding``.
+
+    Raises
+    ------
+    OutputExists
+        If the file exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    with atomic_path(path, overwrite) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_result(f, first)
+            g = f.create_group("receding")
+            c = runs.collisions
+            warm = runs.warm_s
+            _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
+                           "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
+                           "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,
+                           "tube_exits": int(runs.tube_exit.sum()),
+                           "warm_solve_median_s": float(np.median(warm)) if warm.size else float("nan"),
+                           "warm_solve_max_s": float(np.max(warm)) if warm.size else float("nan"),
+                           "warm_solve_cpu_median_s": float(np.median(runs.warm_cpu_s)) if warm.size else float("nan"),
+                           "warm_solve_cpu_max_s": float(np.max(runs.warm_cpu_s)) if warm.size else float("nan"),
+                           "cold_solve_median_s": float(np.median(runs.cold_s)) if runs.cold_s.size else float("nan"),
+                           "cold_solve_cpu_median_s": float(np.median(runs.cold_cpu_s)) if runs.cold_s.size
+                           else float("nan"),
+                           "warm_start_gain": runs.warm_start_gain(), "warm_start_gain_cpu": runs.warm_start_gain(True),
+                           "guarantee": runs.guarantee, "estimate_note": RECEDING_ESTIMATE_NOTE})
+            for name, data in (("t", runs.t), ("plan_start", runs.plan_start), ("executed_x", runs.executed_x),
+                               ("plan_x", runs.plan_x), ("plan_u", runs.plan_u), ("plan_x_ref", runs.plan_x_ref),
+                               ("accepted", runs.accepted), ("solve_time_s", runs.solve_s),
+                               ("iterations", runs.iterations), ("collided", runs.collided),
+                               ("tube_exit", runs.tube_exit), ("cold_solve_time_s", runs.cold_s),
+                               ("solve_cpu_time_s", runs.solve_cpu_s), ("cold_solve_cpu_time_s", runs.cold_cpu_s)):
+                g.create_dataset(name, data=data, compression="gzip" if np.asarray(data).size > 1000 else None)
+            annotate(f)
+
+
 def provenance(command_line: str) -> dict[str, str]:
     """Attributes saying what wrote a group: the command line and the versions of erosion, Python and its libraries.
 
@@ -836,14 +945,15 @@ def _read(path: Path, f: h5py.File) -> Result:
     for name, og in f["obstacles"].items():
         axes = tuple(int(a) for a in og.attrs["axes"])
         shape = _scalar(og.attrs["shape"])
+        motion = Motion.from_attributes(dict(og.attrs))
         if shape == "sphere":
-            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"])))
+            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"]), motion))
         elif shape == "box":
-            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"]))
+            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"], motion))
         elif shape == "separation":
             obstacles.append(PairSeparation(name, axes, float(og.attrs["distance"])))
         elif shape == "polytope":
-            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"]))
+            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"], motion))
         else:
             raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
         scales[name] = og.attrs["erosion_scale"]

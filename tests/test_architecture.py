@@ -13,12 +13,12 @@ LAYERS = {
                  "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
                  "clearance", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
                  "montecarlo", "stats", "validation_data", "outlines", "agents", "plan_rate", "auto_region",
-                 "law_bounds", "workers"},
+                 "law_bounds", "workers", "display", "motion", "receding_data"},
     "files": {"file_lock", "file_format", "results", "figure_data"},
     "schema": {"scenario", "schema_errors"},
     "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report",
-                 "json_report", "templates"},
+    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export",
+                 "progress", "json_report", "templates", "receding", "animation"},
     "front ends": {"api", "cli", "__init__", "__main__"},
 }
 ORDER = list(LAYERS)
