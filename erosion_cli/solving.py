@@ -14,8 +14,9 @@ from typing import Callable
 import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
+from .auto_region import size_error_box, with_box_details
 from .clearance import region_acceleration, region_bounds
-from .certify import certified_rate, drift_discontinuity
+from .certify import allowed_gap, certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
 from .diagnose import REGION_CAUSE, applied_problems, region_problems, relaxed_causes, violations
@@ -26,6 +27,8 @@ from .models import ClosedLoop, noise_matrix
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
 from .gaps import blocked_gaps, gap_times, gaps
+from .law_bounds import LawBounds, law_bounds
+from .plan_rate import PlanRate, plan_rate
 from .problem import (build_closed_loop, build_cost, build_obstacles, build_ocp_problem, build_region,
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
                       waypoint_guess)
@@ -84,10 +87,35 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
                                samples=spec.samples, seed=spec.seed, tolerance=spec.tolerance, metric=spec.metric,
                                max_boxes=spec.max_boxes)
         return Contraction(rate=found.rate, method="interval", metric=found.metric, certified=True,
-                           details=found.details)
+                           details={**found.details, "along_plan": spec.along_plan})
     P = np.asarray(spec.metric, float) if spec.metric is not None else np.eye(loop.n)
     return Contraction(rate=float(spec.value), method="declared", metric=P, certified=False,
                        details={"note": "rate declared by the user, not checked"})
+
+
+def auto_error_region(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
+                      region: Region) -> tuple[Region, Contraction, float]:
+    """``reference_error: auto``: the error box that holds its own tube, its rate, and the seconds it took.
+
+    Raises
+    ------
+    InputError
+        At ``tube.rate.region.reference_error`` when no box closes, with the best ratio and the levers.
+    """
+    _, objective = erosion_objective(s, loop.n, loop.noise, obstacles, workspace)
+    sized = size_error_box(
+        region, float(s.horizon.T) / s.horizon.intervals, lambda r: rate_from_spec(s, loop, r, objective),
+        lambda c: sigma_in_metric(loop.noise, c.metric) * objective.radius_per_sigma(c.rate),
+        lambda r: region_bounds(loop, r))
+    if not sized.closed:
+        steps = ", ".join(f"{max(b, default=0):.3g} -> c = {c:+.4g}" for b, c in zip(sized.half_widths, sized.rates))
+        raise error_at(s, ("tube", "rate", "region", "reference_error"), (
+            f"auto: no tracking-error box holds its own tube: the rate grows with the box faster than the box "
+            f"(half-width -> certified rate: {steps}); at best the tube needed {sized.best_ratio:.3g} times the "
+            f"box (the tube alone {min(sized.tube_ratios, default=float('inf')):.3g} times, with no room "
+            f"for the plan's own error). Expected a closed loop that contracts over larger tracking errors: raise "
+            f"the gains, lower the noise or shorten the horizon (T = {s.horizon.T:g} s)"))
+    return sized.region, with_box_details(sized.contraction, sized), sized.seconds
 
 
 def design_tube(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
@@ -283,6 +311,9 @@ class Setup:
         The guess through the scenario's waypoints.
     notes : tuple of str
         Warnings for the user (an unstable closed loop).
+    law : LawBounds or None
+        A nonlinear law's gains and accelerations over the region, for its applied-input limits
+        (docs/theory.md §6.3); None otherwise.
     """
 
     loop: ClosedLoop
@@ -294,6 +325,7 @@ class Setup:
     settings: SolverSettings
     waypoints: InitialGuess | None = None
     notes: tuple[str, ...] = ()
+    law: LawBounds | None = None
 
     @property
     def extent(self) -> np.ndarray:
@@ -305,11 +337,11 @@ class Setup:
         """The tube's depth per set, extent per state and applied deviation at any times (or those of another
         rule's radius and scales, with the tube's metric)."""
         K = _gain_matrix(self.loop)
-        if radius is None and scales is None:
+        if radius is None and scales is None and self.law is None:
             tube = self.tube
             return TubeBounds(tube.depth, tube.state_extent, lambda t: tube.applied_deviation(K, t))
         radius, scales = radius or self.tube.radius, scales or self.tube.scales
-        applied = applied_input_scales(K, self.tube.contraction.metric)
+        applied = self.law.gains if self.law is not None else applied_input_scales(K, self.tube.contraction.metric)
         return TubeBounds(lambda name, times: scales[name] * np.asarray(radius(times), float),
                           lambda t: np.outer(self.extent, np.asarray(radius(t), float)),
                           lambda t: np.outer(applied, np.asarray(radius(t), float)))
@@ -357,6 +389,8 @@ def set_up(s: Scenario) -> Setup:
     loop = build_closed_loop(s, gain)
     cost = build_cost(s, loop)
     region = build_region(s, loop)
+    if region is not None and loop.uses_reference and s.tube.rate.region.reference_error == "auto":
+        region, given, given_s = auto_error_region(s, loop, obstacles, workspace, region)
     tube = design_tube(s, loop, obstacles, workspace, region, given, given_s)
     problems = check_endpoints(s, loop, obstacles, workspace, tube)
     try:
@@ -365,14 +399,38 @@ def set_up(s: Scenario) -> Setup:
         problems.append((("tube", "rate", "region"), str(exc), False))
         raise combine(setup_errors(s, loop, problems, None)) from None
     problem = build_ocp_problem(s, loop, every_set(obstacles, workspace), cost, bounds)
+    law = None
+    if problem.applied_bounded.size and not loop.is_linear:
+        tube, law = _law_limits(s, loop, problem, tube)
     note = unstable_note(loop)
     setup = Setup(loop, obstacles, workspace, cost, tube, problem, solver_settings(s),
-                  waypoint_guess(s, problem, loop), (note,) if note else ())
+                  waypoint_guess(s, problem, loop), (note,) if note else (), law)
     erosion = setup.erosion()
     problems += [(loc, message, True) for loc, message in region_problems(problem, loop, erosion)]
     if problems:
         raise combine(setup_errors(s, loop, problems, float(erosion.sets.max(initial=0.0))))
     return setup
+
+
+def _law_limits(s: Scenario, loop: ClosedLoop, problem: OcpProblem, tube: Tube) -> tuple[Tube, LawBounds]:
+    """A nonlinear law's gains and accelerations over the region (§6.3), also recorded in the contraction's details.
+
+    Raises
+    ------
+    InputError
+        At ``inputs.applied`` without a rate region, or when the law has no bound over it.
+    """
+    if problem.region is None:
+        raise error_at(s, ("inputs", "applied"), "limits on a nonlinear law's applied input need the region where "
+                                                 "the rate holds (tube.rate.region): the law is bounded over it")
+    try:
+        law = law_bounds(loop, tube.contraction.metric, problem.region, problem.applied_bounded, problem.h)
+    except ValueError as exc:
+        raise error_at(s, ("inputs", "applied"), str(exc)) from None
+    c = tube.contraction
+    details = {**c.details, "law_gains": law.gains.tolist(), "law_gains_found": law.gains_found.tolist(),
+               "law_accelerations": law.accelerations.tolist(), "law_boxes": law.boxes}
+    return replace(tube, contraction=replace(c, details=details)), law
 
 
 def length_scale(problem: OcpProblem) -> float:
@@ -419,7 +477,8 @@ def build_solver(setup: Setup) -> OcpSolver:
     acceleration = None
     if problem.region is not None:
         acceleration = lambda C: region_acceleration(loop, problem.region, C)  # noqa: E731
-    groups, applied_groups = motion_groups(problem, loop, acceleration)
+    law = setup.law.accelerations if setup.law is not None else None
+    groups, applied_groups = motion_groups(problem, loop, acceleration, law)
     return OcpSolver(problem, loop, groups, applied_groups, setup.settings, length_scale(problem))
 
 
@@ -458,8 +517,109 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     else:
         ocp = ocp_solve(solver, setup.erosion(), guesses, setup.bounds())
     timings["ocp_s"] = time.perf_counter() - start
+    if _rate_along_plan(s, setup) and ocp.status == "solved":
+        start = time.perf_counter()
+        setup, ocp = along_plan(s, setup, solver, ocp, say)
+        timings["along_plan_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
     return make_result(s, setup, ocp, timings, diagnosis)
+
+
+#: Each check along the plan gets this fraction 1/PLAN_BOX_SHARE of ``tube.rate.max_boxes`` (its bound is a proof
+#: whenever it stops; near a zero rate the branch and bound rarely converges and would spend the whole budget).
+PLAN_BOX_SHARE = 4
+
+
+def _rate_along_plan(s: Scenario, setup: Setup) -> bool:
+    """Whether the scenario asks for the rate along the plan: a certified region rate of one joint tube."""
+    spec = s.tube.rate
+    return (isinstance(spec, IntervalRate) and spec.along_plan > 0 and not setup.tube.split
+            and setup.problem.region is not None and setup.tube.contraction.method == "interval")
+
+
+def with_rate(s: Scenario, setup: Setup, contraction: Contraction) -> Setup:
+    """The same problem with the tube of another certified rate (same metric), its endpoints checked.
+
+    Raises
+    ------
+    InputError
+        As :func:`check_endpoints`.
+    """
+    tube = design_tube(s, setup.loop, setup.obstacles, setup.workspace, setup.problem.region, contraction,
+                       setup.tube.timings.get("contraction_s", 0.0))
+    check_endpoints(s, setup.loop, setup.obstacles, setup.workspace, tube)
+    return replace(setup, tube=tube)
+
+
+def _check_plan(s: Scenario, setup: Setup, ocp: OcpSolution) -> PlanRate:
+    """The rate certified over the neighbourhood of the plan that the set-up tube visits."""
+    spec = s.tube.rate
+    return plan_rate(setup.loop, setup.tube.contraction.metric, ocp.plan, setup.problem.region,
+                     setup.tube.state_extent(ocp.plan.t), tolerance=spec.tolerance,
+                     max_boxes=max(1, spec.max_boxes // PLAN_BOX_SHARE))
+
+
+def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,
+               say: Callable[[str], None]) -> tuple[Setup, OcpSolution]:
+    """Re-solve with the rate certified along the plan's tube, keeping only plans the rate covers (§4.7).
+
+    Iteration k certifies ``c'_k`` over the neighbourhood of plan k that plan k's own tube
+    (rate ``c_k``) visits. Plan k is accepted when ``c'_k ≤ c_k``: then μ_P ≤ c_k wherever its tube
+    goes, which is all §4.1 asks. Plan 0 is the region's (``c_0`` holds over the whole region, which
+    contains its tube). While the check lowers the rate by more than the branch and bound's
+    tolerance, plan k+1 is solved with ``c_{k+1} = c'_k``, warm-started from plan k, at most
+    ``tube.rate.along_plan`` times. The last accepted plan is returned, with every iteration's
+    rates in its contraction's details.
+    """
+    spec = s.tube.rate
+    region_c = setup.tube.contraction
+    accepted, solved_with, checks, windows = (setup, ocp), [region_c.rate], [], None
+    note = "the region's rate: no lower rate was certified along the plan"
+    current_setup, current = setup, ocp
+    for k in range(spec.along_plan + 1):
+        check = _check_plan(s, current_setup, current)
+        checks.append(check.rate)
+        c_k = solved_with[-1]
+        say(f"rate along plan {k}: certified {check.rate:+.5f} 1/s over its tube (solved with {c_k:+.5f}) "
+            f"in {check.seconds:.2f} s")
+        if check.rate > c_k:  # plan 0 needs no check (the region's rate covers it); a later plan is dropped
+            note = (f"plan {k} was rejected: its tube reaches rates up to {check.rate:+.5g} > {c_k:+.5g}; "
+                    f"plan {k - 1} is kept" if k else
+                    f"the bound along plan 0 ({check.rate:+.5g}) is not below the region's rate {c_k:+.5g}, "
+                    "which plan 0 keeps")
+            break
+        accepted, windows = (current_setup, current), check
+        note = f"plan {k} accepted" if k else note
+        gap = allowed_gap(c_k, spec.tolerance, 1.0 / float(s.horizon.T))
+        if k == spec.along_plan or check.rate >= c_k - gap:
+            break
+        contraction = replace(region_c, rate=check.rate)
+        try:
+            candidate = with_rate(s, setup, contraction)
+        except InputError:
+            note = f"plan {k} accepted; the rate {check.rate:+.5g} gives a tube whose ends do not fit"
+            break
+        warm = from_plan(f"plan {k}", current.plan.t, current.plan.t, current.plan.x, current.plan.u,
+                         current.plan.x_ref)
+        say(f"re-solving with the rate along plan {k}, c = {check.rate:+.5f} 1/s ...")
+        solution = ocp_solve(solver, candidate.erosion(), [warm], candidate.bounds())
+        if solution.status != "solved":
+            note = f"plan {k} accepted; the re-solve with c = {check.rate:+.5g} ended {solution.status}"
+            break
+        solved_with.append(check.rate)
+        current_setup, current = candidate, solution
+    final_setup, final = accepted
+    used = final_setup.tube.contraction.rate
+    details = {**region_c.details, "rate_basis": "region" if used == region_c.rate else "along the plan",
+               "region_rate": region_c.rate, "plan_rates_solved": solved_with, "plan_rates_certified": checks,
+               "plan_note": note, "plan_iterations": len(checks)}
+    if windows is not None:
+        details.update({"plan_window_edges": windows.edges.tolist(), "plan_window_rates": windows.window_rates.tolist(),
+                        "plan_certified": windows.rate, "plan_best": windows.best, "plan_boxes": windows.boxes,
+                        "plan_converged": windows.converged})
+    contraction = replace(final_setup.tube.contraction, details=details)
+    tube = replace(final_setup.tube, contraction=contraction)
+    return replace(final_setup, tube=tube), final
 
 
 def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | None = None,

@@ -23,6 +23,7 @@ from erosion_cli.outlines import projected_outline, rounded_box
 from erosion_cli.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
                                scene_figure, snapshot_times, widest_plane)
 from erosion_cli.results import load_result
+from .conftest import with_paper_box
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -34,6 +35,8 @@ def _scenario(tmp: Path, source: Path, **changes) -> Path:
     """A copy of a scenario file with a coarser grid (and other changes, ``a__b=value`` for ``a.b``) for speed."""
     data = yaml.safe_load(source.read_text())
     data["horizon"]["intervals"] = changes.pop("intervals")
+    if data.get("tube", {}).get("rate", {}).get("region", {}).get("reference_error") == "auto":
+        with_paper_box(data)  # coarse grids leave auto no box; the figures are what these tests check
     for dotted, value in changes.items():
         *parents, key = dotted.split("__")
         node = data
@@ -205,8 +208,11 @@ def test_titles_say_how_the_rate_was_obtained(validated, planar, solved_paper, s
     sampled = build_scene(load_result(planar), None).title("x", STYLES[style])
     assert "ESTIMATE" in sampled and "not certified" in sampled
     assert ("\n" in sampled) == (style == "default")  # the paper style's titles are one line
-    interval = build_scene(load_result(solved_paper["unicycle"][1]), None).title("x", STYLES[style])
-    assert "certified over the region" in interval and "ESTIMATE" not in interval
+    unicycle = load_result(solved_paper["unicycle"][1])
+    interval = build_scene(unicycle, None).title("x", STYLES[style])
+    # The paper's unicycle re-solves with the rate certified along its plan's tube (docs/theory.md §4.7).
+    assert unicycle.contraction.details["rate_basis"] == "along the plan"
+    assert "certified along the plan" in interval and "ESTIMATE" not in interval
 
 
 def test_bad_times(validated, tmp_path):
