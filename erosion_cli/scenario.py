@@ -329,12 +329,14 @@ class RegionSpec(Strict):
     """Region over which the closed-loop Jacobian's matrix measure is sampled.
 
     ``state`` bounds the state, ``input`` the feed-forward input and
-    ``reference_error`` the tracking error ``x_ref − x``.
+    ``reference_error`` the tracking error ``x_ref − x``: a box, or ``auto`` for the
+    smallest symmetric box that holds the tube of the rate certified over it
+    (docs/theory.md §4.8).
     """
 
     state: BoxSpec
     input: BoxSpec
-    reference_error: BoxSpec | None = None
+    reference_error: BoxSpec | Literal["auto"] | None = None
 
 
 class SampledRate(Strict):
@@ -359,6 +361,8 @@ class IntervalRate(Strict):
     and the region's corners refine it; the certified bound does not depend on them,
     only the time to reach it: 2e4 find the same best point as 2e5 for the scenarios).
     ``max_boxes``: budget of boxes (the bound reached is still a proof).
+    ``along_plan``: how many times the plan is re-solved with the rate certified along
+    the previous plan's tube (docs/theory.md §4.7); 0 keeps the region's rate.
     """
 
     method: Literal["interval"]
@@ -368,6 +372,7 @@ class IntervalRate(Strict):
     samples: Annotated[int, Field(ge=100, le=10_000_000)] = 20_000
     seed: Annotated[int, Field(ge=0)] = 0
     max_boxes: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
+    along_plan: Annotated[int, Field(ge=0, le=10)] = 3
 
 
 class DeclaredRate(Strict):
@@ -1152,7 +1157,7 @@ def _tube_problems(s: Scenario, n: int, p: int) -> Problems:
     region = getattr(rate, "region", None)
     for key, size in (("state", n), ("input", p), ("reference_error", n)) if region is not None else ():
         box = getattr(region, key)
-        if box is None:
+        if box is None or box == "auto":
             continue
         loc = ("tube", "rate", "region", key)
         wrong = [(loc + (side,), f"expected {size} values, found {len(getattr(box, side))}")

@@ -16,7 +16,7 @@ from erosion_cli.results import CONTRACTION_FIELDS, load_result
 from erosion_cli.scenario import parse_scenario
 from erosion_cli.solving import run_solve
 
-from .conftest import scenario_dict
+from .conftest import scenario_dict, with_paper_box
 from .same import differences
 
 
@@ -29,7 +29,7 @@ def _declared() -> dict:
 
 def _sampled() -> dict:
     """The expression unicycle (string parameters in /closed_loop) with a sampled rate over its region."""
-    data = scenario_dict("unicycle_expr.yaml")
+    data = with_paper_box(scenario_dict("unicycle_expr.yaml"))  # on 60 intervals auto finds no box
     data["horizon"]["intervals"] = 60
     data["tube"]["rate"] = {"method": "sampled", "samples": 2000, "seed": 3, "region": data["tube"]["rate"]["region"]}
     return data
@@ -70,8 +70,14 @@ def test_certified_is_a_boolean_for_every_method(solved_methods, label):
         assert isinstance(attrs["certified"], np.bool_) and bool(attrs["certified"]) is certified
         assert attrs["method"] == method and attrs["rate"] == result.contraction.rate
         if method == "interval":
-            # The bound has its own attribute; the certified rate is that bound.
-            assert isinstance(attrs["certified_bound"], np.float64) and attrs["certified_bound"] == attrs["rate"]
+            # The region's bound has its own attribute: the rate is that bound, or a rate along the plan that the
+            # accepted plan's own check covers (never above the region's).
+            assert isinstance(attrs["certified_bound"], np.float64) and attrs["certified_bound"] == attrs["region_rate"]
+            if attrs["rate_basis"] == "region":
+                assert attrs["certified_bound"] == attrs["rate"]
+            else:
+                accepted = list(attrs["plan_rates_solved"]).index(attrs["rate"])
+                assert attrs["plan_rates_certified"][accepted] <= attrs["rate"] < attrs["certified_bound"]
         if method == "lmi":
             assert attrs["rate"] == attrs["measure_raw"] + attrs["rounding_allowance"]
 
@@ -132,8 +138,23 @@ def _write_like_before_the_fix(source, target) -> None:
         attrs["certified"] = bound
 
 
-def test_older_files_with_the_bound_in_certified_read_as_certified(solved_paper, tmp_path):
-    result, path = solved_paper["unicycle"]
+@pytest.fixture(scope="module")
+def region_rate_unicycle(tmp_path_factory):
+    """The paper's unicycle with the region's interval rate (``along_plan: 0``), as older versions solved it."""
+    import yaml
+
+    data = scenario_dict("unicycle.yaml")
+    data["horizon"]["intervals"] = 100
+    data["tube"]["rate"]["along_plan"] = 0
+    result = run_solve(parse_scenario(yaml.safe_dump(data)))
+    path = tmp_path_factory.mktemp("region") / "unicycle.h5"
+    result.save(path, overwrite=False)
+    return result, path
+
+
+def test_older_files_with_the_bound_in_certified_read_as_certified(region_rate_unicycle, tmp_path):
+    result, path = region_rate_unicycle
+    assert result.contraction.rate == result.contraction.details["certified_bound"]  # older versions: the region's rate
     old = tmp_path / "old.h5"
     _write_like_before_the_fix(path, old)
     with h5py.File(old, "r") as f:
