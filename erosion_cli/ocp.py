@@ -22,7 +22,7 @@ import contextlib
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator
 
 import casadi as ca
@@ -34,8 +34,14 @@ from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .geometry import moves, relative
-from .premises import Premises, check_premises
-from .transcription import Nlp, node_offsets, parameter_vector, transcribe
+from .premises import PremiseCheck, Premises, check_premises
+from . import screening
+from .transcription import SMOOTHING, Nlp, Transcription, node_offsets, parameter_vector
+
+#: IPOPT options of a re-solve from a converged plan and its multipliers (screened pairs added).
+WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-6,
+              "warm_start_bound_frac": 1e-6, "warm_start_slack_bound_push": 1e-6,
+              "warm_start_slack_bound_frac": 1e-6, "warm_start_mult_bound_push": 1e-6}
 
 #: Solvers the OCP can be given to.
 SOLVERS = ("ipopt", "fatrop")
@@ -145,6 +151,12 @@ class SolverReport:
     solver : str
     attempts : tuple of str
         One line per attempt: initial guess, erosion factor, status, iterations.
+    pair_items, pair_rows : int
+        Screened (pair, node) items (pairs × (N+1)), and those with rows in the last NLP
+        (:mod:`erosion_cli.screening`); 0 and 0 without screened pairs.
+    pair_min_slack : float
+        Least node slack of every screened pair on the returned plan, rows or not
+        (:attr:`erosion_cli.screening.PairCheck.min_slack`); ``inf`` without screened pairs.
     """
 
     return_status: str
@@ -158,6 +170,9 @@ class SolverReport:
     transcription_s: float
     solver: str = "ipopt"
     attempts: tuple[str, ...] = ()
+    pair_items: int = 0
+    pair_rows: int = 0
+    pair_min_slack: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -170,9 +185,10 @@ class OcpSolution:
     report : SolverReport
     dense : DenseCheck
     status : {'solved', 'unverified', 'failed'}
-        ``solved``: converged, clear on the dense replay and every premise holds; ``unverified``:
-        converged (or at the acceptable level) but the replay enters an inflated set or a premise
-        fails (no guarantee); ``failed``: not converged.
+        ``solved``: converged, clear on the dense replay and every premise holds (with screened
+        pairs, every pair meets its node rule at every node); ``unverified``: converged (or at the
+        acceptable level) but the replay enters an inflated set or a premise fails (no guarantee);
+        ``failed``: not converged.
     reason : str
         Why the status is not ``solved``; for a plan accepted at the solver's acceptable level, that
         it was (empty otherwise).
@@ -244,6 +260,10 @@ class Attempt:
 
     ``success``: the solver met its own tolerance (:data:`CONVERGED`); ``acceptable``: it stopped at
     its acceptable level (:data:`ACCEPTABLE`) instead.
+
+    ``lam_x`` (variables,) and ``lam_g`` (rows of g,) are the multipliers of the (last) call, on the
+    NLP it solved. With screened pairs :meth:`OcpSolver.run` may make several calls (``calls``):
+    its attempt sums their iterations and times and keeps the last call's point and multipliers.
     """
 
     label: str
@@ -257,6 +277,7 @@ class Attempt:
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
     cpu_seconds: float = float("nan")
+    calls: int = 1
 
 
 def classify(solver: str, status: str) -> tuple[bool, bool]:
@@ -289,25 +310,89 @@ class OcpSolver:
     settings : SolverSettings
     length_scale : float
         Length of the scene, for the smoothing of the margins.
+    screen : bool
+        Screen the pairwise separations with IPOPT (default); False puts every pair's rows in every stage.
+
+    With IPOPT the pairwise separations are screened (:mod:`erosion_cli.screening`): their rows
+    are in the NLP only at the (pair, node) items near activity, and :meth:`run` adds items and
+    solves again until every pair meets its node rule at every node. FATROP, which needs every
+    row in its stage, gets every pair at every node, and so does IPOPT with ``screen=False``
+    (``erosion mpc``, whose warm start takes the tail of the previous NLP, :meth:`Nlp.tail`).
     """
 
     def __init__(self, problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
-                 applied_groups: list[MotionGroup], settings: SolverSettings, length_scale: float) -> None:
+                 applied_groups: list[MotionGroup], settings: SolverSettings, length_scale: float,
+                 screen: bool = True) -> None:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
         axes_groups = state_groups(list(problem.sets))
-        group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()] for st in problem.sets]
+        self.group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()]
+                             for st in problem.sets]
         self.groups = groups
-        self.nlp = transcribe(problem, loop, groups, group_of_set, applied_groups, settings.rk4_steps, length_scale)
-        plugin, options = _solver_options(settings, self.nlp)
+        self.eta = SMOOTHING * length_scale
+        self.screened = screening.screened_sets(list(problem.sets)) if screen and settings.name == "ipopt" else ()
+        self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
+                                           settings.rk4_steps, length_scale, self.screened)
+        self.items = np.zeros((0, 2), np.int64)
+        self.warm = False
+        self._build(self.items)
+        self.offsets = node_offsets(problem)
+        self.last: Attempt | None = None  # the latest call of run()
+        self.build_s = time.perf_counter() - started
+
+    def _build(self, items: np.ndarray, warm: bool = False) -> None:
+        """The NLP and its solver with the screened sets' rows at ``items`` (P, 2).
+
+        ``warm``: IPOPT starts from the given multipliers with a small barrier parameter
+        (:data:`WARM_START`), for a re-solve from a converged plan.
+        """
+        self.items = items
+        self.nlp = self.transcription.nlp(items)
+        plugin, options = _solver_options(self.settings, self.nlp)
+        if warm and plugin == "ipopt":
+            options["ipopt"].update(WARM_START)
         nlp = self.nlp.nlp
         self.solver = ca.nlpsol("eroded_ocp", plugin, {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, options)
         # IPOPT projects its result onto the original bounds (honor_original_bounds); FATROP does not.
-        self.lbx, self.ubx = _shrunk(self.nlp.lbx, self.nlp.ubx) if settings.name == "fatrop" else \
+        self.lbx, self.ubx = _shrunk(self.nlp.lbx, self.nlp.ubx) if plugin == "fatrop" else \
             (self.nlp.lbx, self.nlp.ubx)
-        self.offsets = node_offsets(problem)
-        self.last: Attempt | None = None  # the latest solver call
-        self.build_s = time.perf_counter() - started
+
+    @property
+    def pair_count(self) -> tuple[int, int]:
+        """Screened (set, node) items with rows in the NLP, and all of them."""
+        return int(self.items.shape[0]), len(self.screened) * (self.problem.N + 1)
+
+    def pair_check(self, erosion: Erosion, v: np.ndarray) -> screening.PairCheck:
+        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan.
+
+        The margins are the motion bounds of the plan itself (:func:`~erosion_cli.screening.node_margins`),
+        not the NLP's margin variables, so the check holds whatever rows the solver had.
+        """
+        if not self.screened:
+            return screening.pair_check([], (), np.zeros((0, 0)), 0)
+        slack, _ = self.screen(erosion, v)
+        return screening.pair_check(list(self.problem.sets), self.screened, slack, self.pair_count[0])
+
+    def with_pair_premise(self, premises: Premises, erosion: Erosion, v: np.ndarray) -> Premises:
+        """``premises`` and, with screened pairs, the premise ``screened_pairs`` of :meth:`pair_check` on ``v``.
+
+        Its margin is the least node slack (the pair's coordinates) at the worst pair and node's time.
+        """
+        if not self.screened:
+            return premises
+        pairs = self.pair_check(erosion, v)
+        pair = PremiseCheck("screened_pairs", pairs.min_slack, pairs.worst, float(self.problem.t[pairs.worst_node]))
+        return replace(premises, checks=premises.checks + (pair,))
+
+    def screen(self, erosion: Erosion, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node slack of every screened set (len screened, N+1) at a variable vector, and the items near activity."""
+        plan = self.plan(v)
+        margins = screening.node_margins(self.loop, self.groups, self.problem.h, self.eta, plan.x, plan.u,
+                                         plan.x_ref)
+        sets = list(self.problem.sets)
+        slack = screening.node_slack(sets, self.screened, self.group_of_set, plan.x, erosion.sets, margins)
+        required = screening.required_clearance(sets, self.screened, self.group_of_set, erosion.sets, margins)
+        return slack, screening.near_items(self.screened, slack, required)
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
         """The NLP variables for an initial guess of states, inputs and references."""
@@ -343,7 +428,16 @@ class OcpSolver:
 
     def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
             offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
-        """One solver call from ``v0`` with the given erosion, without rebuilding the NLP.
+        """Solve from ``v0`` with the given erosion; with screened pairs, until every pair meets its node rule.
+
+        Without screened pairs this is one solver call, without rebuilding the NLP. With them, the
+        rows near activity on ``v0`` are added first. After a converged call, a violated (pair, node)
+        adds the rows near activity on the new plan and the solve repeats from it and its multipliers,
+        at most :data:`~erosion_cli.screening.MAX_ROUNDS` times. The attempt says whether the last call
+        converged (its ``lam_x``, ``lam_g`` are the last call's, on the rows of the final ``self.nlp``;
+        iterations, wall and CPU seconds are summed over the calls); whether its plan meets every
+        pair's node rule is decided by :func:`solve`, which re-checks it (:meth:`pair_check`) before
+        accepting it. The attempt is also kept as :attr:`last`.
 
         Parameters
         ----------
@@ -357,11 +451,65 @@ class OcpSolver:
             Other translations of the moving obstacles at the nodes (their motion at the
             problem's node times by default, :func:`erosion_cli.transcription.node_offsets`).
         duals : (ndarray, ndarray), optional
-            Multipliers ``(lam_x, lam_g)`` to start from (a warm start, see ``SolverSettings.warm_start``).
+            Multipliers ``(lam_x, lam_g)`` on the current ``self.nlp`` to start from (a warm start,
+            see ``SolverSettings.warm_start``).
         """
+        offsets = self.offsets if offsets is None else offsets
+        if not self.screened:
+            self.last = self._call(erosion, v0, label, x0, offsets, duals)
+            return self.last
+        _, near = self.screen(erosion, v0)
+        calls: list[Attempt] = []
+        v, multipliers = v0, duals
+        for _ in range(screening.MAX_ROUNDS + 1):
+            items = screening.merge(self.items, near)
+            resolve = bool(calls)  # a re-solve from a converged plan of this loop
+            if items.shape[0] != self.items.shape[0] or resolve != self.warm:
+                started = time.perf_counter()
+                previous = self.nlp
+                self._build(items, warm=resolve)
+                self.warm = resolve
+                if multipliers is not None:
+                    multipliers = (multipliers[0], self._moved_rows(previous, multipliers[1]))
+                self.build_s += time.perf_counter() - started
+            elif calls:  # a violated pair whose rows are in already: no new rows, no progress
+                break
+            calls.append(self._call(erosion, v, label, x0, offsets, multipliers))
+            a = calls[-1]
+            if not (a.success or a.acceptable):
+                break
+            slack, near = self.screen(erosion, a.v)
+            if slack.min(initial=np.inf) >= 0.0:
+                break
+            v, multipliers = a.v, (a.lam_x, a.lam_g)
+        a = calls[-1]
+        rows, total = self.pair_count
+        note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
+        self.last = Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
+                            sum(c.seconds for c in calls), a.objective, a.acceptable, a.lam_x, a.lam_g,
+                            sum(c.cpu_seconds for c in calls), calls=len(calls))
+        return self.last
+
+    def _moved_rows(self, previous: Nlp, lam_g: np.ndarray) -> np.ndarray:
+        """Constraint multipliers of ``previous`` placed on the current NLP's rows (0 on new rows).
+
+        The stages' rows keep their places; a screened item's rows move with the item.
+        """
+        base = self.transcription.lbg.size
+        out = np.zeros(self.nlp.lbg.size)
+        out[:base] = lam_g[:base]
+        if previous.items.size:
+            rows = {tuple(item): base + i for i, item in enumerate(self.nlp.items.tolist())}
+            for i, item in enumerate(previous.items.tolist()):
+                out[rows[tuple(item)]] = lam_g[base + i]
+        return out
+
+    def _call(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None, offsets: np.ndarray,
+              duals: tuple[np.ndarray, np.ndarray] | None) -> Attempt:
+        """One solver call on the current NLP from ``v0``, start ``x0`` (the problem's if None), the
+        obstacles' translations ``offsets`` (D, N+1) and the multipliers ``(lam_x, lam_g)`` to start from."""
         nlp = self.nlp
         lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
-        offsets = self.offsets if offsets is None else offsets
         warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
         start, start_cpu = time.perf_counter(), time.process_time()
         with interrupts_recorded() as interrupt:
@@ -371,10 +519,9 @@ class OcpSolver:
             raise KeyboardInterrupt
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
         stats = self.solver.stats()
-        self.last = self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]),
-                                 np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel(),
-                                 cpu_seconds)
-        return self.last
+        return self.attempt(label, np.asarray(result["x"], float).ravel(), stats, seconds, float(result["f"]),
+                            np.asarray(result["lam_x"], float).ravel(), np.asarray(result["lam_g"], float).ravel(),
+                            cpu_seconds)
 
     def attempt(self, label: str, v: np.ndarray, stats: dict, seconds: float, objective: float,
                 lam_x: np.ndarray | None = None, lam_g: np.ndarray | None = None,
@@ -510,7 +657,8 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         plan = solver.plan(a.v)
         times, x = witness_path(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, s.dense_substeps, s.rk4_steps)
         dense = witness_clearance(times, x, list(solver.problem.sets), bounds.depth, s.dense_substeps)
-        return dense, check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds, times, x)
+        premises = check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds, times, x)
+        return dense, solver.with_pair_premise(premises, erosion, a.v)
 
     def consider(a: Attempt) -> bool:
         nonlocal accepted
@@ -544,12 +692,15 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         best, premises = attempts[-1], None
         dense = witness(best)
         status, reason = "failed", f"the solver did not converge ({best.status})"
+    pairs = solver.pair_check(erosion, best.v)
     report = SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
-        solve_time_s=sum(a.seconds for a in attempts), objective=best.objective, solves=len(attempts),
+        solve_time_s=sum(a.seconds for a in attempts), objective=best.objective,
+        solves=sum(a.calls for a in attempts),
         variables=solver.nlp.size, constraints=int(solver.nlp.lbg.size), transcription_s=solver.build_s,
         solver=solver.settings.name,
-        attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts))
+        attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts),
+        pair_items=pairs.items, pair_rows=pairs.rows, pair_min_slack=pairs.min_slack)
     return OcpSolution(solver.plan(best.v), report, dense, status, reason, premises)
 
 

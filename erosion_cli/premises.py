@@ -24,6 +24,10 @@ tube's statement rests on is measured there, from the tube's own extent:
   atol :data:`REFERENCE_ATOL` per interval (:func:`reference_path`): an
   estimate, an accurate integration and not a bound.
 
+With IPOPT, :func:`erosion_cli.ocp.solve` adds **screened pairs**: every pairwise
+separation's node rule at every node (docs/theory.md §16.1), its margin the least
+slack in the pair's coordinates, at the node's time.
+
 Every margin is ``≥ 0`` exactly when its premise holds; no tolerance is allowed
 except for the terminal equality (an equality cannot be met with a margin).
 """
@@ -54,6 +58,7 @@ LABELS = {
     "applied_limits": "the applied input with the tube's deviation within the applied-input limits",
     "terminal_equality": "the terminal equality",
     "integration_error": "the clearance to the inflated sets after subtracting the nodes' and the replay's error",
+    "screened_pairs": "every pair's separation rule at every node, its rows in the NLP or not",
 }
 
 

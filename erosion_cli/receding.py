@@ -5,6 +5,8 @@ new plan over the remaining horizon, solved warm from the previous plan (its
 variables and multipliers from the current node on, :meth:`Nlp.tail`) on an
 NLP built once per remaining horizon and reused by every run: only the start
 (a bound), the erosion and the obstacles' translations (parameters) change.
+A swarm's pairwise separations are in every stage of these NLPs, not screened
+(docs/theory.md §16): a tail of the previous NLP is then a point of the next.
 
 The plans are ``J = ceil(N / K)``, fixed before any noise is drawn, and each is
 certified at ``δ_j = δ / J`` by its own tube, which starts at the sampled state
@@ -16,7 +18,6 @@ is then the same Ornstein–Uhlenbeck process, sampled exactly).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -85,10 +86,12 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
                         lambda times: tube.applied_deviation(K, np.asarray(times, float) - t0))
     erosion = node_erosion(problem, bounds)
     groups, applied_groups = motion_groups(problem, setup.loop, None)
+    # Every pair's separation rows in every stage (no screening): the next horizon's warm start is the tail
+    # of this NLP (Nlp.tail), which screened (pair, node) rows after the stages would not have.
     warm = OcpSolver(problem, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=start > 0),
-                     length_scale(problem))
+                     length_scale(problem), screen=False)
     cold_solver = OcpSolver(problem, setup.loop, groups, applied_groups, setup.settings,
-                            length_scale(problem)) if cold and start > 0 else None
+                            length_scale(problem), screen=False) if cold and start > 0 else None
     return _Horizon(start, problem, tube, erosion, bounds, warm, cold_solver)
 
 

@@ -42,6 +42,7 @@ SECTIONS = (
     "13. The exact Gaussian tube of linear loops (`tube.bound`)",
     "14. Obstacles that move (`motion:`)",
     "15. Receding horizon (`erosion mpc`)",
+    "16. Pairwise separations only where a pair can meet (screening)",
 )
 
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.
