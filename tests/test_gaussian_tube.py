@@ -23,7 +23,8 @@ DI_SCALE = erosion_scale(DI_P, selector((0, 1, 2), 6))
 
 
 def chernoff_constant(A, g, P, T, delta, M, s):
-    """§14's reference construction: Chernoff with Σ(T) at every grid point, Doob's inequality for the increments."""
+    """The reference construction of docs/theory.md §13.3: Chernoff with Σ(T) at every grid point, Doob's
+    inequality for the increments."""
     rho = chernoff_radius(metric_weights(covariance(A, g, T), P), s * delta / M)
     a = chernoff_radius(metric_weights(increment_covariance(A, g, T / M), P), (1 - s) * delta / M)
     return propagator_factor(A, P, T / M) * (rho + a)
