@@ -8,7 +8,7 @@ TEST_STAMP := $(VENV)/.installed-test
 SCENARIO ?= scenarios/double_integrator_3d.yaml
 RESULTS := results
 
-.PHONY: install demo test bench bench-readme reproduce reproduce-ci clean
+.PHONY: install demo test lint bench bench-readme reproduce reproduce-ci clean
 
 # The package and its dependencies only; the test extras (pytest, hypothesis, dask, cvxpy, ...) on top for `make test`.
 $(STAMP): pyproject.toml
@@ -32,6 +32,10 @@ demo: $(STAMP)
 
 test: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q
+
+# ruff with the rules of pyproject.toml's [tool.ruff] (ruff is in the test extras).
+lint: $(TEST_STAMP)
+	$(BIN)/ruff check .
 
 # One table of solve and validate times against the baseline and the random-number floor (issue 15);
 # `make bench BENCH_FLAGS=--quick` for a short run; `make bench-readme` copies the table into README.md.

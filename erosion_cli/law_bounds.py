@@ -61,7 +61,7 @@ def law_functions(loop: ClosedLoop, P: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX,
     rebuilt for interval arithmetic (:func:`erosion_cli.certify.rewritten_drift`): the same
     functions, with derivative enclosures that contain the Clarke gradient at kinks.
     """
-    n, p = loop.n, loop.p
+    n = loop.n
     theta = np.linalg.cholesky(np.asarray(P, float)).T
     inverse = solve_triangular(theta, np.eye(n), lower=False)
     x, u, r, f = rewritten_drift(loop)

@@ -730,8 +730,8 @@ class _LabelPlacer:
         gap = 4.0 if self.style.paper else 6.0
         base = (y - self.low) * self.y_scale + gap
         level = 0
-        while any(l < left + width + 2.0 and left < r + 2.0 and b < base + level * height + height and
-                  base + level * height < tp for (l, r, b, tp) in self.taken):
+        while any(lo < left + width + 2.0 and left < hi + 2.0 and b < base + level * height + height and
+                  base + level * height < tp for (lo, hi, b, tp) in self.taken):
             level += 1
         bottom = base + level * height
         self.taken.append((left, left + width, bottom, bottom + height))

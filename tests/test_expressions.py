@@ -321,9 +321,9 @@ def test_linear_expression_model_solves_like_the_linear_model(tmp_path):
         s = parse_scenario(_dump(_double_integrator(model, K_DI)))
         results[name] = run_solve(s)
         assert results[name].report.success
-    e, l = results["expr"], results["lin"]
-    assert e.contraction.certified and e.contraction.rate == pytest.approx(l.contraction.rate, rel=1e-9)
-    np.testing.assert_allclose(e.plan.u, l.plan.u, atol=1e-7)
+    e, lin = results["expr"], results["lin"]
+    assert e.contraction.certified and e.contraction.rate == pytest.approx(lin.contraction.rate, rel=1e-9)
+    np.testing.assert_allclose(e.plan.u, lin.plan.u, atol=1e-7)
     # The round trip keeps the parameters, the gain and the linear structure.
     e.save(tmp_path / "e.h5", overwrite=False)
     stored = load_result(tmp_path / "e.h5")
