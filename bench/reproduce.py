@@ -89,6 +89,8 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
         con, v = f["contraction"].attrs, f["validation"].attrs
         how = {"lmi": "certified (LMI)", "interval": "certified over the region", "sampled": "sampled estimate"}.get(
             _text(con["method"]), "declared, not checked")
+        if _text(con["kind"]).startswith("certified along the plan"):  # /contraction kind (issue 20)
+            how = "certified along the plan"
         return [
             _text(f.attrs["name"]),
             f"{float(con['rate']):+.4f} 1/s",
