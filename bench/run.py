@@ -112,6 +112,9 @@ EXPONENT_SIZES = (2, 5, 10, 20)
 #: Swarms of at least this many agents are solved LARGE_RUNS time(s) (each takes many minutes).
 LARGE = 50
 LARGE_RUNS = 1
+#: Wall time after which a solve from LARGE agents on is stopped and reported so, s (issue 21's goal for
+#: swarm_50 is 180 s; today's solve takes hours, which would hold ``make bench`` that long).
+LARGE_TIMEOUT = 900.0
 #: Paths of the swarm_50 validation, and issue 21's memory goal for it (MiB).
 SWARM_PATHS = 10_000
 SWARM_MEMORY_GOAL_MIB = 4096.0
@@ -328,7 +331,8 @@ def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
                  depths: Path | None = None) -> dict[int, Timed]:
     """``erosion solve`` on ``scenarios/swarm_<k>.yaml`` for each k (``known`` sizes are taken as given).
 
-    Sizes from :data:`LARGE` on are solved :data:`LARGE_RUNS` time(s); a failed solve is not repeated.
+    Sizes from :data:`LARGE` on are solved :data:`LARGE_RUNS` time(s) and stopped after :data:`LARGE_TIMEOUT`
+    (the row then says ``stopped after T s``); a failed solve is not repeated.
     The results are written to ``folder/swarm_<k>.h5``. With ``base`` and ``depths``, the baseline
     script runs once after each size (added to ``base``), so its median spans the same session.
     """
@@ -341,7 +345,8 @@ def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
         repetitions = min(swarm_runs, LARGE_RUNS) if k >= LARGE else swarm_runs
         for rep in range(repetitions):
             say(f"swarm_{k}: erosion solve, run {rep + 1} of {repetitions}")
-            record(timed, *erosion_solve(ROOT / "scenarios" / f"swarm_{k}.yaml", folder / f"swarm_{k}.h5"))
+            record(timed, *erosion_solve(ROOT / "scenarios" / f"swarm_{k}.yaml", folder / f"swarm_{k}.h5",
+                                         LARGE_TIMEOUT if k >= LARGE else None))
             if not timed.ok:  # a failure is not timed again
                 break
         swarm_times[k] = timed
