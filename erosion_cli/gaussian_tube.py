@@ -336,6 +336,12 @@ def best_parameters(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     return float(r[i]), int(M[i]), float(s[i])
 
 
+def _overflow_message(grid: int, T: float) -> str:
+    """Why no Gaussian tube is given: its covariances over ``T`` (s) on the grid ``grid`` are not finite."""
+    return (f"the covariances of this loop overflow floating point on the grid M = {grid} over T = {T} s: "
+            "no finite Gaussian tube (best_parameters drops such grids)")
+
+
 def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta: float, grid: int | None = None,
                     split: float | None = None, segments: int = SEGMENTS) -> GaussianRadius:
     """The Gaussian tube ``P(∃ t ≤ T: ‖d_t‖_P > r(t)) ≤ δ`` of a linear loop (module docstring).
@@ -359,11 +365,18 @@ def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     segments : int
         Number of segments of constant radius (fewer covariances to compute; more segments follow
         ``Σ(t)`` more closely).
+
+    Raises
+    ------
+    ValueError
+        For parameters out of range, and where the covariances overflow floating point.
     """
     A, g, P = (np.asarray(x, float) for x in (A, g, P))
     if grid is None or split is None:
-        _, grid, split = best_parameters(A, g, P, T, delta, GRIDS if grid is None else (grid,),
-                                         SPLITS if split is None else (split,))
+        at_T, grid, split = best_parameters(A, g, P, T, delta, GRIDS if grid is None else (grid,),
+                                            SPLITS if split is None else (split,))
+        if not np.isfinite(at_T):
+            raise ValueError(_overflow_message(grid, T))
     if not 0 < delta < 1 or not 0 < split < 1 or grid < 1 or T <= 0:
         raise ValueError(f"need 0 < delta < 1, 0 < split < 1, grid >= 1 and T > 0; got {delta}, {split}, {grid}, {T}")
     h = T / grid
@@ -373,5 +386,7 @@ def gaussian_radius(A: np.ndarray, g: np.ndarray, P: np.ndarray, T: float, delta
     nu, factor = _increment_terms(A, g, P, h)
     a = float(maximal_radius(nu, (1.0 - split) * delta / grid))
     values = np.maximum.accumulate(factor * (rho + a))  # Σ grows, so this only removes rounding
+    if not np.isfinite(values).all():
+        raise ValueError(_overflow_message(grid, T))
     return GaussianRadius(T=float(T), delta=float(delta), grid=int(grid), split=float(split), knots=knots,
                           values=values, increment=a, factor=factor)

@@ -276,11 +276,12 @@ def with_bound(radius: TubeRadius, requested: str, A: np.ndarray | None, noise: 
     if A is None:
         return replace(radius, requested=requested,
                        note=f"the gaussian bound does not apply: {not_linear}; Theorem 1 is used")
-    if not np.isfinite(best_parameters(A, noise, P, radius.T, radius.delta)[0]):
+    at_T, grid, split = best_parameters(A, noise, P, radius.T, radius.delta)
+    if not np.isfinite(at_T):
         return replace(radius, requested=requested,
                        note="the gaussian bound does not apply: its covariance over the horizon overflows floating "
                             "point (a strongly unstable or very stiff loop); Theorem 1 is used")
-    gaussian = gaussian_radius(A, noise, P, radius.T, radius.delta)
+    gaussian = gaussian_radius(A, noise, P, radius.T, radius.delta, grid, split)
     out = replace(radius, gaussian=gaussian, requested=requested)
     if requested == "gaussian" or float(gaussian(radius.T)) < float(radius.theorem1(radius.T)):
         return out.using("gaussian")

@@ -95,6 +95,8 @@ def test_a_loop_whose_covariance_overflows_falls_back_to_theorem1():
     for requested in ("auto", "gaussian"):
         out = with_bound(theorem1, requested, A, g, P)
         assert out.bound == "theorem1" and out.gaussian is None and "overflows" in out.note
+    with pytest.raises(ValueError, match="overflow"):
+        gaussian_radius(A, g, P, 5.0, 1e-4)
     # Van Loan's block exponential has the eigenvalues ±800 for ẋ = -800 x as well: that stiff stable loop
     # falls back too, while a moderately stable one keeps the Gaussian tube.
     assert with_bound(theorem1, "gaussian", -A, g, P).bound == "theorem1"
