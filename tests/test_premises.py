@@ -68,6 +68,24 @@ def by_key(premises) -> dict:
     return {c.key: c for c in premises.checks}
 
 
+def solve_unverified(tmp_path):
+    """``erosion solve`` of the paper's unicycle on 60 intervals, which must exit 3 with an unverified plan:
+    the result file's path and the stored result."""
+    scenario, out = tmp_path / "unicycle.yaml", tmp_path / "unverified.h5"
+    scenario.write_text(coarse("unicycle.yaml", 60))
+    done = runner.invoke(app, ["solve", str(scenario), "-o", str(out)])
+    assert done.exit_code == 3, done.output
+    stored = load_result(out)
+    assert stored.status == "unverified"
+    return out, stored
+
+
+def assert_validate_refuses(out):
+    """``erosion validate`` refuses an unverified result without ``--force`` (exit 2, naming the status)."""
+    refused = runner.invoke(app, ["validate", str(out), "-n", "100"])
+    assert refused.exit_code == 2 and "'unverified'" in refused.stderr and "--force" in refused.stderr
+
+
 def test_the_status_gate_reads_the_return_status_not_casadis_success(applied):
     _, _, solver, _ = applied
     v = np.zeros(solver.nlp.size)
@@ -137,12 +155,8 @@ def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_an
         return plugin, options
 
     monkeypatch.setattr(ocp, "_solver_options", acceptable)
-    scenario, out = tmp_path / "unicycle.yaml", tmp_path / "acceptable.h5"
-    scenario.write_text(coarse("unicycle.yaml", 60))
-    done = runner.invoke(app, ["solve", str(scenario), "-o", str(out)])
-    assert done.exit_code == 3, done.output
-    stored = load_result(out)
-    assert stored.status == "unverified" and stored.report.return_status == "Solved_To_Acceptable_Level"
+    out, stored = solve_unverified(tmp_path)
+    assert stored.report.return_status == "Solved_To_Acceptable_Level"
     assert "acceptable level" in stored.status_reason and "premise of the guarantee fails" in stored.status_reason
     failed = {c.key: c for c in stored.premises.checks if not c.passed}
     assert "terminal_equality" in failed and failed["terminal_equality"].margin < -1e-3  # a 1e-2 gap, not 1e-9
@@ -152,8 +166,7 @@ def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_an
         assert not f["solver"].attrs["premises_passed"]
         names = list(f["solver"].attrs["premise_names"])
         assert not f["solver"].attrs["premise_passed"][names.index("terminal_equality")]
-    refused = runner.invoke(app, ["validate", str(out), "-n", "100"])
-    assert refused.exit_code == 2 and "'unverified'" in refused.stderr and "--force" in refused.stderr
+    assert_validate_refuses(out)
 
 
 def test_a_nonlinear_plan_whose_tube_leaves_its_region_is_unverified_naming_the_region(unicycle):
@@ -276,16 +289,11 @@ def test_solve_exits_3_on_a_plan_whose_tube_leaves_its_region_and_validate_refus
         return solver
 
     monkeypatch.setattr(solving, "build_solver", narrower_check)
-    scenario, out = tmp_path / "unicycle.yaml", tmp_path / "region.h5"
-    scenario.write_text(coarse("unicycle.yaml", 60))
-    done = runner.invoke(app, ["solve", str(scenario), "-o", str(out)])
-    assert done.exit_code == 3, done.output
-    stored = load_result(out)
-    assert stored.status == "unverified" and stored.report.return_status == "Solve_Succeeded"
+    out, stored = solve_unverified(tmp_path)
+    assert stored.report.return_status == "Solve_Succeeded"
     assert "the tracking error with the tube inside the region's error box fails by" in stored.status_reason
     failed = {c.key for c in stored.premises.checks if not c.passed}
     assert failed == {"region_error"}
     with h5py.File(out, "r") as f:
         assert f["tube"].attrs["guarantee"].startswith("none") and not f["solver"].attrs["premises_passed"]
-    refused = runner.invoke(app, ["validate", str(out), "-n", "100"])
-    assert refused.exit_code == 2 and "'unverified'" in refused.stderr and "--force" in refused.stderr
+    assert_validate_refuses(out)
