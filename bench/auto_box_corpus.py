@@ -33,8 +33,8 @@ import numpy as np
 import yaml
 
 from erosion_cli.errors import ErosionError
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
 
 TEMPLATES = Path(__file__).resolve().parents[1] / "erosion_cli" / "templates"
 #: The tracking-error half-width the templates declared before ``reference_error: auto``.

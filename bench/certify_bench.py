@@ -13,8 +13,8 @@ import statistics
 import time
 from pathlib import Path
 
-from erosion_cli.solving import set_up
-from erosion_cli.scenario import load_scenario
+from erosion_cli.pipeline.solving import set_up
+from erosion_cli.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = (("unicycle", "identity"), ("unicycle", "search"), ("kinematic_car", "identity"),

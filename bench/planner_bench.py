@@ -1,4 +1,4 @@
-"""Benchmark of the geometric initial path (erosion_cli/planner.py).
+"""Benchmark of the geometric initial path (erosion_cli/ocp/planner.py).
 
 Scenes: the two paper scenarios, with each obstacle's clearance its erosion
 depth at T plus 0.01 (the tube designed by ``set_up``), and synthetic scenes:
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.geometry import Sphere
-from erosion_cli.planner import Keepout, plan_path
-from erosion_cli.scenario import load_scenario
-from erosion_cli.solving import set_up
+from erosion_cli.geometry.sets import Sphere
+from erosion_cli.ocp.planner import Keepout, plan_path
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.pipeline.solving import set_up
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -65,7 +65,7 @@ def erosion(*args: str, accept: tuple[int, ...] = (0,)) -> float:
     SystemExit
         With the command's exit code when it is not accepted.
     """
-    command = [sys.executable, "-m", "erosion_cli.cli", *args]
+    command = [sys.executable, "-m", "erosion_cli.cli.app", *args]
     print("$ erosion " + " ".join(args), flush=True)
     start = time.perf_counter()
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)

@@ -20,8 +20,8 @@ import numpy as np
 import yaml
 
 from erosion_cli.errors import ErosionError
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
 
 TUBE = {"delta": 1.0e-3, "epsilon": 0.9, "window": 0.01, "rate": {"method": "lmi"}}
 

@@ -18,8 +18,8 @@ import statistics
 import time
 from pathlib import Path
 
-from erosion_cli.scenario import load_scenario
-from erosion_cli.solving import build_solver, initial_guesses, set_up
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.pipeline.solving import build_solver, initial_guesses, set_up
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ("double_integrator_3d", "unicycle")

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from erosion_cli.solving import run_solve
-from erosion_cli.scenario import load_scenario, parse_scenario
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.scenario.schema import load_scenario, parse_scenario
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZES = (2, 5, 10, 20)

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.plots import save_figure, tradeoff_figure
-from erosion_cli.problem import build_obstacles, build_workspace
-from erosion_cli.scenario import SynthesizeFeedback, load_scenario, model_dimensions
-from erosion_cli.solving import scenario_synthesis
-from erosion_cli.synthesis import assess_gain, synthesize
+from erosion_cli.report.plots import save_figure, tradeoff_figure
+from erosion_cli.scenario.build import build_obstacles, build_workspace
+from erosion_cli.scenario.schema import SynthesizeFeedback, load_scenario, model_dimensions
+from erosion_cli.pipeline.solving import scenario_synthesis
+from erosion_cli.tube.synthesis import assess_gain, synthesize
 
 ROOT = Path(__file__).resolve().parents[1]
 

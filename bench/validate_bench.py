@@ -49,10 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli import montecarlo as mc
+from erosion_cli.validate import montecarlo as mc
 
 # Spawned workers import this module again: the heavier modules (CasADi and SciPy's
-# optimisers through erosion_cli.results) are imported inside the functions that need them.
+# optimisers through erosion_cli.io.results) are imported inside the functions that need them.
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
@@ -83,8 +83,8 @@ class Case:
 def ensure_result(case: Case) -> Path:
     """The case's result file, solving its scenario if it is missing."""
     if not case.result.exists():
-        from erosion_cli.scenario import load_scenario
-        from erosion_cli.solving import run_solve
+        from erosion_cli.scenario.schema import load_scenario
+        from erosion_cli.pipeline.solving import run_solve
 
         RESULTS.mkdir(exist_ok=True)
         s = load_scenario(case.scenario)
@@ -143,8 +143,8 @@ def measure(case: Case, runs: int, workers: int, source: Path | None = None,
     ``source``: the result file to validate (copied first; default: :func:`ensure_result`'s);
     ``generators``: the floors to measure (``"default"`` and/or ``"same"``, see :func:`normal_floor`).
     """
-    from erosion_cli.results import load_result
-    from erosion_cli.validation import ValidationOptions, validate_file
+    from erosion_cli.io.results import load_result
+    from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
     source = ensure_result(case) if source is None else source
     stored = load_result(source)

@@ -1,5 +1,5 @@
 """``python -m erosion_cli``: the same command line as ``erosion``."""
 
-from .cli import entry
+from .cli.app import entry
 
 entry()

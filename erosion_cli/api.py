@@ -19,11 +19,11 @@ from pathlib import Path
 import yaml
 
 from .errors import InputError
-from .results import Result
-from .scenario import Origin, Scenario, parse_scenario
-from .schema_errors import format_loc
-from .scenario import load_scenario as _load_file
-from .validation_data import Validation
+from .io.results import Result
+from .scenario.schema import Origin, Scenario, parse_scenario
+from .scenario.schema_errors import format_loc
+from .scenario.schema import load_scenario as _load_file
+from .validate.validation_data import Validation
 
 
 def load_scenario(source: str | Path | Mapping) -> Scenario:
@@ -183,7 +183,7 @@ def solve(scenario: Scenario | str | Path | Mapping, *, warm_start: Result | str
     InputError
         For a scenario that cannot be solved as stated (e.g. a start inside an inflated obstacle).
     """
-    from .solving import run_solve, warm_start_guess
+    from .pipeline.solving import run_solve, warm_start_guess
 
     s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if overrides:
@@ -213,9 +213,9 @@ def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int 
     -------
     (Result, RecedingRuns)
         The first plan (its tube at δ/J) and the runs; save them with
-        :func:`erosion_cli.results.save_receding`.
+        :func:`erosion_cli.io.results.save_receding`.
     """
-    from .receding import run_mpc
+    from .pipeline.receding import run_mpc
 
     s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress)
@@ -265,7 +265,7 @@ def validate(result: Result, paths: int | None = None, seed: int = 0, workers: i
     WorkerStartError
         When worker processes die or do not start (the message says why).
     """
-    from .validation import ValidationOptions, run_validation
+    from .pipeline.validation import ValidationOptions, run_validation
 
     options = ValidationOptions(paths=paths, seed=seed, workers=workers, substeps=substeps, force=force)
     result.validation = run_validation(result, options, progress)
@@ -316,7 +316,7 @@ def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list
     """
     import warnings
 
-    from .plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
+    from .report.plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
                         figure_folder_lock, parse_style, refuse_existing, save_figure, select_figures)
 
     chosen, dpi = parse_style(style), check_dpi(dpi)

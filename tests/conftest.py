@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.solving import run_solve
-from erosion_cli.results import load_result
-from erosion_cli.scenario import load_scenario
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -40,7 +40,7 @@ def write_scenario(path: Path, data: dict) -> Path:
 
 
 def radius_by_hand(t, c: float, sigma: float, n: int, T: float, delta: float, epsilon: float, window: float):
-    """docs/theory.md §2's tube radius written out independently of erosion_cli.tube (both branches, c > 0 or < 0)."""
+    """docs/theory.md §2's tube radius written out independently of erosion_cli.tube.radius (both branches, c > 0 or < 0)."""
     t = np.asarray(t, float)
     e1 = np.log(1 / (1 - epsilon**2)) / epsilon**2
     e2 = 2 / epsilon**2

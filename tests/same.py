@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.models import ClosedLoop
+from erosion_cli.model.models import ClosedLoop
 
 
 def _numbers_equal(a: float, b: float) -> bool:

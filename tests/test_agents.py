@@ -11,13 +11,13 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.integrate import replay
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve, set_up
-from erosion_cli.tube import TubeRadius, selector
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.cli.app import app
+from erosion_cli.model.integrate import replay
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve, set_up
+from erosion_cli.tube.radius import TubeRadius, selector
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 from .conftest import SCENARIOS, metric_gains, radius_by_hand
 from .same import differences

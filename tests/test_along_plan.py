@@ -9,20 +9,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from erosion_cli.auto_region import GROWTH, ROOM, size_error_box
-from erosion_cli.certify import MetricMeasure, branch_and_bound, sampled_supremum
-from erosion_cli.contraction import Contraction
+from erosion_cli.tube.auto_region import GROWTH, ROOM, size_error_box
+from erosion_cli.tube.certify import MetricMeasure, branch_and_bound, sampled_supremum
+from erosion_cli.tube.contraction import Contraction
 from erosion_cli.errors import InputError
-from erosion_cli.integrate import replay_closed_loop
-from erosion_cli.law_bounds import law_bounds, law_functions
-from erosion_cli.models import make_closed_loop
-from erosion_cli.ocp import Plan
-from erosion_cli.plan_rate import interval_boxes, plan_rate
-from erosion_cli.region import Region
-from erosion_cli.clearance import region_bounds
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
-from erosion_cli.tube import sigma_in_metric, tube_radius
+from erosion_cli.model.integrate import replay_closed_loop
+from erosion_cli.tube.law_bounds import law_bounds, law_functions
+from erosion_cli.model.models import make_closed_loop
+from erosion_cli.ocp.solver import Plan
+from erosion_cli.ocp.plan_rate import interval_boxes, plan_rate
+from erosion_cli.tube.region import Region
+from erosion_cli.ocp.clearance import region_bounds
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.tube.radius import sigma_in_metric, tube_radius
 
 import casadi as ca
 import yaml
@@ -197,7 +197,7 @@ def test_law_bounds_of_the_unicycle_hold_at_random_points():
 def test_kinked_law_bows_at_most_the_lipschitz_bound_between_nodes():
     data = _integrator_scenario(1.0)
     data["feedback"]["law"]["w1"] = "w1 + k * (ref_a - a) + 0.8 * abs(a - 0.3)"
-    from erosion_cli.problem import build_closed_loop
+    from erosion_cli.scenario.build import build_closed_loop
     loop = build_closed_loop(parse_scenario(yaml.safe_dump(data)))
     region = Region.of_boxes((np.array([-1.0, -1.0]), np.array([1.0, 1.0])), (np.array([-1.0, -1.0]),
                              np.array([1.0, 1.0])), (np.full(2, -0.3), np.full(2, 0.3)))
@@ -217,7 +217,7 @@ def test_kinked_law_bows_at_most_the_lipschitz_bound_between_nodes():
 
 def _scenario_loop(k: float):
     text = yaml.safe_dump(_integrator_scenario(k))
-    from erosion_cli.problem import build_closed_loop
+    from erosion_cli.scenario.build import build_closed_loop
     return build_closed_loop(parse_scenario(text))
 
 

@@ -1,4 +1,4 @@
-"""The import rule of docs/architecture.md: layers in order, no cycle, no schema in the numerics."""
+"""The folder contract of docs/architecture.md: folders in layer order, no cycle, no schema in the numerics."""
 
 from __future__ import annotations
 
@@ -8,32 +8,42 @@ import re
 from .conftest import ROOT
 
 PACKAGE = ROOT / "erosion_cli"
-LAYERS = {
-    "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
-                 "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "screening", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
-                 "montecarlo", "stats", "validation_data", "outlines", "agents", "plan_rate", "auto_region",
-                 "law_bounds", "workers", "display", "motion", "receding_data"},
-    "files": {"file_lock", "file_format", "results", "figure_data"},
-    "schema": {"scenario", "schema_errors"},
-    "builders": {"problem", "solving"},
-    "commands": {"check", "compare", "tightening", "tube_report", "validation", "cluster", "plots", "report", "export",
-                 "progress", "json_report", "templates", "receding", "animation"},
-    "front ends": {"api", "cli", "__init__", "__main__"},
-}
-ORDER = list(LAYERS)
+
+#: The package's folders in layer order. Modules at the top of the package: the base ones come first,
+#: ``api`` sits above the folders, ``cli/`` uses it, and the entry points are last.
+BASE = {"errors", "display"}
+ENTRY = {"__init__", "__main__"}
+ORDER = ["base", "model", "geometry", "tube", "ocp", "validate", "io", "scenario", "pipeline", "report", "api", "cli",
+         "entry"]
+#: Folders that hold numerics: none of them may reach the schema, directly or not.
+NUMERICS = ("model", "geometry", "tube", "ocp", "validate")
+
+
+def _folder(module: str) -> str:
+    """The layer of a module named ``folder.name`` (or ``name`` at the top of the package)."""
+    folder, _, name = module.rpartition(".")
+    if folder:
+        return folder
+    return "base" if name in BASE else "entry" if name in ENTRY else "api" if name == "api" else "?"
 
 
 def _layer(module: str) -> int:
-    return next(i for i, name in enumerate(ORDER) if module in LAYERS[name])
+    return ORDER.index(_folder(module))
 
 
 def _is_type_checking(node: ast.If) -> bool:
     return isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"
 
 
-def _imports(source: str) -> set[str]:
-    """Sibling modules imported at run time (``from .x import …`` and ``from . import x``), anywhere in the file."""
+def _resolve(importer: str, level: int, target: str | None) -> list[str]:
+    """Package-relative names an import may refer to (a module, or a package whose names are modules)."""
+    parts = importer.split(".")[:-1]  # the importer's package, relative to erosion_cli
+    base = parts[:len(parts) - (level - 1)] if level > 1 else parts
+    return [".".join([*base, *(target.split(".") if target else [])])]
+
+
+def _imports(source: str, importer: str = "x") -> set[str]:
+    """Package modules imported at run time by ``importer`` (``folder.name``), anywhere in the file."""
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
@@ -41,11 +51,11 @@ def _imports(source: str) -> set[str]:
             for child in node.orelse:
                 visit(child)
             return
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            if node.module:
-                found.add(node.module.split(".")[0])
-            else:
-                found.update(alias.name for alias in node.names)
+        if isinstance(node, ast.ImportFrom) and node.level >= 1:
+            (where,) = _resolve(importer, node.level, node.module)
+            for alias in node.names:  # `from .pkg import module` names a module; `from .module import f` does not
+                found.add(f"{where}.{alias.name}".lstrip("."))
+            found.add(where)
         for child in ast.iter_child_nodes(node):
             visit(child)
 
@@ -53,33 +63,54 @@ def _imports(source: str) -> set[str]:
     return found
 
 
+def _modules() -> dict[str, object]:
+    """Every module of the package as ``folder.name`` (``name`` at the top), with its path."""
+    out = {}
+    for p in PACKAGE.rglob("*.py"):
+        rel = p.relative_to(PACKAGE).with_suffix("")
+        if rel.name == "__init__" and len(rel.parts) > 1:
+            continue  # a folder's docstring
+        out[".".join(rel.parts)] = p
+    return out
+
+
 def _graph() -> dict[str, set[str]]:
-    modules = {p.stem: p for p in PACKAGE.glob("*.py")}
-    return {m: _imports(p.read_text()) & set(modules) for m, p in modules.items()}
+    modules = _modules()
+    return {m: _imports(p.read_text(), m) & set(modules) - {m} for m, p in modules.items()}
 
 
 def test_every_module_has_a_layer_and_a_line_in_the_architecture_note():
     note = (ROOT / "docs" / "architecture.md").read_text()
     for module in _graph():
-        assert any(module in members for members in LAYERS.values()), f"{module}.py has no layer in this test"
-        assert re.search(rf"`{re.escape(module)}\.py`", note), f"docs/architecture.md does not describe {module}.py"
+        assert _folder(module) in ORDER, f"{module} is in no folder of the contract"
+        path = module.replace(".", "/") + ".py"
+        assert re.search(rf"`{re.escape(path)}`", note), f"docs/architecture.md does not describe {path}"
 
 
-def test_imports_go_only_to_the_same_or_an_earlier_layer():
-    bad = [f"{m} ({ORDER[_layer(m)]}) imports {d} ({ORDER[_layer(d)]})"
+def test_every_folder_says_what_it_holds():
+    for folder in ORDER:
+        if folder in ("base", "api", "entry"):
+            continue
+        init = PACKAGE / folder / "__init__.py"
+        assert ast.get_docstring(ast.parse(init.read_text())), f"{folder}/__init__.py has no docstring"
+        assert f"`{folder}/`" in (ROOT / "docs" / "architecture.md").read_text(), f"docs/architecture.md: {folder}/"
+
+
+def test_imports_go_only_to_the_same_or_an_earlier_folder():
+    bad = [f"{m} ({_folder(m)}) imports {d} ({_folder(d)})"
            for m, deps in _graph().items() for d in deps if _layer(d) > _layer(m)]
     assert not bad, "\n".join(bad)
 
 
 def test_the_numerics_never_see_the_schema():
     graph = _graph()
-    for module in ("ocp", "montecarlo", "contraction", "tube", "geometry"):
+    for module in (m for m in graph if _folder(m) in NUMERICS):
         seen, todo = set(), [module]
         while todo:  # everything the module imports, directly or not
             for d in graph[todo.pop()] - seen:
                 seen.add(d)
                 todo.append(d)
-        assert not seen & LAYERS["schema"], f"{module} reaches the schema through {sorted(seen)}"
+        assert not {d for d in seen if _folder(d) == "scenario"}, f"{module} reaches the schema: {sorted(seen)}"
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -111,16 +142,18 @@ def test_there_is_no_import_cycle():
 
 def test_the_checker_sees_a_cycle_and_a_layer_breach():
     """The rule's checks are not vacuous: a planted cycle, a planted breach and a type-only import are told apart."""
-    assert _cycles({"models": {"scenario"}, "scenario": {"errors", "models"}, "errors": set()}) \
-        == [["models", "scenario", "models"]]
-    assert _imports("from . import scenario\nfrom .tube import x\nif TYPE_CHECKING:\n    from .ocp import Plan\n") \
-        == {"scenario", "tube"}
-    assert _layer("scenario") > _layer("ocp")
+    assert _cycles({"model.models": {"scenario.schema"}, "scenario.schema": {"errors", "model.models"},
+                    "errors": set()}) == [["model.models", "scenario.schema", "model.models"]]
+    found = _imports("from ..scenario import schema\nfrom .radius import x\nif TYPE_CHECKING:\n"
+                     "    from ..ocp.solver import Plan\nfrom .. import errors\n", "tube.contraction")
+    assert {"scenario.schema", "tube.radius", "errors"} <= found and "ocp.solver" not in found
+    assert _layer("scenario.schema") > _layer("ocp.solver") > _layer("errors")
+    assert _layer("cli.app") > _layer("api") > _layer("report.plots")
 
 
 def test_no_function_is_longer_than_80_lines():
     long = []
-    for path in sorted(PACKAGE.glob("*.py")):
+    for path in sorted(PACKAGE.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
                 long.append(f"{path.name}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")

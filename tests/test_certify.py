@@ -9,7 +9,7 @@ import pytest
 import yaml
 from scipy.optimize import minimize
 
-from erosion_cli.certify import (
+from erosion_cli.tube.certify import (
     ROUNDING,
     MetricMeasure,
     allowed_gap,
@@ -20,13 +20,13 @@ from erosion_cli.certify import (
     rewritten_jacobian,
     sampled_supremum,
 )
-from erosion_cli.contraction import metric_measure, sampled_contraction
-from erosion_cli.models import make_closed_loop
-from erosion_cli.problem import build_closed_loop, build_region
-from erosion_cli.region import Region
-from erosion_cli.solving import rate_from_spec
-from erosion_cli.tube import ErosionObjective
-from erosion_cli.scenario import IntervalRate, Scenario
+from erosion_cli.tube.contraction import metric_measure, sampled_contraction
+from erosion_cli.model.models import make_closed_loop
+from erosion_cli.scenario.build import build_closed_loop, build_region
+from erosion_cli.tube.region import Region
+from erosion_cli.pipeline.solving import rate_from_spec
+from erosion_cli.tube.radius import ErosionObjective
+from erosion_cli.scenario.schema import IntervalRate, Scenario
 
 from .conftest import SCENARIOS, with_paper_box
 

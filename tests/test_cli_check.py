@@ -5,7 +5,7 @@ import re
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
+from erosion_cli.cli.app import app
 
 from .conftest import SCENARIOS, scenario_dict, with_paper_box, write_scenario
 
@@ -64,9 +64,9 @@ def test_a_failed_solve_names_the_region_when_a_wider_one_gives_a_plan():
 
     import numpy as np
 
-    from erosion_cli.diagnose import REGION_CAUSE, relaxed_causes, widened_region
-    from erosion_cli.solving import set_up
-    from erosion_cli.scenario import load_scenario
+    from erosion_cli.ocp.diagnose import REGION_CAUSE, relaxed_causes, widened_region
+    from erosion_cli.pipeline.solving import set_up
+    from erosion_cli.scenario.schema import load_scenario
 
     problem = set_up(load_scenario(SCENARIOS / "unicycle.yaml")).problem
     declared = problem.region

@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 import erosion_cli
-from erosion_cli.cli import app
+from erosion_cli.cli.app import app
 from erosion_cli.errors import InputError
 
 from .conftest import ROOT, scenario_dict, write_scenario

@@ -4,7 +4,7 @@ import h5py
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
+from erosion_cli.cli.app import app
 
 from .conftest import scenario_dict, with_paper_box, write_scenario
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.scenario import load_scenario
-from erosion_cli.solving import set_up
-from erosion_cli.tightening import euclidean_shortcut
+from erosion_cli.cli.app import app
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.pipeline.solving import set_up
+from erosion_cli.pipeline.tightening import euclidean_shortcut
 
 from .conftest import SCENARIOS, scenario_dict, write_scenario
 

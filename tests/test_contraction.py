@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from erosion_cli.contraction import (
+from erosion_cli.tube.contraction import (
     ErosionObjective,
     euclidean_measure,
     fastest_rate,
@@ -12,9 +12,9 @@ from erosion_cli.contraction import (
     sampled_contraction,
     spectral_abscissa,
 )
-from erosion_cli.models import make_closed_loop
-from erosion_cli.region import Region
-from erosion_cli.tube import selector
+from erosion_cli.model.models import make_closed_loop
+from erosion_cli.tube.region import Region
+from erosion_cli.tube.radius import selector
 
 DI_AXIS = np.array([[0.0, 1.0], [-10.0, -5.0]])
 DI_3D = np.kron(DI_AXIS, np.eye(3))  # states ordered (px, py, pz, vx, vy, vz)
@@ -97,7 +97,7 @@ def test_unicycle_measure_at_zero_error_is_nonnegative_and_zero_at_v_equal_ky():
 
 
 def test_block_structure_of_the_double_integrator():
-    from erosion_cli.contraction import BlockStructure, decoupled_blocks
+    from erosion_cli.tube.contraction import BlockStructure, decoupled_blocks
 
     g = 0.08 * np.eye(6)
     assert decoupled_blocks(DI_3D, g) == [(0, 3), (1, 4), (2, 5)]
@@ -110,7 +110,7 @@ def test_block_structure_of_the_double_integrator():
 
 
 def test_block_diagonal_metric_loses_nothing_against_the_full_sdp():
-    from erosion_cli.contraction import _erosion_metric
+    from erosion_cli.tube.contraction import _erosion_metric
 
     C = selector([0, 1, 2], 6)
     problem = ErosionObjective(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [C])
@@ -155,8 +155,8 @@ def lmi_holds_exactly(A: np.ndarray, P: np.ndarray, c: float) -> bool:
 
 def test_the_lmi_rate_is_a_bound_in_exact_arithmetic_and_the_raw_measure_is_not():
     """lmi_bound's rate satisfies the LMI exactly for the stored P; plain floating-point μ_P(A) sometimes does not."""
-    from erosion_cli.certify import ROUNDING
-    from erosion_cli.contraction import lmi_bound
+    from erosion_cli.tube.certify import ROUNDING
+    from erosion_cli.tube.contraction import lmi_bound
 
     rng = np.random.default_rng(11)
     raw_fails = 0
@@ -174,8 +174,8 @@ def test_the_lmi_rate_is_a_bound_in_exact_arithmetic_and_the_raw_measure_is_not(
 
 
 def test_the_allowance_grows_with_the_metrics_condition():
-    from erosion_cli.certify import ROUNDING
-    from erosion_cli.contraction import lmi_bound
+    from erosion_cli.tube.certify import ROUNDING
+    from erosion_cli.tube.contraction import lmi_bound
 
     A = np.array([[0.0, 1.0], [-10.0, -5.0]])
     well = lmi_bound(A, np.eye(2))

@@ -9,12 +9,12 @@ import h5py
 import numpy as np
 import pytest
 
-from erosion_cli import report
-from erosion_cli.contraction import Contraction
+from erosion_cli.report import wording as report
+from erosion_cli.tube.contraction import Contraction
 from erosion_cli.errors import InputError
-from erosion_cli.results import CONTRACTION_FIELDS, load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.io.results import CONTRACTION_FIELDS, load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
 
 from .conftest import scenario_dict, with_paper_box
 from .same import differences
@@ -179,7 +179,7 @@ def test_a_number_in_certified_that_is_not_an_old_interval_bound_is_refused(solv
 
 
 def test_a_validated_result_reads_back_with_its_validation(solved_paper, tmp_path):
-    from erosion_cli.validation import ValidationOptions, validate_file
+    from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
     result, path = solved_paper["double_integrator_3d"]
     copy = tmp_path / "validated.h5"

@@ -17,11 +17,11 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.results import load_result
-from erosion_cli.scenario import load_scenario
-from erosion_cli.solving import run_solve
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.cli.app import app
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 DATA = Path(__file__).resolve().parent / "data"
 FEASIBLE = sorted((DATA / "feasible").glob("*.yaml"))

@@ -156,7 +156,7 @@ FILES = repository_files()
 
 def test_the_scan_sees_the_repository():
     names = {str(p) for p in FILES}
-    assert {"README.md", "docs/theory.md", "erosion_cli/tube.py", "tests/test_docs.py"} <= names
+    assert {"README.md", "docs/theory.md", "erosion_cli/tube/radius.py", "tests/test_docs.py"} <= names
     assert not any(name.startswith((".venv", ".git/")) for name in names)
 
 

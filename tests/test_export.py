@@ -92,7 +92,7 @@ def test_export_refuses_to_overwrite_and_a_failed_plan(result_file, tmp_path):
 
 
 def test_the_tracking_law_of_a_nonlinear_loop_is_written_out(stored_paper, tmp_path):
-    from erosion_cli.export import gain, tracking_law
+    from erosion_cli.report.export import gain, tracking_law
 
     r = stored_paper["unicycle"]
     assert gain(r) is None

@@ -16,10 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from erosion_cli import expressions
-from erosion_cli.cli import app
+from erosion_cli.model import expressions
+from erosion_cli.cli.app import app
 from erosion_cli.errors import InputError
-from erosion_cli.expressions import (
+from erosion_cli.model.expressions import (
     FUNCTIONS,
     MAX_DEPTH,
     MAX_LENGTH,
@@ -33,12 +33,12 @@ from erosion_cli.expressions import (
     evaluate,
     parse,
 )
-from erosion_cli.models import CasadiOps, NumpyOps
-from erosion_cli.problem import build_closed_loop
-from erosion_cli.solving import run_solve
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.model.models import CasadiOps, NumpyOps
+from erosion_cli.scenario.build import build_closed_loop
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 from .conftest import SCENARIOS, scenario_dict, write_scenario
 

@@ -15,10 +15,10 @@ import pytest
 from typer.testing import CliRunner
 
 from erosion_cli import api
-from erosion_cli.cli import app
-from erosion_cli.file_format import DATASETS
-from erosion_cli.results import RECORDED_PACKAGES, load_result
-from erosion_cli.validation import ValidationOptions, validate_file
+from erosion_cli.cli.app import app
+from erosion_cli.io.file_format import DATASETS
+from erosion_cli.io.results import RECORDED_PACKAGES, load_result
+from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
 from .conftest import ROOT
 

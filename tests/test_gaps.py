@@ -20,9 +20,9 @@ from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.gaps import Gap, blocked_gaps, gaps, set_distance, workspace_faces
-from erosion_cli.geometry import Box, PairSeparation, Polytope, Sphere, Workspace
+from erosion_cli.cli.app import app
+from erosion_cli.geometry.gaps import Gap, blocked_gaps, gaps, set_distance, workspace_faces
+from erosion_cli.geometry.sets import Box, PairSeparation, Polytope, Sphere, Workspace
 
 from .conftest import scenario_dict, write_scenario
 

@@ -10,13 +10,13 @@ import pytest
 import yaml
 from scipy.linalg import cholesky, expm
 
-from erosion_cli.gaussian_tube import covariance, gaussian_radius
-from erosion_cli.report import solve_summary, validation_lines
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import set_up
-from erosion_cli.tube import TubeRadius, with_bound
-from erosion_cli.results import load_result
-from erosion_cli.validation import ValidationOptions, run_validation, write_validation
+from erosion_cli.tube.gaussian import covariance, gaussian_radius
+from erosion_cli.report.wording import solve_summary, validation_lines
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import set_up
+from erosion_cli.tube.radius import TubeRadius, with_bound
+from erosion_cli.io.results import load_result
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation, write_validation
 
 from .conftest import scenario_dict
 

@@ -1,4 +1,4 @@
-"""The exact Gaussian tube of linear loops (erosion_cli/gaussian_tube.py, docs/theory.md §13)."""
+"""The exact Gaussian tube of linear loops (erosion_cli/tube/gaussian.py, docs/theory.md §13)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from scipy.linalg import expm, solve_banded, sqrtm
 from scipy.optimize import brentq, minimize_scalar
 from scipy.stats import chi2
 
-from erosion_cli.gaussian_tube import (chernoff_radius, covariance, gaussian_radius, increment_covariance,
+from erosion_cli.tube.gaussian import (chernoff_radius, covariance, gaussian_radius, increment_covariance,
                                        maximal_radius, metric_weights, propagator_factor, tail_radius)
-from erosion_cli.tube import erosion_scale, selector
+from erosion_cli.tube.radius import erosion_scale, selector
 
 # The paper's double integrator (per axis A = [[0, 1], [-10, -5]], g = 0.08 I6) and the erosion-optimal
 # metric its plan stores (docs/theory.md §3), per axis block [[a, b], [b, d]].

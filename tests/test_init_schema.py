@@ -10,11 +10,11 @@ import yaml
 from typer.testing import CliRunner
 
 from erosion_cli import api
-from erosion_cli.check import run_check
-from erosion_cli.cli import app
+from erosion_cli.cli.check import run_check
+from erosion_cli.cli.app import app
 from erosion_cli.errors import InputError
-from erosion_cli.scenario import SCHEMA_DIALECT, Scenario, json_schema, load_scenario, parse_scenario
-from erosion_cli.templates import MODELS
+from erosion_cli.scenario.schema import SCHEMA_DIALECT, Scenario, json_schema, load_scenario, parse_scenario
+from erosion_cli.scenario.templates import MODELS
 
 from .conftest import ROOT
 
@@ -103,7 +103,7 @@ def test_every_scenario_validates_against_the_schema(validator, path):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_templates_validate_against_the_schema(validator, model):
-    from erosion_cli.templates import template_text
+    from erosion_cli.scenario.templates import template_text
 
     assert list(validator.iter_errors(yaml.safe_load(template_text(model)))) == []
 

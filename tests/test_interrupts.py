@@ -16,7 +16,7 @@ def test_sigint_during_solve_keeps_the_existing_file(tmp_path, stage):
     # The signal is sent as soon as `solve` announces the stage on stderr, whatever the machine's load.
     target = tmp_path / "result.h5"
     target.write_bytes(b"the previous result")
-    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli", "solve", str(SCENARIO), "-o", str(target),
+    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli.app", "solve", str(SCENARIO), "-o", str(target),
                              "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = []
     for line in proc.stderr:
@@ -37,7 +37,7 @@ def test_sigint_during_validate_leaves_the_result_file_byte_for_byte(solved_pape
     target = tmp_path / "di.h5"
     target.write_bytes(source.read_bytes())
     before = target.read_bytes()
-    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli", "validate", str(target), "-n", "400000"],
+    proc = subprocess.Popen([sys.executable, "-m", "erosion_cli.cli.app", "validate", str(target), "-n", "400000"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)  # imported, workers started and simulating
     proc.send_signal(signal.SIGINT)

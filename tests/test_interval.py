@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.certify import MetricMeasure
-from erosion_cli.expressions import FUNCTIONS, parse, compile_program
-from erosion_cli.interval import LIBM_RELATIVE, IntervalFunction, enclose, norm_bound
-from erosion_cli.models import CasadiOps, NumpyOps
-from erosion_cli.problem import build_closed_loop
-from erosion_cli.scenario import Scenario
+from erosion_cli.tube.certify import MetricMeasure
+from erosion_cli.model.expressions import FUNCTIONS, parse, compile_program
+from erosion_cli.tube.interval import LIBM_RELATIVE, IntervalFunction, enclose, norm_bound
+from erosion_cli.model.models import CasadiOps, NumpyOps
+from erosion_cli.scenario.build import build_closed_loop
+from erosion_cli.scenario.schema import Scenario
 
 from .conftest import SCENARIOS
 

@@ -8,11 +8,11 @@ import h5py
 import numpy as np
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.ocp import solve as ocp_solve
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import build_solver, initial_guesses, make_result, set_up
+from erosion_cli.cli.app import app
+from erosion_cli.ocp.solver import solve as ocp_solve
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import build_solver, initial_guesses, make_result, set_up
 
 from .conftest import SCENARIOS
 
@@ -57,7 +57,7 @@ def test_the_coarse_grid_that_was_certified_inside_an_obstacle_is_now_clear_by_c
     stored = load_result(out)
     assert stored.status == "solved" and stored.dense.min_clearance >= 0
     # An independent replay 200 times finer than the nodes agrees.
-    from erosion_cli.integrate import replay
+    from erosion_cli.model.integrate import replay
 
     plan = stored.plan
     x = replay(stored.loop.f_numpy, plan.x[0], plan.u, plan.x_ref, float(plan.t[1] - plan.t[0]), 200)

@@ -12,13 +12,13 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from erosion_cli import bridge
-from erosion_cli import montecarlo as mc
-from erosion_cli.cost import CostModel
-from erosion_cli.geometry import Box, Sphere, Workspace
-from erosion_cli.integrate import replay
-from erosion_cli.models import make_closed_loop
-from erosion_cli.ocp import Plan
+from erosion_cli.validate import bridge
+from erosion_cli.validate import montecarlo as mc
+from erosion_cli.model.cost import CostModel
+from erosion_cli.geometry.sets import Box, Sphere, Workspace
+from erosion_cli.model.integrate import replay
+from erosion_cli.model.models import make_closed_loop
+from erosion_cli.ocp.solver import Plan
 
 # ------------------------------------------------------------------ fixtures
 A_OU = np.array([[-1.0, 2.0], [-2.0, -1.5]])

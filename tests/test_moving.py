@@ -18,15 +18,15 @@ import pytest
 import yaml
 from PIL import Image
 
-from erosion_cli.animation import write_animation
-from erosion_cli.gaps import gaps
-from erosion_cli.geometry import Box, Polytope, Sphere
-from erosion_cli.motion import Motion
-from erosion_cli.results import load_result
-from erosion_cli.problem import build_obstacles
-from erosion_cli.scenario import load_scenario, model_dimensions, parse_scenario
-from erosion_cli.solving import run_solve
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.report.animation import write_animation
+from erosion_cli.geometry.gaps import gaps
+from erosion_cli.geometry.sets import Box, Polytope, Sphere
+from erosion_cli.geometry.motion import Motion
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.build import build_obstacles
+from erosion_cli.scenario.schema import load_scenario, model_dimensions, parse_scenario
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 from .test_corpus import FEASIBLE, SUBSTEPS, exact_distance, fine_path, translation
 

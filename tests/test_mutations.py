@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
+from erosion_cli.cli.app import app
 
 from .conftest import scenario_dict, with_paper_box
 

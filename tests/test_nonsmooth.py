@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from erosion_cli.certify import (MetricMeasure, branch_and_bound, drift_discontinuity,
+from erosion_cli.tube.certify import (MetricMeasure, branch_and_bound, drift_discontinuity,
                                  rewritten_jacobian, sampled_supremum)
 from erosion_cli.errors import InputError, InternalError
-from erosion_cli.interval import IntervalFunction
+from erosion_cli.tube.interval import IntervalFunction
 
 from .test_certify import box_region, expression_loop, measures_at
 
@@ -48,8 +48,8 @@ def test_the_saturating_model_is_certified_at_its_true_supremum(saturation):
 
 
 def test_the_saturating_scenario_is_certified_at_plus_one(tmp_path):
-    from erosion_cli.scenario import load_scenario
-    from erosion_cli.solving import set_up
+    from erosion_cli.scenario.schema import load_scenario
+    from erosion_cli.pipeline.solving import set_up
 
     path = tmp_path / "saturating.yaml"
     path.write_text(SATURATING_SCENARIO)
@@ -70,8 +70,8 @@ SCENARIO_DRIFTS = {  # the py dynamics of SATURATING_SCENARIO, other kinks of th
 
 @pytest.mark.parametrize("drift", SCENARIO_DRIFTS.values(), ids=SCENARIO_DRIFTS.keys())
 def test_kinked_scenarios_are_certified_at_least_at_their_sampled_supremum(tmp_path, drift):
-    from erosion_cli.scenario import load_scenario
-    from erosion_cli.solving import build_closed_loop, build_region, set_up
+    from erosion_cli.scenario.schema import load_scenario
+    from erosion_cli.pipeline.solving import build_closed_loop, build_region, set_up
 
     path = tmp_path / "kinked.yaml"
     path.write_text(SATURATING_SCENARIO.replace("vy + a * (abs(py + 1) - abs(py - 1)) / 2", drift))
@@ -142,8 +142,8 @@ def test_a_jump_in_the_input_alone_is_not_a_discontinuity_in_the_state():
 
 
 def test_solve_refuses_an_interval_rate_for_a_drift_that_jumps(tmp_path):
-    from erosion_cli.scenario import load_scenario
-    from erosion_cli.solving import set_up
+    from erosion_cli.scenario.schema import load_scenario
+    from erosion_cli.pipeline.solving import set_up
 
     path = tmp_path / "jump.yaml"
     path.write_text(SATURATING_SCENARIO.replace('"vy + a * (abs(py + 1) - abs(py - 1)) / 2"',
@@ -156,7 +156,7 @@ def test_solve_refuses_an_interval_rate_for_a_drift_that_jumps(tmp_path):
 
 def test_the_motion_bound_between_nodes_refuses_a_drift_that_jumps():
     """atan2 across its cut (a < 0, b = 0): the Jacobian is bounded there but the velocity jumps."""
-    from erosion_cli.clearance import region_bounds
+    from erosion_cli.ocp.clearance import region_bounds
 
     loop = expression_loop({"a": "-a + w", "b": "-b + 0.1 * atan2(b, a)"})
     with pytest.raises(ValueError, match="atan2"):
@@ -166,9 +166,9 @@ def test_the_motion_bound_between_nodes_refuses_a_drift_that_jumps():
 
 def test_a_min_max_saturation_has_a_finite_motion_bound_that_holds(tmp_path):
     """fmin/fmax in the drift: |ẍ| is enclosed through the Clarke gradient, not refused as unbounded."""
-    from erosion_cli.clearance import region_bounds
-    from erosion_cli.scenario import load_scenario
-    from erosion_cli.solving import build_closed_loop, build_region
+    from erosion_cli.ocp.clearance import region_bounds
+    from erosion_cli.scenario.schema import load_scenario
+    from erosion_cli.pipeline.solving import build_closed_loop, build_region
 
     path = tmp_path / "minmax.yaml"
     path.write_text(SATURATING_SCENARIO.replace("(abs(py + 1) - abs(py - 1)) / 2", "max(-1, min(1, py))"))

@@ -227,7 +227,7 @@ def test_importing_the_figures_keeps_the_users_backend_and_figures():
     import sys
 
     code = ("import matplotlib; matplotlib.use('svg'); import matplotlib.pyplot as plt; fig = plt.figure(); "
-            "import erosion_cli.plots; assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
+            "import erosion_cli.report.plots; assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
             "assert plt.fignum_exists(fig.number)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
@@ -236,7 +236,7 @@ def test_importing_the_figures_keeps_the_users_backend_and_figures():
 def test_the_cli_notes_a_clamped_time_and_draws_only_the_figures_named(validated, tmp_path):
     from typer.testing import CliRunner
 
-    from erosion_cli.cli import app
+    from erosion_cli.cli.app import app
 
     path = tmp_path / "r.h5"
     validated.save(path)
@@ -256,7 +256,7 @@ def test_progress_reaches_a_callback_chunk_by_chunk():
 
 
 def test_progress_without_a_terminal_prints_tqdm_style_lines(capsys):
-    from erosion_cli.progress import reporter, text_line
+    from erosion_cli.pipeline.progress import reporter, text_line
 
     assert text_line("simulating paths", 12000, 30000, 5.0) == \
         "simulating paths:  40%|████      | 12000/30000 [00:05<00:08, 2.4e+03 paths/s]"
@@ -272,7 +272,7 @@ def test_progress_without_a_terminal_prints_tqdm_style_lines(capsys):
 # --------------------------------------------------------------------------- warm start
 def test_a_warm_start_of_another_horizon_is_stretched_in_time(validated):
     """A 4 s plan starts a 5 s solve: node k at t_k 5/4, the stored path unchanged, and the solve uses it first."""
-    from erosion_cli.solving import warm_start_guess
+    from erosion_cli.pipeline.solving import warm_start_guess
 
     longer = er.with_overrides(er.load_scenario(_minimal()), horizon={"T": 5.0})
     guess = warm_start_guess(longer, validated)

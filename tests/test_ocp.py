@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.integrate import replay, rk4_interval
-from erosion_cli.problem import build_closed_loop, build_cost
-from erosion_cli.solving import run_solve
-from erosion_cli.scenario import parse_scenario
+from erosion_cli.model.integrate import replay, rk4_interval
+from erosion_cli.scenario.build import build_closed_loop, build_cost
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.scenario.schema import parse_scenario
 
 from .conftest import SCENARIOS, metric_gains, radius_by_hand, scenario_dict
 

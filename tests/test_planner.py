@@ -24,10 +24,10 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from erosion_cli.geometry import Box, Polytope, Sphere
-from erosion_cli.planner import DEFAULT_RESOLUTION, Keepout, _Scene, _touching, certify_segments, plan_path
-from erosion_cli.problem import build_obstacles
-from erosion_cli.scenario import load_scenario
+from erosion_cli.geometry.sets import Box, Polytope, Sphere
+from erosion_cli.ocp.planner import DEFAULT_RESOLUTION, Keepout, _Scene, _touching, certify_segments, plan_path
+from erosion_cli.scenario.build import build_obstacles
+from erosion_cli.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -15,14 +15,14 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
+from erosion_cli.cli.app import app
 from erosion_cli.errors import InputError
-from erosion_cli.figure_data import applied_inputs, clearance_series, held_interval
-from erosion_cli.geometry import Box, Polytope, Sphere
-from erosion_cli.outlines import projected_outline, rounded_box
-from erosion_cli.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
+from erosion_cli.report.figure_data import applied_inputs, clearance_series, held_interval
+from erosion_cli.geometry.sets import Box, Polytope, Sphere
+from erosion_cli.geometry.outlines import projected_outline, rounded_box
+from erosion_cli.report.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
                                scene_figure, snapshot_times, widest_plane)
-from erosion_cli.results import load_result
+from erosion_cli.io.results import load_result
 from .conftest import with_paper_box
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -354,7 +354,7 @@ def test_inputs_figure_only_with_applied_limits(applied, tmp_path):
 
 def test_inputs_figure_states_validates_count(applied):
     """The inputs figure reports validate's count of applied-input exits over every simulated path."""
-    from erosion_cli.plots import inputs_figure
+    from erosion_cli.report.plots import inputs_figure
 
     r = load_result(applied)
     v = r.validation
@@ -448,7 +448,7 @@ def test_cross_section_of_a_grown_sphere():
 
 def test_clearance_panel_labels_the_sets_nearest_their_depth(planar, monkeypatch):
     """With many sets (a swarm's separations) only the LABELLED nearest their depth are labelled."""
-    import erosion_cli.plots as plots
+    import erosion_cli.report.plots as plots
 
     monkeypatch.setattr(plots, "LABELLED", 2)
     r = load_result(planar)
@@ -467,7 +467,7 @@ def test_clearance_panel_labels_the_sets_nearest_their_depth(planar, monkeypatch
 
 def test_solve_report_states_the_feedbacks_share_of_each_applied_limit(applied):
     """The share printed is max_t r_P(t)·sqrt(k_i P⁻¹ k_iᵀ) over the half-range, from the file's K, P and r_P."""
-    from erosion_cli.report import applied_input_lines
+    from erosion_cli.report.wording import applied_input_lines
 
     with h5py.File(applied) as f:
         K, P, r = f["closed_loop/K"][()], f["contraction/metric"][()], f["tube/radius"][()]

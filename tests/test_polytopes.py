@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.geometry import Box, Polytope, dual_guess, hull_halfspaces
-from erosion_cli.solving import run_solve
+from erosion_cli.geometry.sets import Box, Polytope, dual_guess, hull_halfspaces
+from erosion_cli.pipeline.solving import run_solve
 from erosion_cli.errors import InputError
-from erosion_cli.scenario import parse_scenario
+from erosion_cli.scenario.schema import parse_scenario
 
 from .conftest import scenario_dict
 

@@ -12,16 +12,17 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli import ocp, solving
-from erosion_cli.cli import app
-from erosion_cli.clearance import witness_path
-from erosion_cli.initial_guess import from_plan
-from erosion_cli.integrate import replay
-from erosion_cli.ocp import classify, solve as ocp_solve
-from erosion_cli.premises import TERMINAL_TOLERANCE, check_premises, reference_path
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import build_solver, initial_guesses, make_result, set_up
+from erosion_cli.ocp import solver as ocp
+from erosion_cli.pipeline import solving
+from erosion_cli.cli.app import app
+from erosion_cli.ocp.clearance import witness_path
+from erosion_cli.ocp.initial_guess import from_plan
+from erosion_cli.model.integrate import replay
+from erosion_cli.ocp.solver import classify, solve as ocp_solve
+from erosion_cli.ocp.premises import TERMINAL_TOLERANCE, check_premises, reference_path
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import build_solver, initial_guesses, make_result, set_up
 
 from .conftest import PAPER_ERROR_BOX, SCENARIOS
 

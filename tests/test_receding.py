@@ -18,15 +18,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli.cli import app
-from erosion_cli.initial_guess import straight
-from erosion_cli.ocp import OcpSolver, Plan, motion_groups
-from erosion_cli.ocp_problem import Erosion
-from erosion_cli.transcription import parameter_vector
-from erosion_cli.receding import _horizon, run_mpc
-from erosion_cli.receding_data import RECEDING_GUARANTEE
-from erosion_cli.results import save_receding
-from erosion_cli.solving import length_scale, set_up
+from erosion_cli.cli.app import app
+from erosion_cli.ocp.initial_guess import straight
+from erosion_cli.ocp.solver import OcpSolver, Plan, motion_groups
+from erosion_cli.ocp.problem import Erosion
+from erosion_cli.ocp.transcription import parameter_vector
+from erosion_cli.pipeline.receding import _horizon, run_mpc
+from erosion_cli.validate.receding_data import RECEDING_GUARANTEE
+from erosion_cli.io.results import save_receding
+from erosion_cli.pipeline.solving import length_scale, set_up
 
 from .conftest import radius_by_hand
 from .test_corpus import exact_distance, fine_path, translation

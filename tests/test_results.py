@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from erosion_cli.errors import InputError, OutputExists
-from erosion_cli.results import FORMAT, FORMAT_VERSION, atomic_path, load_result
+from erosion_cli.io.results import FORMAT, FORMAT_VERSION, atomic_path, load_result
 
 from .same import differences
 

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from erosion_cli.errors import InputError, InputErrors
-from erosion_cli.scenario import parse_scenario
+from erosion_cli.scenario.schema import parse_scenario
 
 from .conftest import scenario_dict
 

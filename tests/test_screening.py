@@ -14,14 +14,15 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli import ocp, screening
-from erosion_cli.geometry import PairSeparation
-from erosion_cli.initial_guess import straight
-from erosion_cli.integrate import replay
-from erosion_cli.receding import _horizon, run_mpc
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import build_solver, run_solve, set_up
+from erosion_cli.ocp import solver as ocp
+from erosion_cli.ocp.solver import screening
+from erosion_cli.geometry.sets import PairSeparation
+from erosion_cli.ocp.initial_guess import straight
+from erosion_cli.model.integrate import replay
+from erosion_cli.pipeline.receding import _horizon, run_mpc
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import build_solver, run_solve, set_up
 
 #: Agents of the random swarms, and their separation (m).
 AGENTS = 4

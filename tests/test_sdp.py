@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from erosion_cli.sdp import Affine, ConicProgram, bmat, svec, svec_indices, trace
+from erosion_cli.tube.sdp import Affine, ConicProgram, bmat, svec, svec_indices, trace
 
 
 def test_svec_order_and_scaling_is_clarabels_triangle():
@@ -120,5 +120,5 @@ def test_the_command_line_does_not_import_cvxpy():
     import subprocess
     import sys
 
-    code = "import sys, erosion_cli.cli, erosion_cli.solving; sys.exit('cvxpy' in sys.modules)"
+    code = "import sys, erosion_cli.cli.app, erosion_cli.pipeline.solving; sys.exit('cvxpy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.geometry import PairSeparation
-from erosion_cli.integrate import replay
-from erosion_cli.solving import run_solve
-from erosion_cli.results import load_result
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.tube import selector
-from erosion_cli.validation import ValidationOptions, run_validation
+from erosion_cli.geometry.sets import PairSeparation
+from erosion_cli.model.integrate import replay
+from erosion_cli.pipeline.solving import run_solve
+from erosion_cli.io.results import load_result
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.tube.radius import selector
+from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
 from .conftest import SCENARIOS
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from erosion_cli import stats
+from erosion_cli.validate import stats
 
 
 @pytest.mark.parametrize("n", [1, 10, 2995, 10_000, 29_956, 100_000, 1_000_000])
@@ -94,7 +94,7 @@ def test_mean_interval_single_sample_is_unbounded():
 
 
 def test_verdict_words_keep_certified_for_proofs():
-    from erosion_cli.report import verdict_line
+    from erosion_cli.report.wording import verdict_line
 
     k, n, delta = 0, 100_000, 1e-4
     s = stats.BinomialSummary(k, n, k / n, stats.cp_lower(k, n), stats.cp_upper(k, n), stats.verdict(k, n, delta))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from erosion_cli.certify import ROUNDING
-from erosion_cli.synthesis import (
+from erosion_cli.tube.certify import ROUNDING
+from erosion_cli.tube.synthesis import (
     SynthesisError,
     SynthesisProblem,
     _Blocks,
@@ -12,7 +12,7 @@ from erosion_cli.synthesis import (
     assess_gain,
     synthesize,
 )
-from erosion_cli.tube import ErosionObjective, applied_input_scales, selector, tube_radius
+from erosion_cli.tube.radius import ErosionObjective, applied_input_scales, selector, tube_radius
 
 from .conftest import SCENARIOS, metric_gains
 
@@ -129,8 +129,8 @@ def test_expression_model_is_synthesized_like_the_built_in_one():
     # The double integrator written as expressions: the same open loop, so the same gain and erosion.
     import yaml
 
-    from erosion_cli.scenario import parse_scenario
-    from erosion_cli.solving import set_up
+    from erosion_cli.scenario.schema import parse_scenario
+    from erosion_cli.pipeline.solving import set_up
 
     data = yaml.safe_load((SCENARIOS / "double_integrator_3d_synth.yaml").read_text())
     data["horizon"]["intervals"] = 50
@@ -150,10 +150,10 @@ def test_expression_model_is_synthesized_like_the_built_in_one():
 def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     import yaml
 
-    from erosion_cli.contraction import metric_measure
-    from erosion_cli.results import load_result
-    from erosion_cli.scenario import parse_scenario
-    from erosion_cli.solving import run_solve
+    from erosion_cli.tube.contraction import metric_measure
+    from erosion_cli.io.results import load_result
+    from erosion_cli.scenario.schema import parse_scenario
+    from erosion_cli.pipeline.solving import run_solve
 
     data = yaml.safe_load((SCENARIOS / "double_integrator_3d_synth.yaml").read_text())
     data["horizon"]["intervals"] = 100
@@ -183,8 +183,8 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
 
 
 def test_tradeoff_figure_draws_the_synthesized_curve_and_the_given_gain(tmp_path):
-    from erosion_cli.plots import save_figure, tradeoff_figure
-    from erosion_cli.synthesis import tradeoff
+    from erosion_cli.report.plots import save_figure, tradeoff_figure
+    from erosion_cli.tube.synthesis import tradeoff
 
     given = assess_gain(di_problem(0.65), K_PAPER)
     shares = np.array([0.3, float(given.input_shares.max()), 0.8])

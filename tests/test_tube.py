@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from erosion_cli.tube import epsilon_constants, erosion_scale, selector, sigma_in_metric, tube_radius
+from erosion_cli.tube.radius import epsilon_constants, erosion_scale, selector, sigma_in_metric, tube_radius
 
 
 def test_contractive_branch_reference_numbers():
@@ -76,7 +76,7 @@ def test_sigma_in_metric_and_erosion_scale_invariants():
 
 
 def test_auto_bound_parameters_beat_every_grid_point():
-    from erosion_cli.tube import resolve_bound
+    from erosion_cli.tube.radius import resolve_bound
 
     for c, n, T, delta in ((-2.5, 6, 5.0, 1e-4), (-0.5, 1, 5.0, 1e-3), (0.3, 3, 3.0, 1e-3)):
         eps, window = resolve_bound("auto", "auto", c, n, T, delta)
@@ -93,8 +93,8 @@ def test_auto_bound_parameters_beat_every_grid_point():
 def test_auto_tube_is_stored_with_the_values_it_used():
     import yaml
 
-    from erosion_cli.tube_report import explore
-    from erosion_cli.scenario import parse_scenario
+    from erosion_cli.pipeline.tube_report import explore
+    from erosion_cli.scenario.schema import parse_scenario
 
     from .conftest import radius_by_hand, scenario_dict
 

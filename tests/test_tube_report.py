@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from erosion_cli.tube_report import best_epsilon, explore
-from erosion_cli.scenario import load_scenario
-from erosion_cli.tube import epsilon_constants
+from erosion_cli.pipeline.tube_report import best_epsilon, explore
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.tube.radius import epsilon_constants
 
 from .conftest import SCENARIOS, radius_by_hand
 

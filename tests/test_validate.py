@@ -13,11 +13,11 @@ from scipy.integrate import quad
 from scipy.stats import beta, binomtest
 from typer.testing import CliRunner
 
-from erosion_cli import validation
-from erosion_cli.cli import app
-from erosion_cli.cost import CostModel
-from erosion_cli.models import make_closed_loop
-from erosion_cli.results import load_result
+from erosion_cli.pipeline import validation
+from erosion_cli.cli.app import app
+from erosion_cli.model.cost import CostModel
+from erosion_cli.model.models import make_closed_loop
+from erosion_cli.io.results import load_result
 
 DI = """
 name: {name}

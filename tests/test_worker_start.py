@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
 
 from .conftest import ROOT
 from .test_validate import SAFE
@@ -104,7 +104,7 @@ CATCH = """\
 import multiprocessing
 import sys
 import erosion_cli as er
-from erosion_cli import montecarlo
+from erosion_cli.validate import montecarlo
 from erosion_cli.errors import ErosionError
 montecarlo.STARTUP_TIMEOUT_S = 2.0
 try:

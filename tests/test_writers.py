@@ -21,9 +21,10 @@ import h5py
 import numpy as np
 import pytest
 
-from erosion_cli import file_lock, validation
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve
+from erosion_cli.io import file_lock
+from erosion_cli.pipeline import validation
+from erosion_cli.scenario.schema import parse_scenario
+from erosion_cli.pipeline.solving import run_solve
 
 from .conftest import ROOT
 from .test_validate import SAFE

@@ -1,0 +1,360 @@
+"""``erosion mpc``: receding-horizon replanning in closed loop, with δ shared over the plans (docs/theory.md §15).
+
+Every K intervals the stochastic closed loop's state is taken as the start of a
+new plan over the remaining horizon, solved warm from the previous plan (its
+variables and multipliers from the current node on, :meth:`Nlp.tail`) on an
+NLP built once per remaining horizon and reused by every run: only the start
+(a bound), the erosion and the obstacles' translations (parameters) change.
+A swarm's pairwise separations are in every stage of these NLPs, not screened
+(docs/theory.md §16): a tail of the previous NLP is then a point of the next.
+
+The plans are ``J = ceil(N / K)``, fixed before any noise is drawn, and each is
+certified at ``δ_j = δ / J`` by its own tube, which starts at the sampled state
+(radius 0 there) and runs to T. A replan whose solve fails, whose witness
+is not clear or whose re-checked premises fail is dropped: the previous plan goes on, still certified by its
+tube. Linear closed loops with one joint tube only (the deviation from any plan
+is then the same Ornstein–Uhlenbeck process, sampled exactly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from ..ocp.clearance import witness_clearance, witness_path
+from ..errors import InputError
+from ..geometry.sets import every_set
+from ..ocp.initial_guess import straight
+from ..model.integrate import replay_closed_loop
+from ..validate.montecarlo import fine_nominal, ou_transition, psd_factor
+from ..ocp.solver import Attempt, OcpSolver, Plan, motion_groups, node_erosion
+from ..ocp.solver import solve as ocp_solve
+from ..ocp.problem import Erosion, OcpProblem, TubeBounds
+from ..ocp.premises import check_premises
+from ..validate.receding_data import RecedingRuns
+from ..io.results import Result
+from ..scenario.schema import Scenario, error_at
+from .solving import Setup, initial_guesses, length_scale, make_result, set_up
+from ..tube.radius import Tube, TubeRadius, resolve_bound
+
+
+@dataclass
+class _Horizon:
+    """The plan that starts at node ``start``: its problem, tube, erosion, the tube's bounds at absolute times
+    (for the witness and the premises) and (warm and cold) solvers."""
+
+    start: int
+    problem: OcpProblem
+    tube: Tube
+    erosion: Erosion
+    bounds: TubeBounds
+    solver: OcpSolver
+    cold: OcpSolver | None = None
+
+
+def plan_starts(N: int, every: int) -> np.ndarray:
+    """The nodes at which plans start: ``0, K, 2K, …`` below N."""
+    return np.arange(0, N, every)
+
+
+def plan_tube(setup: Setup, s: Scenario, t0: float, delta_plan: float) -> Tube:
+    """The tube of a plan that starts at time t0 from a known state: horizon ``T − t0``, level δ_j.
+
+    The contraction and the metric are the scenario's (they do not depend on the plan); ε and Δt
+    are resolved for this horizon and level like the scenario's (``auto`` minimises ``r(T − t0)``).
+    """
+    c = setup.tube.contraction
+    T = float(s.horizon.T) - t0
+    r = setup.tube.radius
+    epsilon, window = resolve_bound(s.tube.epsilon, s.tube.window, c.rate, r.n, T, delta_plan)
+    return Tube(c, TubeRadius(r.c, r.sigma, r.n, T, delta_plan, epsilon, window), dict(setup.tube.scales))
+
+
+def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: bool) -> _Horizon:
+    """Problem, tube, erosion and solvers of the plan starting at node ``start`` (times are absolute)."""
+    t = setup.problem.t[start:]
+    t0 = float(t[0])
+    problem = replace(setup.problem, t=t)
+    tube = plan_tube(setup, s, t0, delta_plan)
+
+    K = setup.loop.parameters.get("K")
+    K = np.asarray(K, float) if K is not None else np.zeros((setup.loop.p, setup.loop.n))
+    bounds = TubeBounds(lambda name, times: tube.depth(name, np.asarray(times, float) - t0),
+                        lambda times: tube.state_extent(np.asarray(times, float) - t0),
+                        lambda times: tube.applied_deviation(K, np.asarray(times, float) - t0))
+    erosion = node_erosion(problem, bounds)
+    groups, applied_groups = motion_groups(problem, setup.loop, None)
+    # Every pair's separation rows in every stage (no screening): the next horizon's warm start is the tail
+    # of this NLP (Nlp.tail), which screened (pair, node) rows after the stages would not have.
+    warm = OcpSolver(problem, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=start > 0),
+                     length_scale(problem), screen=False)
+    cold_solver = OcpSolver(problem, setup.loop, groups, applied_groups, setup.settings,
+                            length_scale(problem), screen=False) if cold and start > 0 else None
+    return _Horizon(start, problem, tube, erosion, bounds, warm, cold_solver)
+
+
+def _refuse(s: Scenario, setup: Setup, every: int, runs: int) -> None:
+    """Clear errors for what ``mpc`` does not do."""
+    if not setup.loop.is_linear:
+        raise error_at(s, ("model",), "erosion mpc simulates linear closed loops only (the deviation from every "
+                                      "plan is then one Ornstein-Uhlenbeck process, sampled exactly): expected a "
+                                      "linear model with a linear feedback law")
+    if setup.tube.split:
+        raise error_at(s, ("tube", "split"), "erosion mpc needs one joint tube: expected tube.split: none")
+    if not 1 <= every < s.horizon.intervals:
+        raise InputError(s.source, f"--replan-every {every}: expected a number of intervals from 1 to "
+                                   f"{s.horizon.intervals - 1} (horizon.intervals = {s.horizon.intervals})")
+    if runs < 1:
+        raise InputError(s.source, f"--runs {runs}: expected at least 1 closed-loop run")
+
+
+def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: int = 10,
+            cold_runs: int = 1, notify: Callable[[str], None] | None = None) -> tuple[Result, RecedingRuns]:
+    """Simulate the receding-horizon closed loop ``runs`` times.
+
+    Parameters
+    ----------
+    s : Scenario
+    replan_every : int
+        K, control intervals between replans.
+    runs : int
+        R, closed-loop runs (independent noise, one seed).
+    seed : int
+    substeps : int
+        Fine steps per interval of the simulation and of the collision check.
+    cold_runs : int
+        How many runs also solve each replan cold (from the straight line, default options), for the
+        warm-start gain.
+    notify : callable, optional
+        Called with a progress line.
+
+    Returns
+    -------
+    (Result, RecedingRuns)
+        The first plan as a result (its tube at δ_0 = δ/J) and the closed-loop runs.
+
+    Raises
+    ------
+    InputError
+        For a nonlinear loop, per-agent tubes, K or R out of range, or a first plan that cannot be solved.
+    """
+    say = notify or (lambda _: None)
+    setup = set_up(s)
+    _refuse(s, setup, replan_every, runs)
+    N, n, p = setup.problem.N, setup.loop.n, setup.loop.p
+    starts = plan_starts(N, replan_every)
+    J = starts.size
+    delta_plan = s.tube.delta / J
+    say(f"building {J} horizons (delta_j = {delta_plan:.3g}) ...")
+    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0) for k in starts]
+    first = horizons[0]
+    say("solving the first plan ...")
+    first_setup = replace(setup, tube=first.tube, problem=first.problem)
+    guesses, _ = initial_guesses(first_setup)
+    ocp = ocp_solve(first.solver, first.erosion, guesses, first.bounds)
+    if ocp.status != "solved":
+        raise InputError(s.source, f"the first plan at delta_0 = {delta_plan:.3g} is not solved ({ocp.status}: "
+                                   f"{ocp.reason}): no closed loop to simulate")
+    result = make_result(s, first_setup, ocp, {"ocp_s": ocp.report.solve_time_s})
+    last = first.solver.last  # the accepted attempt: a solved plan is the last one tried
+    first_v = (last.v, last.lam_x, last.lam_g)
+    first_cpu = last.cpu_seconds if ocp.report.solves == 1 else float("nan")  # CPU of one call only
+    rng = np.random.default_rng(seed)
+    sim = _Sampler(setup, substeps)
+    out = _Arrays(runs, J, N, n, p)
+    cold_s: list[tuple[float, float]] = []
+    for run in range(runs):
+        if run % max(1, runs // 20) == 0:
+            done = out.solve_s[:run, 1:]
+            say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
+                + (f", warm re-solve median {np.nanmedian(done):.3f} s" if run else "") + " ...")
+        _one_run(run, setup, horizons, ocp.plan, first_v, ocp.report, first_cpu, sim, rng, out,
+                 cold_s if run < cold_runs else None)
+    cold = np.asarray(cold_s, float).reshape(-1, 2)
+    data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
+                        out.plan_u, out.plan_x_ref, out.accepted, out.solve_s, out.iterations, out.collided,
+                        out.tube_exit, cold[:, 0], substeps, seed, setup.tube.contraction.certified,
+                        out.solve_cpu_s, cold[:, 1])
+    return result, data
+
+
+class _Arrays:
+    """The per-run arrays, filled in place."""
+
+    def __init__(self, R: int, J: int, N: int, n: int, p: int) -> None:
+        self.executed = np.full((R, N + 1, n), np.nan)
+        self.plan_x = np.full((R, J, N + 1, n), np.nan, dtype=np.float32)
+        self.plan_u = np.full((R, J, N, p), np.nan, dtype=np.float32)
+        self.plan_x_ref = np.full((R, J, N, n), np.nan, dtype=np.float32)
+        self.accepted = np.zeros((R, J), dtype=bool)
+        self.solve_s = np.full((R, J), np.nan)
+        self.solve_cpu_s = np.full((R, J), np.nan)
+        self.iterations = np.zeros((R, J), dtype=np.int64)
+        self.collided = np.zeros(R, dtype=bool)
+        self.tube_exit = np.zeros(R, dtype=bool)
+
+
+class _Sampler:
+    """Exact sampling of the deviation ``de = A_cl e dt + g dW`` on the fine grid, and the checks."""
+
+    def __init__(self, setup: Setup, substeps: int) -> None:
+        self.loop, self.K = setup.loop, substeps
+        self.dt = setup.problem.h / substeps
+        Phi, Q = ou_transition(setup.loop.A_cl, setup.loop.noise, self.dt)
+        self.Phi, self.L = Phi, psd_factor(Q)
+        self.sets = every_set(setup.obstacles, setup.workspace)
+        self.P = setup.tube.contraction.metric
+        self.rk4 = setup.settings.rk4_steps
+
+    def segment(self, e0: np.ndarray, steps: int, rng: np.random.Generator) -> np.ndarray:
+        """Deviations (steps + 1, n) from e0 over ``steps`` fine steps."""
+        xi = rng.standard_normal((steps, self.L.shape[1]))
+        e = np.empty((steps + 1, e0.size))
+        e[0] = e0
+        for j in range(steps):
+            e[j + 1] = self.Phi @ e[j] + self.L @ xi[j]
+        return e
+
+    def collides(self, x: np.ndarray, t: np.ndarray) -> bool:
+        """Whether states x (M, n) at times t (M,) enter a set (a moving one where it is at each time)."""
+        return any(bool(np.any(st.distance(x[:, list(st.axes)].T, t) < 0.0)) for st in self.sets)
+
+    def outside(self, e: np.ndarray, r: np.ndarray) -> bool:
+        """Whether deviations e (M, n) leave the tube ``‖e‖_P ≤ r`` (M,)."""
+        return bool(np.any(np.einsum("ij,jk,ik->i", e, self.P, e) > r * r))
+
+
+def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan, first_v: tuple,
+             report, first_cpu: float, sim: _Sampler, rng: np.random.Generator, out: _Arrays,
+             cold_s: list[tuple[float, float]] | None) -> None:
+    """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions."""
+    N = setup.problem.N
+    t_nodes = setup.problem.t
+    active, active_h, point = first_plan, horizons[0], first_v
+    fine_active = fine_nominal(sim.loop, active, sim.K, sim.rk4)
+    out.accepted[run, 0], out.solve_s[run, 0], out.iterations[run, 0] = True, report.solve_time_s, report.iterations
+    out.solve_cpu_s[run, 0] = first_cpu
+    _store_plan(out, run, 0, active, 0)
+    e = np.zeros(setup.loop.n)
+    for j, hz in enumerate(horizons):
+        if j > 0:  # replan from the sampled state at node hz.start
+            x_now = out.executed[run, hz.start]
+            plan, point, attempt = _replan(hz, horizons[j - 1], x_now, point, setup, sim)
+            out.solve_s[run, j], out.iterations[run, j] = attempt.seconds, attempt.iterations
+            out.solve_cpu_s[run, j] = attempt.cpu_seconds
+            if cold_s is not None and hz.cold is not None:
+                cold_s.append(_cold_seconds(hz, x_now, setup))
+            if plan is not None:
+                active, active_h = plan, hz
+                fine_active = fine_nominal(sim.loop, plan, sim.K, sim.rk4)
+                e = np.zeros(setup.loop.n)
+                out.accepted[run, j] = True
+                _store_plan(out, run, j, plan, hz.start)
+            else:
+                point = None  # the previous plan goes on; the next replan starts cold from it
+        end = horizons[j + 1].start if j + 1 < len(horizons) else N
+        steps = (end - hz.start) * sim.K
+        offset = (hz.start - active_h.start) * sim.K  # fine index of now in the active plan
+        e_seg = sim.segment(e, steps, rng)
+        x_seg = fine_active[offset:offset + steps + 1] + e_seg
+        t_seg = t_nodes[hz.start] + sim.dt * np.arange(steps + 1)
+        out.collided[run] |= sim.collides(x_seg, t_seg)
+        r = np.asarray(active_h.tube.radius(t_seg - t_nodes[active_h.start]), float)
+        out.tube_exit[run] |= sim.outside(e_seg, r)
+        out.executed[run, hz.start:end + 1] = x_seg[::sim.K]
+        e = e_seg[-1]
+
+
+def _from_state(solver: OcpSolver, v: np.ndarray, x_now: np.ndarray, sim: _Sampler) -> np.ndarray:
+    """The previous plan's tail ``v`` with its states replaced by the closed loop's from x_now under the same
+    held inputs and references: ``x_k + Φ^k (x_now − x_0)``, which meets every shooting constraint."""
+    nlp, L = solver.nlp, solver.nlp.layout
+    stages, last = nlp.split(v)
+    u = stages[L.blocks["u"]].T
+    x_ref = stages[L.blocks["r"]].T if L.reference else np.zeros((nlp.N, L.n))
+    x = replay_closed_loop(sim.loop, x_now, u, x_ref, solver.problem.h, 1)
+    stages[L.blocks["x"]] = x[:-1].T
+    last[L.last["x"]] = x[-1]
+    if L.groups:  # a plan's first node carries no margin from before it
+        stages[L.blocks["s"], 0] = 0.0
+    return nlp.join(stages, last)
+
+
+def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
+    out.plan_x[run, j, start:] = plan.x
+    out.plan_u[run, j, start:] = plan.u
+    out.plan_x_ref[run, j, start:] = plan.x_ref
+
+
+def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | None, setup: Setup,
+            sim: _Sampler) -> tuple[Plan | None, tuple | None, Attempt]:
+    """Solve the plan starting at ``hz.start`` from the state x_now, warm from the previous horizon's
+    solution point (from the straight line when there is none: the previous replan failed).
+
+    Returns the plan (None when the solver does not meet its own tolerance, its witness is not clear
+    or a premise of its guarantee fails, :func:`erosion_cli.ocp.premises.check_premises`), its solution
+    point, and the solver call (its wall and CPU seconds, iterations).
+    """
+    solver = hz.solver
+    if point is not None:
+        v, lam_x, lam_g = previous.solver.nlp.tail(*point, hz.start - previous.start)
+        v = _from_state(solver, v, x_now, sim)
+        duals = (lam_x, lam_g)
+    else:
+        line = straight(hz.problem.t, x_now, hz.problem.goal, setup.loop.p)
+        v, duals = solver.initial_vector(line), None
+    attempt = solver.run(hz.erosion, v, "warm re-solve", x0=x_now, duals=duals)
+    if not attempt.success:
+        return None, None, attempt
+    plan = solver.plan(attempt.v)
+    st = setup.settings
+    times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
+    dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
+    if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
+                                             times, x).passed:
+        return None, None, attempt
+    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt
+
+
+def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> tuple[float, float]:
+    """IPOPT wall and CPU time of the same replan solved cold: from the straight line, default options."""
+    line = straight(hz.problem.t, x_now, hz.problem.goal, setup.loop.p)
+    attempt = hz.cold.run(hz.erosion, hz.cold.initial_vector(line), "cold re-solve", x0=x_now)
+    return attempt.seconds, attempt.cpu_seconds
+
+
+def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
+    """The report of ``erosion mpc``."""
+    from ..validate.receding_data import RECEDING_ESTIMATE_NOTE
+
+    c = data.collisions
+    warm = data.warm_s
+    accepted = data.accepted[:, 1:]
+    lines = [
+        f"scenario        {result.name}: replan every {data.replan_every} intervals, {data.plan_start.size} plans "
+        f"per run, delta_j = {data.delta_plan:.3g} each (sum {data.delta:.3g})",
+        f"first plan      J_d = {result.report.objective:.6g}, {result.report.iterations} iterations in "
+        f"{result.report.solve_time_s:.2f} s (cold), witness min clearance {result.dense.min_clearance:+.3g}",
+        f"replans         {int(accepted.sum())} / {accepted.size} accepted (converged, clear on the witness, every premise "
+        f"holds); a failed one keeps the previous plan",
+    ]
+    if warm.size:
+        cpu = data.warm_cpu_s
+        lines.append(f"warm re-solve   median {np.median(warm):.3f} s, max {np.max(warm):.3f} s IPOPT wall time; CPU "
+                     f"median {np.median(cpu):.3f} s, max {np.max(cpu):.3f} s; over {warm.size} replans (median "
+                     f"{np.median(data.iterations[:, 1:]):.0f} iterations)")
+    if data.cold_s.size:
+        lines.append(f"cold re-solve   median {np.median(data.cold_s):.3f} s wall, {np.median(data.cold_cpu_s):.3f} s "
+                     f"CPU over the same {data.cold_s.size} replans (straight-line start, default options): "
+                     f"warm-start gain {data.warm_start_gain():.2f}x wall, {data.warm_start_gain(True):.2f}x CPU "
+                     f"in the median")
+    lines += [
+        f"collisions      {c.count} / {c.paths} runs; one-sided 95 % Clopper-Pearson upper bound "
+        f"{c.cp_upper:.3g} (lower {c.cp_low:.3g}); verdict against delta = {data.delta:g}: {c.verdict}",
+        f"tube exits      {int(data.tube_exit.sum())} / {data.runs} runs left the tube of the plan they followed",
+        f"guarantee       {data.guarantee}",
+        f"note            {RECEDING_ESTIMATE_NOTE}",
+    ]
+    return lines

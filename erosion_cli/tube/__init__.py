@@ -1,0 +1,1 @@
+"""The probabilistic tube: the contraction rate and metric of the closed loop (LMI bisection, certified interval branch and bound, gain synthesis), the regions where they hold, and the tube radius and erosion depths."""
