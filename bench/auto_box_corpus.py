@@ -36,7 +36,7 @@ from erosion_cli.errors import ErosionError
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import run_solve
 
-TEMPLATES = Path(__file__).resolve().parents[1] / "erosion_cli" / "templates"
+TEMPLATES = Path(__file__).resolve().parents[1] / "erosion_cli" / "scenario" / "templates"
 #: The tracking-error half-width the templates declared before ``reference_error: auto``.
 FIXED = {"unicycle": 0.6, "bicycle": 0.5}
 #: The widening a user applies to the extent the "too small" message names.

@@ -130,7 +130,7 @@ def test_command_line_reads_back_and_the_api_says_so(validated, tmp_path):
     again = stored.save(tmp_path / "api.h5")
     with h5py.File(again.path, "r") as f:
         assert f.attrs["command_line"] == stored.command_line  # what solved it, kept through a re-save
-    fresh = api.solve(api.load_scenario(ROOT / "erosion_cli" / "templates" / "linear.yaml")).save(tmp_path / "l.h5")
+    fresh = api.solve(api.load_scenario(ROOT / "erosion_cli" / "scenario" / "templates" / "linear.yaml")).save(tmp_path / "l.h5")
     with h5py.File(fresh.path, "r") as f:
         assert f.attrs["command_line"] == "python api"
         assert f["nominal/x"].attrs["units"].startswith("model units (px, py, vx, vy")  # a linear model declares none
