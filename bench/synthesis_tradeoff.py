@@ -24,7 +24,8 @@ import numpy as np
 
 from erosion_cli.report.plots import save_figure, tradeoff_figure
 from erosion_cli.scenario.build import build_obstacles, build_workspace
-from erosion_cli.scenario.schema import SynthesizeFeedback, load_scenario, model_dimensions
+from erosion_cli.scenario.schema import load_scenario
+from erosion_cli.scenario.specs import SynthesizeFeedback, model_dimensions
 from erosion_cli.pipeline.solving import scenario_synthesis
 from erosion_cli.tube.synthesis import assess_gain, synthesize
 

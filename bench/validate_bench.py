@@ -14,7 +14,7 @@ validations in the same run:
   reference (issue 15: at most 1.2× for the double integrator, 2× for the
   unicycle);
 * ``same generator``: the generator the validation draws from
-  (``montecarlo.BIT_GENERATOR``), i.e. what is left besides the random numbers.
+  (``chunks.BIT_GENERATOR``), i.e. what is left besides the random numbers.
 
 Medians over the runs are printed in one table with the ratios and the peak
 resident memory (parent plus every simulating process). The result files are
@@ -50,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from erosion_cli.validate import montecarlo as mc
+from erosion_cli.validate import chunks as ch
+from erosion_cli.validate.pool import single_threaded_children
 
 # Spawned workers import this module again: the heavier modules (CasADi and SciPy's
 # optimisers through erosion_cli.io.results) are imported inside the functions that need them.
@@ -95,7 +97,7 @@ def ensure_result(case: Case) -> Path:
 def _draw(paths: int, steps: int, dim: int, seed: np.random.SeedSequence, generator: str) -> float:
     """Draw ``steps`` blocks of (dim, paths) standard normals, as the samplers do per step; returns the CPU seconds."""
     start = time.process_time()
-    bit_generator = np.random.PCG64 if generator == "default" else mc.BIT_GENERATOR
+    bit_generator = np.random.PCG64 if generator == "default" else ch.BIT_GENERATOR
     rng = np.random.Generator(bit_generator(seed))
     buf = np.empty((dim, paths))
     for _ in range(steps):
@@ -117,10 +119,10 @@ def normal_floor(paths: int, steps: int, dim: int, workers: int, chunk_size: int
                  generator: str) -> tuple[float, float]:
     """Wall time and CPU time (s) to draw ``paths × steps × dim`` normals in chunks on ``workers`` started processes.
 
-    ``generator``: ``"default"`` for numpy's default (PCG64), ``"same"`` for :data:`montecarlo.BIT_GENERATOR`.
+    ``generator``: ``"default"`` for numpy's default (PCG64), ``"same"`` for :data:`chunks.BIT_GENERATOR`.
     The CPU time is that of the draws alone (no process start).
     """
-    chunks = mc.plan_chunks(paths, 0, chunk_size, 0)
+    chunks = ch.plan_chunks(paths, 0, chunk_size, 0)
     count = len(chunks.sizes)
     args = (chunks.sizes, [steps] * count, [dim] * count, chunks.seeds, [generator] * count)
     if workers == 1:
@@ -128,7 +130,7 @@ def normal_floor(paths: int, steps: int, dim: int, workers: int, chunk_size: int
         cpu = sum(map(_draw, *args))
         return time.perf_counter() - start, cpu
     context = multiprocessing.get_context("spawn")
-    with mc.single_threaded_children(), ProcessPoolExecutor(workers, mp_context=context) as pool:
+    with single_threaded_children(), ProcessPoolExecutor(workers, mp_context=context) as pool:
         for future in [pool.submit(_ready) for _ in range(workers)]:
             future.result()
         start = time.perf_counter()
@@ -174,7 +176,7 @@ def measure(case: Case, runs: int, workers: int, source: Path | None = None,
             counts.append((outcome.collisions.count, outcome.tube_exits.count))
     median = {k: statistics.median(v) for k, v in times.items()}
     cpu_ratio = {k: statistics.median(v / f for v, f in zip(cpu["validate"], cpu[k])) for k in generators}
-    parent, child = mc.peak_rss_mib(), max(memory)
+    parent, child = ch.peak_rss_mib(), max(memory)
     return {
         "case": case, "sampler": sim.sampler, "variates": case.paths * steps * dim, "median": median,
         **{f"ratio_{k}": median["validate"] / median[k] for k in generators},

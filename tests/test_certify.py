@@ -26,7 +26,8 @@ from erosion_cli.scenario.build import build_closed_loop, build_region
 from erosion_cli.tube.region import Region
 from erosion_cli.pipeline.solving import rate_from_spec
 from erosion_cli.tube.radius import ErosionObjective
-from erosion_cli.scenario.schema import IntervalRate, Scenario
+from erosion_cli.scenario.schema import Scenario
+from erosion_cli.scenario.specs import IntervalRate
 
 from .conftest import SCENARIOS, with_paper_box
 

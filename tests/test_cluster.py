@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.validate import cluster
 from erosion_cli.validate import montecarlo as mc
+from erosion_cli.validate import chunks as ch, pool
 from erosion_cli.cli.app import app
 from erosion_cli.io.results import load_result
 
@@ -67,8 +68,8 @@ def reference(solved):
     s = load_result(solved)
     sim = mc.prepare_simulation(s.loop, s.plan, s.cost, s.obstacles, s.workspace, s.contraction.metric,
                                 s.tube, SUBSTEPS, s.rk4_steps)
-    chunks = mc.plan_chunks(CHUNKS * CHUNK_SIZE, SEED, CHUNK_SIZE, 30)
-    local = mc.run_chunks(sim, chunks, 1)
+    chunks = ch.plan_chunks(CHUNKS * CHUNK_SIZE, SEED, CHUNK_SIZE, 30)
+    local = pool.run_chunks(sim, chunks, 1)
     assert 0 < local.collisions and 0 < local.tube_exits < local.paths
     return sim, chunks, local
 
@@ -79,9 +80,9 @@ def client():
         yield c
 
 
-def assert_identical(a: mc.ChunkResult, b: mc.ChunkResult) -> None:
+def assert_identical(a: ch.ChunkResult, b: ch.ChunkResult) -> None:
     """Every counter and sum bit for bit (not the memory diagnostic)."""
-    for field in fields(mc.ChunkResult):
+    for field in fields(ch.ChunkResult):
         if field.name != "peak_rss_mib":
             np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name), err_msg=field.name)
 

@@ -14,6 +14,7 @@ from scipy.linalg import expm
 
 from erosion_cli.validate import bridge
 from erosion_cli.validate import montecarlo as mc
+from erosion_cli.validate import chunks as ch, pool, screen
 from erosion_cli.model.cost import CostModel
 from erosion_cli.geometry.sets import Box, Sphere, Workspace
 from erosion_cli.model.integrate import replay
@@ -54,7 +55,7 @@ def ou_simulation(sampler, substeps, intervals=10):
 
 def terminal_moments(sim, paths, seed):
     """Monte-Carlo mean (n,) and covariance (n, n) of X_T."""
-    total = mc.run_chunks(sim, mc.plan_chunks(paths, seed, 2000, 0), workers=1)
+    total = pool.run_chunks(sim, ch.plan_chunks(paths, seed, 2000, 0), workers=1)
     e_mean = total.terminal_sum / paths
     cov = (total.terminal_outer - paths * np.outer(e_mean, e_mean)) / (paths - 1)
     return sim.x_fine[-1] + e_mean, cov
@@ -201,7 +202,7 @@ def tight_problem(sampler, applied_limits=None):
 def test_screened_checks_and_costs_match_brute_force(sampler):
     sim, plan, cost, obstacles, workspace, P = tight_problem(sampler)
     paths = 300
-    res = mc.simulate_chunk(sim, paths, np.random.SeedSequence(5), np.arange(paths))
+    res = ch.simulate_chunk(sim, paths, np.random.SeedSequence(5), np.arange(paths))
     X = res.sample_paths  # (paths, M, n): every path was recorded
     k, M, n = X.shape
     hit = np.zeros((k, M), dtype=bool)
@@ -212,7 +213,7 @@ def test_screened_checks_and_costs_match_brute_force(sampler):
     E = X - sim.x_fine
     exits = (np.einsum("kmi,ij,kmj->km", E, P, E) > (0.12 + 0.04 * sim.t) ** 2).any(axis=1)
     assert 0 < collided.sum() < paths and 0 < exits.sum() < paths  # the problem is tight enough to test
-    assert 0 < res.screened < paths * sim.steps / mc.BLOCK_STEPS  # screening is used, and it screens
+    assert 0 < res.screened < paths * sim.steps / ch.BLOCK_STEPS  # screening is used, and it screens
     assert res.collisions == collided.sum()
     assert res.tube_exits == exits.sum()
     np.testing.assert_array_equal(np.sort(res.first_collision_times), np.sort(sim.t[np.argmax(hit, 1)[collided]]))
@@ -250,11 +251,11 @@ def test_deterministic_cost_on_the_fine_grid():
 
 # ---------------------------------------------------------------- reproducibility
 def test_plan_chunks():
-    chunks = mc.plan_chunks(4500, seed=3, chunk_size=2000, samples=50)
+    chunks = ch.plan_chunks(4500, seed=3, chunk_size=2000, samples=50)
     assert chunks.sizes == [2000, 2000, 500]
     assert sum(c.size for c in chunks.columns) == 50
     assert all(np.all((c >= 0) & (c < s)) for c, s in zip(chunks.columns, chunks.sizes))
-    again = mc.plan_chunks(4500, seed=3, chunk_size=2000, samples=50)
+    again = ch.plan_chunks(4500, seed=3, chunk_size=2000, samples=50)
     assert all(np.array_equal(a, b) for a, b in zip(chunks.columns, again.columns))
     assert [s.spawn_key for s in chunks.seeds] == [(0,), (1,), (2,)]
 
@@ -262,9 +263,9 @@ def test_plan_chunks():
 @pytest.mark.parametrize("sampler", mc.SAMPLERS)
 def test_one_and_two_workers_give_identical_results(sampler):
     sim = tight_problem(sampler)[0]
-    chunks = mc.plan_chunks(1200, seed=9, chunk_size=400, samples=5)
-    one = mc.run_chunks(sim, chunks, workers=1)
-    two = mc.run_chunks(sim, chunks, workers=2)
+    chunks = ch.plan_chunks(1200, seed=9, chunk_size=400, samples=5)
+    one = pool.run_chunks(sim, chunks, workers=1)
+    two = pool.run_chunks(sim, chunks, workers=2)
     assert (one.collisions, one.tube_exits, one.screened) == (two.collisions, two.tube_exits, two.screened)
     assert one.collisions > 0
     np.testing.assert_array_equal(one.first_collision_times, two.first_collision_times)
@@ -278,7 +279,7 @@ def test_expected_cost_gap_matches_the_ou_covariance():
     # OU covariance; the same for the terminal cost.
     sim, plan, cost, *_ = tight_problem(mc.EXACT_OU)
     paths = 6000
-    total = mc.run_chunks(sim, mc.plan_chunks(paths, 4, 2000, 0), workers=1)
+    total = pool.run_chunks(sim, ch.plan_chunks(paths, 4, 2000, 0), workers=1)
     A_cl = np.block([[np.zeros((2, 2)), np.eye(2)], [-10 * np.eye(2), -5 * np.eye(2)]])  # A + B K of tight_problem
     Phi, Q = mc.ou_transition(A_cl, 0.08 * np.eye(4), sim.h)
     W = cost.guess + cost.reference
@@ -316,22 +317,22 @@ def applied_out_of_range(loop, plan, sim, X, lower, upper):
 @pytest.mark.parametrize("sampler", mc.SAMPLERS)
 def test_applied_limits_counted_like_brute_force(sampler):
     sim, plan, *_ = tight_problem(sampler, APPLIED)
-    assert sim.applied_mode == mc.APPLIED_AFFINE  # u + K (x - r): screened with the gain
+    assert sim.applied_mode == screen.APPLIED_AFFINE  # u + K (x - r): screened with the gain
     paths = 300
-    res = mc.simulate_chunk(sim, paths, np.random.SeedSequence(5), np.arange(paths))
+    res = ch.simulate_chunk(sim, paths, np.random.SeedSequence(5), np.arange(paths))
     loop = make_closed_loop(*sim.loop_spec)
     bad = applied_out_of_range(loop, plan, sim, res.sample_paths, *APPLIED)
     assert 0 < bad.sum() < paths  # tight enough to say something
     assert res.applied_violations == bad.sum()
     # Without limits nothing is counted, and the other counts do not change.
-    free = mc.simulate_chunk(tight_problem(sampler)[0], paths, np.random.SeedSequence(5))
+    free = ch.simulate_chunk(tight_problem(sampler)[0], paths, np.random.SeedSequence(5))
     assert free.applied_violations == 0 and (free.collisions, free.tube_exits) == (res.collisions, res.tube_exits)
 
 
 def test_applied_limits_of_a_nonlinear_law_are_evaluated_on_every_path():
     loop = make_closed_loop("unicycle", "unicycle_tracking", ("px", "py", "theta"), ("v", "omega"),
                             0.1 * np.eye(3), {"kx": 0.5, "ky": 0.5, "ktheta": 0.8})
-    assert mc.applied_jacobian(loop) is None
+    assert screen.applied_jacobian(loop) is None
     T, N = 2.0, 20
     u = np.column_stack([np.full(N, 1.0), 0.3 * np.sin(np.linspace(0, 3, N))])
     x0 = np.array([0.0, 0.0, 0.3])
@@ -340,9 +341,9 @@ def test_applied_limits_of_a_nonlinear_law_are_evaluated_on_every_path():
     limits = (np.array([0.0, -0.45]), np.array([1.08, 0.45]))
     sim = mc.prepare_simulation(loop, plan, zero_cost(3, 2, T), [], None, np.eye(3),
                                 lambda t: np.full(np.shape(t), 1e3), 5, applied_limits=limits)
-    assert sim.applied_mode == mc.APPLIED_LAW
+    assert sim.applied_mode == screen.APPLIED_LAW
     paths = 200
-    res = mc.simulate_chunk(sim, paths, np.random.SeedSequence(2), np.arange(paths))
+    res = ch.simulate_chunk(sim, paths, np.random.SeedSequence(2), np.arange(paths))
     bad = applied_out_of_range(loop, plan, sim, res.sample_paths, *limits)
     assert 0 < bad.sum() < paths
     assert res.applied_violations == bad.sum()
@@ -381,8 +382,8 @@ def crossing_problem(substeps):
 
 def test_bridge_estimate_recovers_what_a_much_finer_grid_sees():
     paths = 10_000
-    coarse = mc.run_chunks(crossing_problem(1), mc.plan_chunks(paths, 31, 2000, 0), workers=1)    # h = 0.1 s
-    fine = mc.run_chunks(crossing_problem(100), mc.plan_chunks(paths, 32, 2000, 0), workers=1)    # h = 1e-3 s
+    coarse = pool.run_chunks(crossing_problem(1), ch.plan_chunks(paths, 31, 2000, 0), workers=1)    # h = 0.1 s
+    fine = pool.run_chunks(crossing_problem(100), ch.plan_chunks(paths, 32, 2000, 0), workers=1)    # h = 1e-3 s
     for grid, extra, grid_fine, extra_fine in ((coarse.collisions, coarse.collision_bridge, fine.collisions,
                                                fine.collision_bridge),
                                               (coarse.tube_exits, coarse.tube_exit_bridge, fine.tube_exits,
@@ -413,10 +414,10 @@ def test_float32_trig_paths(monkeypatch):
     plan = make_plan(loop, x0, T, N, u, make_plan(loop, x0, T, N, u, np.zeros((N, 3))).x[:-1])
     sim = mc.prepare_simulation(loop, plan, zero_cost(3, 2, T), [Sphere("s", (0, 1), plan.x[15, :2] + [0.0, 0.1], 0.08)],
                                 None, np.eye(3), lambda t: np.full(np.shape(t), 0.05), 10)
-    fast = mc.simulate_chunk(sim, 500, np.random.SeedSequence(4), np.arange(500))
+    fast = ch.simulate_chunk(sim, 500, np.random.SeedSequence(4), np.arange(500))
     monkeypatch.setattr(mc.SimulationOps, "sin", staticmethod(np.sin))
     monkeypatch.setattr(mc.SimulationOps, "cos", staticmethod(np.cos))
-    exact = mc.simulate_chunk(sim, 500, np.random.SeedSequence(4), np.arange(500))
+    exact = ch.simulate_chunk(sim, 500, np.random.SeedSequence(4), np.arange(500))
     assert 0 < exact.collisions < 500 and 0 < exact.tube_exits < 500
     assert 0 < np.abs(fast.sample_paths - exact.sample_paths).max() < 1e-6
     assert abs(fast.collisions - exact.collisions) + abs(fast.tube_exits - exact.tube_exits) <= 1

@@ -24,7 +24,8 @@ from erosion_cli.geometry.sets import Box, Polytope, Sphere
 from erosion_cli.geometry.motion import Motion
 from erosion_cli.io.results import load_result
 from erosion_cli.scenario.build import build_obstacles
-from erosion_cli.scenario.schema import load_scenario, model_dimensions, parse_scenario
+from erosion_cli.scenario.schema import load_scenario, parse_scenario
+from erosion_cli.scenario.specs import model_dimensions
 from erosion_cli.pipeline.solving import run_solve
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 

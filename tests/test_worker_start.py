@@ -104,9 +104,9 @@ CATCH = """\
 import multiprocessing
 import sys
 import erosion_cli as er
-from erosion_cli.validate import montecarlo
+from erosion_cli.validate import pool
 from erosion_cli.errors import ErosionError
-montecarlo.STARTUP_TIMEOUT_S = 2.0
+pool.STARTUP_TIMEOUT_S = 2.0
 try:
     er.validate(er.load_result(sys.argv[1]), paths=4000, seed=5, workers=2, substeps=2)
 except ErosionError as exc:

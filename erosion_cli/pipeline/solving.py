@@ -34,7 +34,8 @@ from ..scenario.build import (build_closed_loop, build_cost, build_obstacles, bu
                       waypoint_guess)
 from ..tube.region import Region
 from ..io.results import InputBounds, Result, load_result
-from ..scenario.schema import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
+from ..scenario.schema import Scenario, error_at
+from ..scenario.specs import IntervalRate, LmiRate, SampledRate, SynthesizeFeedback, model_dimensions
 from ..scenario.schema_errors import format_loc
 from ..tube.synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
 from ..ocp.problem import Erosion, OcpProblem, TubeBounds

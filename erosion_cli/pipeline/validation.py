@@ -24,6 +24,9 @@ import numpy as np
 from ..validate import cluster
 from ..io import file_lock
 from ..validate import montecarlo as mc
+from ..validate.chunks import ChunkResult, plan_chunks
+from ..validate.pool import run_chunks, usable_workers
+from ..validate.screen import APPLIED_NONE
 from ..validate import stats
 from ..tube.contraction import metric_measure
 from ..model.cost import CostModel
@@ -191,12 +194,12 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
                                 stored.contraction.metric, stored.tube, options.substeps, stored.rk4_steps,
                                 applied_limits=stored.inputs.applied_limits(), agents=stored.agents)
     samples = min(options.samples, max(1, SAMPLE_BUDGET // (sim.t.size * sim.n * 8)))
-    chunks = mc.plan_chunks(paths, options.seed, options.chunk_size, samples)
+    chunks = plan_chunks(paths, options.seed, options.chunk_size, samples)
     if scheduler is None:
-        workers = mc.usable_workers(min(options.workers or os.cpu_count() or 1, len(chunks.sizes)))
+        workers = usable_workers(min(options.workers or os.cpu_count() or 1, len(chunks.sizes)))
         start = time.perf_counter()
         with reporter(paths, progress) as advance:
-            total = mc.run_chunks(sim, chunks, workers, advance)
+            total = run_chunks(sim, chunks, workers, advance)
         wall = time.perf_counter() - start
     else:
         with cluster.connect(scheduler) as client:
@@ -208,7 +211,7 @@ def run_validation(source: str | Path | Result, options: ValidationOptions = Val
     return summarise(stored, sim, total, options, paths, note, workers, wall)
 
 
-def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options: ValidationOptions,
+def summarise(stored: Result, sim: mc.Simulation, total: ChunkResult, options: ValidationOptions,
               paths: int, note: str, workers: int, wall: float) -> Validation:
     """Turn merged chunk results into a :class:`Validation`.
 
@@ -245,7 +248,7 @@ def summarise(stored: Result, sim: mc.Simulation, total: mc.ChunkResult, options
         terminal_deviation_mean=e_mean, terminal_deviation_cov=e_cov,
         replay_error=float(np.abs(sim.x_fine[::sim.substeps] - stored.plan.x).max()),
         screened=total.screened,
-        applied=(None if sim.applied_mode == mc.APPLIED_NONE
+        applied=(None if sim.applied_mode == APPLIED_NONE
                  else stats.BinomialSummary.of(total.applied_violations, N, delta)),
         applied_lower=sim.applied_lower, applied_upper=sim.applied_upper,
         collision_bridge=total.collision_bridge, tube_exit_bridge=total.tube_exit_bridge,

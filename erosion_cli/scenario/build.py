@@ -23,25 +23,20 @@ from ..ocp.problem import OcpProblem
 from ..tube.region import Region
 from ..tube.synthesis import SynthesisProblem
 from ..tube.radius import ErosionObjective
-from .schema import (
-    BoxObstacle,
+from .obstacles import BoxObstacle, MotionSpec, PolytopeObstacle, SphereObstacle, polytope_faces
+from .schema import Scenario, error_at
+from .specs import (
     DoubleIntegratorModel,
     ExpressionFeedback,
     ExpressionModel,
     LinearFeedback,
     LinearModel,
     LmiRate,
-    MotionSpec,
     PdFeedback,
-    PolytopeObstacle,
-    Scenario,
-    SphereObstacle,
     SynthesizeFeedback,
     UnicycleModel,
     UnicycleTracking,
-    error_at,
     model_dimensions,
-    polytope_faces,
 )
 
 

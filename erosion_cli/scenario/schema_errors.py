@@ -218,3 +218,16 @@ def schema_problems(errors: list[dict], data: object, root: yaml.Node | None, so
         out.append(InputError(source, _describe(e, field_names, siblings, tag), field=format_loc(loc) or "<root>",
                               line=line, column=column))
     return out
+
+
+#: What the checks of a scenario return: ``(location, message)`` pairs.
+Problems = list[tuple[tuple, str]]
+
+
+def matrix_problem(value: list, rows: int, cols: int, what: str) -> str | None:
+    arr_rows = len(value)
+    widths = {len(r) for r in value}
+    if arr_rows != rows or widths != {cols}:
+        found = f"{arr_rows} rows of lengths {sorted(widths)}" if arr_rows else "an empty matrix"
+        return f"expected a {rows}x{cols} matrix ({what}), found {found}"
+    return None

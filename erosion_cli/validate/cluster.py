@@ -1,11 +1,11 @@
 """Monte-Carlo chunks as tasks on a Dask distributed cluster (``erosion validate --scheduler``).
 
-The chunks are those of :func:`erosion_cli.validate.montecarlo.plan_chunks`: fixed
+The chunks are those of :func:`erosion_cli.validate.chunks.plan_chunks`: fixed
 sizes, one ``SeedSequence`` child each. Each chunk is one task, a pure
 function of (simulation, size, seed, recorded columns) computed by
-:func:`~erosion_cli.validate.montecarlo.simulate_chunk`; the simulation is scattered
+:func:`~erosion_cli.validate.chunks.simulate_chunk`; the simulation is scattered
 to every worker once. The results are merged in chunk order, as
-:func:`~erosion_cli.validate.montecarlo.run_chunks` merges them, so the counts and
+:func:`~erosion_cli.validate.pool.run_chunks` merges them, so the counts and
 floating-point sums are those of a local run with the same seed and paths.
 
 A chunk's task has a key of its own, and its result is taken once per key.
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Iterator
 
 from . import montecarlo as mc
+from .chunks import ChunkPlan, ChunkResult, merge, simulate_chunk
 from ..errors import InputError
 
 if TYPE_CHECKING:  # the optional extra is imported at run time only
@@ -131,9 +132,9 @@ def worker_count(client: "Client") -> int:
 def run_on_cluster(
     client: "Client",
     sim: mc.Simulation,
-    chunks: mc.ChunkPlan,
+    chunks: ChunkPlan,
     progress: Callable[[int], None] | None = None,
-) -> mc.ChunkResult:
+) -> ChunkResult:
     """Simulate all chunks as tasks of the client's cluster; merge in chunk order.
 
     Parameters
@@ -148,7 +149,7 @@ def run_on_cluster(
     Returns
     -------
     ChunkResult
-        Equal, counts and sums, to :func:`erosion_cli.validate.montecarlo.run_chunks`
+        Equal, counts and sums, to :func:`erosion_cli.validate.pool.run_chunks`
         of the same chunks.
 
     Notes
@@ -164,11 +165,11 @@ def run_on_cluster(
     run = uuid.uuid4().hex[:12]
     shared = client.scatter(sim, broadcast=True, hash=False)
     futures = {
-        client.submit(mc.simulate_chunk, shared, size, seed, columns, key=f"erosion-chunk-{run}-{c}",
+        client.submit(simulate_chunk, shared, size, seed, columns, key=f"erosion-chunk-{run}-{c}",
                       retries=RETRIES): c
         for c, (size, seed, columns) in enumerate(zip(chunks.sizes, chunks.seeds, chunks.columns))
     }
-    results: list[mc.ChunkResult | None] = [None] * len(futures)
+    results: list[ChunkResult | None] = [None] * len(futures)
     pending = dict(futures)
     try:
         for future in distributed.as_completed(futures):
@@ -179,4 +180,4 @@ def run_on_cluster(
                 progress(chunks.sizes[c])
     finally:
         client.cancel([*pending, shared])
-    return mc.merge(results)
+    return merge(results)
