@@ -19,7 +19,7 @@ from erosion_cli.cli.app import app
 from erosion_cli.errors import InputError
 from erosion_cli.report.figure_data import applied_inputs, clearance_series, held_interval
 from erosion_cli.geometry.sets import Box, Polytope, Sphere
-from erosion_cli.geometry.outlines import projected_outline, rounded_box
+from erosion_cli.geometry.outlines import rounded_box
 from erosion_cli.report.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
                                scene_figure, snapshot_times, widest_plane)
 from erosion_cli.io.results import load_result
@@ -411,12 +411,12 @@ def test_shadows_of_grown_obstacles():
     distance d from the shadow of the obstacle itself (a disk of the same radius, the projected rectangle)."""
     d = 0.25
     sphere = Sphere("s", (0, 1, 2), np.array([1.0, 2.0, 3.0]), 0.5)
-    ring = projected_outline(sphere, (0, 2), d)
+    ring = sphere.outline((0, 2), d)
     np.testing.assert_allclose(np.linalg.norm(ring - [1.0, 3.0], axis=1), 0.5 + d, rtol=1e-12)
     lower, upper = np.array([0.0, 1.0, -1.0]), np.array([2.0, 1.5, 0.5])
     G = np.vstack([np.eye(3), -np.eye(3)])
     for o in (Box("b", (0, 1, 2), lower, upper), Polytope("p", (0, 1, 2), G, np.r_[upper, -lower])):
-        ring = projected_outline(o, (0, 2), d)
+        ring = o.outline((0, 2), d)
         outside = np.maximum(np.maximum(lower[[0, 2]] - ring, ring - upper[[0, 2]]), 0.0)
         # The polytope's rounded corners are polygons inscribed in the circle: within (1 − cos(π/96)) d.
         np.testing.assert_allclose(np.linalg.norm(outside, axis=1), d, atol=d * (1 - np.cos(np.pi / 96)) + 1e-12)

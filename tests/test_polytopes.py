@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.geometry.sets import Box, Polytope, dual_guess, hull_halfspaces
+from erosion_cli.geometry.halfspaces import dual_guess, hull_halfspaces
+from erosion_cli.geometry.sets import Box, Polytope
 from erosion_cli.pipeline.solving import run_solve
 from erosion_cli.errors import InputError
 from erosion_cli.scenario.schema import parse_scenario

@@ -12,15 +12,17 @@ radius d). These functions draw that set exactly:
 The projection of a Minkowski sum onto coordinates is the Minkowski sum of the
 projections, and the projection of a ball is a disk of the same radius, so the
 shadow of ``O ⊕ B(d)`` on a coordinate plane is the shadow of O grown by d in
-the plane (:func:`projected_outline`): a disk, a rounded rectangle, or the
-grown convex hull of the projected vertices.
+the plane: a disk, a rounded rectangle, or the grown convex hull of the
+projected vertices. The sets draw themselves with these functions
+(``outline`` and ``bounding_box`` of :class:`erosion_cli.geometry.sets.Solid`).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from .halfspaces import chebyshev_ball
 
 
 def rounded_box(lower: np.ndarray, upper: np.ndarray, depth: float, resolution: int = 48) -> np.ndarray:
@@ -63,11 +65,8 @@ def rounded_box(lower: np.ndarray, upper: np.ndarray, depth: float, resolution: 
 
 
 def polytope_vertices(G: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Vertices (v, d) of the bounded polytope ``{z : G z ≤ h}`` (with an interior)."""
-    norms = np.linalg.norm(G, axis=1)
-    d = G.shape[1]
-    centre = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[G, norms], b_ub=h,
-                     bounds=[(None, None)] * d + [(None, None)], method="highs").x[:d]
+    """Vertices (v, d) of the bounded polytope ``{z : G z ≤ h}`` (with an interior), about its Chebyshev centre."""
+    centre, _ = chebyshev_ball(G, h)
     return HalfspaceIntersection(np.c_[G, -h], centre).intersections
 
 
@@ -93,38 +92,3 @@ def grown_hull(points: np.ndarray, depth: float, resolution: int = 24) -> np.nda
         points = (points[:, None, :] + _ball_offsets(d, depth, resolution)[None]).reshape(-1, d)
     hull = ConvexHull(points)
     return points[hull.vertices] if d == 2 else points[np.unique(hull.simplices)]
-
-
-def projected_outline(o, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
-    """The shadow on two of its coordinates of an obstacle grown by ``depth``: a closed polygon (k, 2).
-
-    Parameters
-    ----------
-    o : Sphere, Box or Polytope
-        In 2 or 3 coordinates.
-    dims : tuple of int
-        The two positions in ``o.axes`` to project on (``(0, 1)`` for a planar obstacle: no projection).
-    depth : float
-        Growth, ≥ 0 (in the obstacle's coordinates).
-    resolution : int
-        Points per turn of a rounded part.
-    """
-    dims = list(dims)
-    if o.shape == "sphere":
-        return rounded_box(o.center[dims], o.center[dims], o.radius + depth, resolution)
-    if o.shape == "box":
-        return rounded_box(o.lower[dims], o.upper[dims], depth, resolution)
-    if o.shape == "polytope":
-        ring = grown_hull(polytope_vertices(o.G, o.h)[:, dims], depth, resolution)
-        return np.vstack([ring, ring[:1]])
-    raise ValueError(f"obstacle {o.name!r} of shape {o.shape!r} has no outline")
-
-
-def extent(o, depth: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper corners (d,) of an obstacle grown by ``depth``."""
-    if o.shape == "sphere":
-        return o.center - o.radius - depth, o.center + o.radius + depth
-    if o.shape == "polytope":
-        v = polytope_vertices(o.G, o.h)
-        return v.min(axis=0) - depth, v.max(axis=0) + depth
-    return o.lower - depth, o.upper + depth

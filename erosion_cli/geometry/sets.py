@@ -17,22 +17,46 @@ margin the erosion depth plus the motion between nodes (see
   to the nearest face, positive inside).
 
 Each set also says which coordinate groups carry its motion between nodes
-(``margin_groups``): its own axes, or both agents' positions for a separation.
+(``margin_groups``): its own axes, or both agents' positions for a separation,
+and what it is in those coordinates (``convex_form``: a ball or half-spaces).
+The obstacles with a body (sphere, box, polytope: ``solid``) also give their
+bounding box, their Chebyshev centre and their outline grown by a depth
+(:class:`Solid`), so that no caller needs to ask which shape a set has.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations
 from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 
+from .halfspaces import Block, chebyshev_ball, dual_distance_constraints, dual_guess, face_sets
 from .motion import Motion
 
-#: One constraint block: an expression (column) and its lower and upper bounds.
-Block = tuple[Any, np.ndarray, np.ndarray]
+
+@dataclass(frozen=True)
+class ConvexForm:
+    """A set in the coordinates ``z = C x`` of its selector: a ball or an intersection of half-spaces.
+
+    Attributes
+    ----------
+    free_inside : bool
+        Whether the free space is the inside of the set (the workspace) or its outside (an obstacle).
+    center : ndarray, shape (d,), or None
+    radius : float or None
+        The ball ``‖z − center‖ ≤ radius``, for a ball.
+    G : ndarray, shape (m, d), or None
+    h : ndarray, shape (m,), or None
+        The half-spaces ``G z ≤ h`` (rows as the set gives them, not normalised), for a polytope.
+    """
+
+    free_inside: bool
+    center: np.ndarray | None = None
+    radius: float | None = None
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
 
 
 class ConstraintSet(Protocol):
@@ -41,6 +65,8 @@ class ConstraintSet(Protocol):
     name: str
     axes: tuple[int, ...]
     shape: str
+    #: Whether the set is an obstacle with a body (a :class:`Solid`): not a separation, not the workspace.
+    solid: bool
 
     def selector(self, n: int) -> np.ndarray:
         """The matrix C (d, n) of the coordinates in which ``distance`` is 1-Lipschitz."""
@@ -66,6 +92,23 @@ class ConstraintSet(Protocol):
     def attributes(self) -> dict:
         """What the result file stores to rebuild the set."""
 
+    def convex_form(self) -> ConvexForm:
+        """The set in the coordinates of ``selector``: a ball or half-spaces, and which side is free."""
+
+
+class Solid(ConstraintSet, Protocol):
+    """An obstacle with a body (sphere, box, polytope): its box, its centre and its outline."""
+
+    def bounding_box(self, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners (d,) of the obstacle grown by ``depth`` ≥ 0 (its Minkowski sum with a ball)."""
+
+    def chebyshev_centre(self) -> tuple[np.ndarray, float]:
+        """The centre (d,) and the radius of the largest ball inside the obstacle."""
+
+    def outline(self, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
+        """The shadow on two of its coordinates (``dims``, positions in ``axes``) of the obstacle grown by
+        ``depth`` ≥ 0: a closed polygon (k, 2), ``resolution`` points per turn of a rounded part."""
+
 
 def _unit_axes(axes: tuple[int, ...], n: int) -> np.ndarray:
     C = np.zeros((len(axes), n))
@@ -83,6 +126,7 @@ class Sphere:
     radius: float
     motion: Motion | None = None
     shape = "sphere"
+    solid = True
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
@@ -117,86 +161,24 @@ class Sphere:
         """HDF5 attributes."""
         return {"center": self.center, "radius": self.radius, **motion_attributes(self)}
 
+    def convex_form(self) -> ConvexForm:
+        """The ball."""
+        return ConvexForm(False, center=np.asarray(self.center, float), radius=float(self.radius))
 
-def dual_guess(G: np.ndarray, h: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """A feasible λ (m, k) of the dual distance formulation for points z (d, k).
+    def bounding_box(self, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``centre ∓ (ρ + depth)``."""
+        return self.center - self.radius - depth, self.center + self.radius + depth
 
-    The unit multiplier ``e_i / ‖G_i‖`` of the face whose hyperplane is farthest
-    from each point; it satisfies ``λ ≥ 0`` and ``‖Gᵀλ‖ = 1``.
-    """
-    norms = np.linalg.norm(G, axis=1)
-    face = np.argmax((G @ z - h[:, None]) / norms[:, None], axis=0)
-    lam = np.zeros((G.shape[0], z.shape[1]))
-    lam[face, np.arange(z.shape[1])] = 1.0 / norms[face]
-    return lam
+    def chebyshev_centre(self) -> tuple[np.ndarray, float]:
+        """Its centre and radius."""
+        return np.asarray(self.center, float), float(self.radius)
 
+    def outline(self, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
+        """A circle of radius ρ + depth: the shadow of a ball is a disk of the same radius."""
+        from .outlines import rounded_box  # scipy: not in the Monte-Carlo workers
 
-def dual_distance_constraints(G: np.ndarray, h: np.ndarray, z: Any, margin: Any, lam: Any) -> list[Block]:
-    """``dist(z, {z : G z ≤ h}) ≥ m`` at one node, exactly, with the multipliers ``lam`` (m,) ≥ 0.
-
-    By duality, the distance of z to the polytope is ``max λᵀ(G z − h)`` over
-    ``λ ≥ 0, ‖Gᵀλ‖ ≤ 1``; so the constraint holds iff some such λ has
-    ``λᵀ(G z − h) ≥ m``. The bounds ``λ ≥ 0`` are the variables' own
-    (simple bounds of the NLP), not constraints here.
-    """
-    normal = ca.mtimes(ca.DM(G.T), lam)
-    slack = ca.mtimes(ca.DM(G), z) - ca.DM(h)
-    return [(ca.sumsqr(normal), np.full(1, -np.inf), np.ones(1)),
-            (ca.dot(lam, slack) - margin, np.zeros(1), np.full(1, np.inf))]
-
-
-def _face_sets(G: np.ndarray) -> list[tuple[int, ...]]:
-    """Sets of at most d linearly independent rows of G (m, d): the candidate active sets."""
-    m, d = G.shape
-    return [a for size in range(1, d + 1) for a in combinations(range(m), size)
-            if np.linalg.matrix_rank(G[list(a)]) == size]
-
-
-class DegenerateHull(ValueError):
-    """Vertices whose convex hull has no interior (too few, or all on one line or plane)."""
-
-
-def hull_halfspaces(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The faces ``G z ≤ h`` of the convex hull of points, with outward unit normals.
-
-    Parameters
-    ----------
-    vertices : ndarray, shape (k, d)
-        Points in d coordinates (d ≥ 1); points inside the hull are allowed and ignored.
-
-    Returns
-    -------
-    G : ndarray, shape (m, d)
-        Outward unit normals, one row per face (coplanar facets of the triangulated hull merged),
-        in lexicographic order.
-    h : ndarray, shape (m,)
-        Offsets: ``G_i z = h_i`` on face i.
-
-    Raises
-    ------
-    DegenerateHull
-        When the hull has no interior: fewer than d + 1 distinct points, or all of them on one
-        hyperplane (a line in 2-D, a plane in 3-D).
-    """
-    from scipy.spatial import ConvexHull, QhullError
-
-    points = np.asarray(vertices, float)
-    k, d = points.shape
-    spread = points - points.mean(axis=0)
-    scale = max(1.0, float(np.abs(points).max()))
-    rank = np.linalg.matrix_rank(spread, tol=1e-9 * scale) if k > 1 else 0
-    if rank < d:
-        flat = {0: "all at one point", 1: "all on one line", 2: "all in one plane"}.get(rank, f"in a {rank}-D subspace")
-        raise DegenerateHull(f"the {k} vertices are {flat}: a polytope in {d}-D needs at least {d + 1} vertices "
-                             f"not all on one {'line' if d == 2 else 'plane' if d == 3 else 'hyperplane'}")
-    if d == 1:
-        return np.array([[-1.0], [1.0]]), np.array([-points.min(), points.max()])
-    try:
-        equations = ConvexHull(points).equations  # rows (normal, offset): normal · z + offset <= 0 inside
-    except QhullError as exc:
-        raise DegenerateHull(f"the convex hull of the vertices cannot be formed: {str(exc).splitlines()[0]}") from None
-    faces = np.unique(np.round(equations / np.linalg.norm(equations[:, :d], axis=1, keepdims=True), 10), axis=0)
-    return faces[:, :d] + 0.0, 0.0 - faces[:, d]  # + 0.0: no negative zeros
+        dims = list(dims)
+        return rounded_box(self.center[dims], self.center[dims], self.radius + depth, resolution)
 
 
 @dataclass(frozen=True)
@@ -215,6 +197,7 @@ class Polytope:
     h: np.ndarray
     motion: Motion | None = None
     shape = "polytope"
+    solid = True
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
@@ -246,7 +229,7 @@ class Polytope:
         zo = z[:, outside]
         best = np.full(zo.shape[1], np.inf)
         tol = 1e-9 * max(1.0, float(np.abs(h).max()))
-        for active in _face_sets(G):
+        for active in face_sets(G):
             Ga = G[list(active)]
             y = zo - Ga.T @ np.linalg.solve(Ga @ Ga.T, Ga @ zo - h[list(active), None])
             feasible = np.all(G @ y <= h[:, None] + tol, axis=0)
@@ -276,6 +259,41 @@ class Polytope:
         """HDF5 attributes."""
         return {"G": self.G, "h": self.h, **motion_attributes(self)}
 
+    def convex_form(self) -> ConvexForm:
+        """Its half-spaces."""
+        return ConvexForm(False, G=self.G, h=self.h)
+
+    def vertices(self) -> np.ndarray:
+        """Its vertices (v, d) (it is bounded, with an interior)."""
+        from .outlines import polytope_vertices  # scipy: not in the Monte-Carlo workers
+
+        return polytope_vertices(self.G, self.h)
+
+    def bounding_box(self, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """The box of its vertices, grown by ``depth``."""
+        v = self.vertices()
+        return v.min(axis=0) - depth, v.max(axis=0) + depth
+
+    def chebyshev_centre(self) -> tuple[np.ndarray, float]:
+        """The centre and radius of the largest ball inside (one linear program).
+
+        Raises
+        ------
+        ValueError
+            When the polytope is empty or unbounded.
+        """
+        ball = chebyshev_ball(self.G, self.h)
+        if ball is None:
+            raise ValueError(f"polytope {self.name!r} is empty or unbounded: it has no Chebyshev centre")
+        return ball
+
+    def outline(self, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
+        """The grown convex hull of its projected vertices, closed."""
+        from .outlines import grown_hull  # scipy: not in the Monte-Carlo workers
+
+        ring = grown_hull(self.vertices()[:, list(dims)], depth, resolution)
+        return np.vstack([ring, ring[:1]])
+
 
 @dataclass(frozen=True)
 class Box:
@@ -287,6 +305,7 @@ class Box:
     upper: np.ndarray
     motion: Motion | None = None
     shape = "box"
+    solid = True
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
@@ -332,6 +351,26 @@ class Box:
         """HDF5 attributes."""
         return {"lower": self.lower, "upper": self.upper, **motion_attributes(self)}
 
+    def convex_form(self) -> ConvexForm:
+        """Its half-spaces (:meth:`halfspaces`)."""
+        G, h = self.halfspaces()
+        return ConvexForm(False, G=G, h=h)
+
+    def bounding_box(self, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Its corners, moved out by ``depth``."""
+        return self.lower - depth, self.upper + depth
+
+    def chebyshev_centre(self) -> tuple[np.ndarray, float]:
+        """The middle of the box and its smallest half-width."""
+        return (self.lower + self.upper) / 2, float(np.min(self.upper - self.lower)) / 2
+
+    def outline(self, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
+        """The rectangle of its two coordinates with corners rounded by ``depth``."""
+        from .outlines import rounded_box  # scipy: not in the Monte-Carlo workers
+
+        dims = list(dims)
+        return rounded_box(self.lower[dims], self.upper[dims], depth, resolution)
+
 
 @dataclass(frozen=True)
 class PairSeparation:
@@ -350,6 +389,7 @@ class PairSeparation:
     axes: tuple[int, ...]
     distance_min: float
     shape = "separation"
+    solid = False
 
     @property
     def half(self) -> int:
@@ -393,6 +433,10 @@ class PairSeparation:
         """HDF5 attributes."""
         return {"distance": self.distance_min}
 
+    def convex_form(self) -> ConvexForm:
+        """The ball ``‖p_i − p_j‖ < D``: radius ``D/√2`` about 0 in the coordinates ``(p_i − p_j)/√2``."""
+        return ConvexForm(False, center=np.zeros(self.half), radius=self.distance_min / np.sqrt(2.0))
+
 
 @dataclass(frozen=True)
 class Workspace:
@@ -403,6 +447,7 @@ class Workspace:
     upper: np.ndarray
     name = "workspace"
     shape = "workspace"
+    solid = False
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
@@ -432,6 +477,12 @@ class Workspace:
     def attributes(self) -> dict:
         """HDF5 attributes."""
         return {"lower": self.lower, "upper": self.upper}
+
+    def convex_form(self) -> ConvexForm:
+        """Its faces ``[I; −I] z ≤ [upper; −lower]``, the free space inside."""
+        d = len(self.axes)
+        return ConvexForm(True, G=np.vstack([np.eye(d), -np.eye(d)]),
+                          h=np.concatenate([np.asarray(self.upper, float), -np.asarray(self.lower, float)]))
 
 
 Obstacle = Sphere | Box | Polytope | PairSeparation

@@ -74,7 +74,7 @@ from ..errors import InputError, OutputExists  # noqa: E402
 from ..geometry.sets import moves  # noqa: E402
 from ..io.file_lock import exclusive  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
-from ..geometry.outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
+from ..geometry.outlines import polytope_vertices, rounded_box  # noqa: E402
 from ..validate.stats import verdict_words  # noqa: E402
 from ..io.results import Result, atomic_path, load_result  # noqa: E402
 from ..validate.validation_data import Validation  # noqa: E402
@@ -379,7 +379,7 @@ def _drawing_axes(r: Result) -> tuple[int, ...]:
     Without such obstacles, the workspace's coordinates or the first two states;
     empty for a single state (no space plots then).
     """
-    sets = [o.axes for o in r.obstacles if len(o.axes) in (2, 3) and o.shape != "separation"]
+    sets = [o.axes for o in r.obstacles if len(o.axes) in (2, 3) and o.solid]
     if sets:
         return Counter(sets).most_common(1)[0][0]
     if r.workspace is not None and len(r.workspace.axes) in (2, 3):
@@ -390,7 +390,7 @@ def _drawing_axes(r: Result) -> tuple[int, ...]:
 def build_scene(result: Result, validation: Validation | None) -> Scene:
     """Choose the drawing coordinates and the obstacles' largest erosion depths."""
     axes = _drawing_axes(result)
-    drawn = [o for o in result.obstacles if o.axes == axes and o.shape != "separation"]
+    drawn = [o for o in result.obstacles if o.axes == axes and o.solid]
     if result.agents is not None:  # per-agent tubes: each set's own depth
         return Scene(result, validation, axes, drawn,
                      {st.name: float(np.max(result.depth(st.name, result.plan.t))) for st in result.sets})
@@ -426,7 +426,7 @@ def _draw_solid_obstacles(ax, scene: Scene, clip: bool = False, t: float | dict 
         when = t.get(o.name, 0.0) if isinstance(t, dict) else (0.0 if t is None else t)
         o = where_at(o, when)
         if len(scene.axes) == 2:
-            ax.add_patch(Polygon(projected_outline(o, (0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
+            ax.add_patch(Polygon(o.outline((0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none"))
         elif o.shape == "polytope":
             points = polytope_vertices(o.G, o.h)
@@ -473,7 +473,7 @@ def closest_approaches(series: ClearanceSeries) -> np.ndarray:
 
 def _section_grid(o, dims: list[int], depth: float, resolution: int) -> tuple[np.ndarray, np.ndarray]:
     """A square grid (resolution², 2 arrays) over the obstacle grown by ``depth`` (and a little more) in ``dims``."""
-    lo, hi = (b[dims] for b in extent(o, depth))
+    lo, hi = (b[dims] for b in o.bounding_box(depth))
     pad = 0.08 * float(np.max(hi - lo))
     return np.meshgrid(np.linspace(lo[0] - pad, hi[0] + pad, resolution),
                        np.linspace(lo[1] - pad, hi[1] + pad, resolution))
@@ -519,13 +519,13 @@ def _plane_panel(ax, scene: Scene, dims: tuple[int, int], series: ClearanceSerie
         o = where_at(o, t)  # a moving obstacle where it is at the closest approach
         colour = TIME_CMAP(norm(t))
         if three_d:
-            ax.add_patch(Polygon(projected_outline(o, dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.18,
+            ax.add_patch(Polygon(o.outline(dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.18,
                                  edgecolor="none", zorder=2))
             _draw_section(ax, o, point, dims, depth, colour, thin)
         else:
-            ax.add_patch(Polygon(projected_outline(o, dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
+            ax.add_patch(Polygon(o.outline(dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none", zorder=2))
-            ax.add_patch(Polygon(projected_outline(o, dims, depth), closed=True, fill=False, edgecolor=colour,
+            ax.add_patch(Polygon(o.outline(dims, depth), closed=True, fill=False, edgecolor=colour,
                                  linewidth=thin, zorder=3))
             ax.plot(*np.column_stack([point, _nearest_point(o, point)]), color=colour, linewidth=thin * 0.7,
                     linestyle=":", zorder=3)
@@ -585,7 +585,7 @@ def _limits(ax, scene: Scene, dims, points: np.ndarray) -> None:
     5 % padded."""
     dims = list(dims)
     T = float(scene.result.plan.t[-1])
-    boxes = [tuple(b[dims] for b in extent(where_at(o, t), scene.depth[o.name])) for o in scene.obstacles
+    boxes = [tuple(b[dims] for b in where_at(o, t).bounding_box(scene.depth[o.name])) for o in scene.obstacles
              for t in ((0.0, T) if moves(o) else (0.0,))]
     if (box := _workspace_box(scene)) is not None:
         boxes.append((box[0][dims], box[1][dims]))

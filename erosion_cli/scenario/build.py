@@ -14,7 +14,7 @@ from itertools import combinations
 import numpy as np
 
 from ..model.cost import CostModel
-from ..geometry.sets import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
+from ..geometry.sets import Obstacle, PairSeparation, Workspace
 from ..ocp.initial_guess import InitialGuess, through
 from ..model.models import ClosedLoop, make_closed_loop, noise_matrix
 from ..geometry.motion import Motion
@@ -23,7 +23,7 @@ from ..ocp.problem import OcpProblem
 from ..tube.region import Region
 from ..tube.synthesis import SynthesisProblem
 from ..tube.radius import ErosionObjective
-from .obstacles import BoxObstacle, MotionSpec, PolytopeObstacle, SphereObstacle, polytope_faces
+from .obstacles import MotionSpec
 from .schema import Scenario, error_at
 from .specs import (
     DoubleIntegratorModel,
@@ -177,13 +177,7 @@ def build_obstacles(s: Scenario, state_names: tuple[str, ...]) -> list[Obstacle]
     out: list[Obstacle] = []
     for o in s.obstacles:
         axes = tuple(state_names.index(a) for a in o.axes)
-        motion = build_motion(o.motion)
-        if isinstance(o, SphereObstacle):
-            out.append(Sphere(o.name, axes, np.asarray(o.center, float), float(o.radius), motion))
-        elif isinstance(o, BoxObstacle):
-            out.append(Box(o.name, axes, np.asarray(o.lower, float), np.asarray(o.upper, float), motion))
-        elif isinstance(o, PolytopeObstacle):
-            out.append(Polytope(o.name, axes, *polytope_faces(o), motion))
+        out.append(o.build(axes, build_motion(o.motion)))
     if s.separation is not None:
         agents = [tuple(state_names.index(a) for a in agent) for agent in s.separation.agents]
         for i, j in combinations(range(len(agents)), 2):

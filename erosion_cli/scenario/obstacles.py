@@ -7,13 +7,15 @@ The checks need the model's state names (the axes are named by them) and run fro
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Annotated, Literal, Union
 
 import numpy as np
 from pydantic import Field
-from scipy.optimize import linprog
 
-from ..geometry.sets import DegenerateHull, hull_halfspaces
+from ..geometry.halfspaces import DegenerateHull, chebyshev_ball, hull_halfspaces, support
+from ..geometry.motion import Motion
+from ..geometry.sets import Box, Polytope, Sphere
 from .schema_errors import Problems, matrix_problem
 from .specs import FiniteFloat, Matrix, NonNegativeFloat, PositiveFloat, Strict
 
@@ -51,6 +53,16 @@ class SphereObstacle(Strict):
     radius: PositiveFloat
     motion: MotionSpec | None = None
 
+    def shape_problems(self, loc: tuple, d: int) -> Problems:
+        """One centre coordinate per axis."""
+        if len(self.center) != d:
+            return [(loc + ("center",), f"expected {d} values (one per axis), found {len(self.center)}")]
+        return []
+
+    def build(self, axes: tuple[int, ...], motion: Motion | None) -> Sphere:
+        """The ball of a checked obstacle, in the state coordinates ``axes``."""
+        return Sphere(self.name, axes, np.asarray(self.center, float), float(self.radius), motion)
+
 
 class BoxObstacle(Strict):
     """An axis-aligned box in the named state coordinates."""
@@ -62,6 +74,14 @@ class BoxObstacle(Strict):
     upper: list[FiniteFloat]
     motion: MotionSpec | None = None
 
+    def shape_problems(self, loc: tuple, d: int) -> Problems:
+        """d values in each corner, lower below upper."""
+        return box_order_problems(loc, self.lower, self.upper, d)
+
+    def build(self, axes: tuple[int, ...], motion: Motion | None) -> Box:
+        """The box of a checked obstacle, in the state coordinates ``axes``."""
+        return Box(self.name, axes, np.asarray(self.lower, float), np.asarray(self.upper, float), motion)
+
 
 class PolytopeObstacle(Strict):
     """A bounded convex polytope in the named state coordinates, fixed or moving (``motion``):
@@ -69,7 +89,7 @@ class PolytopeObstacle(Strict):
 
     Each row of ``G`` is a face's outward normal (``G z ≤ h`` inside); ``vertices``
     (one point per row, at least d + 1 not on one hyperplane) give the same set
-    through their convex hull (:func:`polytope_faces`).
+    through their convex hull (:meth:`faces`).
     """
 
     name: str
@@ -79,6 +99,26 @@ class PolytopeObstacle(Strict):
     h: list[FiniteFloat] | None = None
     vertices: Matrix | None = None
     motion: MotionSpec | None = None
+
+    def shape_problems(self, loc: tuple, d: int) -> Problems:
+        """Either G, h or vertices; shape, boundedness and a non-empty interior (:func:`polytope_problems`)."""
+        return polytope_problems(loc, self, d)
+
+    def faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, h)`` of a checked polytope obstacle: as given, or the faces of its vertices' convex hull.
+
+        Raises
+        ------
+        DegenerateHull
+            For vertices without an interior (reported by :meth:`shape_problems` first).
+        """
+        if self.vertices is not None:
+            return hull_halfspaces(np.asarray(self.vertices, float))
+        return np.asarray(self.G, float), np.asarray(self.h, float)
+
+    def build(self, axes: tuple[int, ...], motion: Motion | None) -> Polytope:
+        """The polytope of a checked obstacle, in the state coordinates ``axes``."""
+        return Polytope(self.name, axes, *self.faces(), motion)
 
 
 ObstacleSpec = Annotated[Union[SphereObstacle, BoxObstacle, PolytopeObstacle], Field(discriminator="shape")]
@@ -103,25 +143,12 @@ class WorkspaceSpec(Strict):
     upper: list[FiniteFloat]
 
 
-def polytope_faces(o: PolytopeObstacle) -> tuple[np.ndarray, np.ndarray]:
-    """``(G, h)`` of a checked polytope obstacle: as given, or the faces of its vertices' convex hull.
-
-    Raises
-    ------
-    DegenerateHull
-        For vertices without an interior (reported by :func:`dimension_problems` first).
-    """
-    if o.vertices is not None:
-        return hull_halfspaces(np.asarray(o.vertices, float))
-    return np.asarray(o.G, float), np.asarray(o.h, float)
-
-
 #: What every G, h message says: the sign convention that a wrong sign breaks.
 _OUTWARD = ("each row of G is a face's outward normal, so G z <= h holds inside (a row with the wrong sign "
             "points inward; or give the corners as vertices: [[...], ...])")
 
 
-def _polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tuple, str]]:
+def polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tuple, str]]:
     """Either G, h or vertices; shape, boundedness and a non-empty interior of ``{z : G z ≤ h}``."""
     if o.vertices is not None:
         if o.G is not None or o.h is not None:
@@ -147,15 +174,13 @@ def _polytope_problems(loc: tuple, o: PolytopeObstacle, d: int) -> list[tuple[tu
     norms = np.linalg.norm(G, axis=1)
     if np.any(norms == 0):
         return [(loc + ("G", int(np.argmin(norms))), "a face normal is zero")]
-    # Chebyshev ball: max s with G z + s ‖G_i‖ ≤ h; s > 0 means a non-empty interior.
-    res = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[G, norms], b_ub=h,
-                  bounds=[(None, None)] * d + [(None, 1e9)], method="highs")
-    if res.status != 0 or -res.fun <= 1e-12:
+    # The Chebyshev ball (its radius capped, so that an unbounded polytope has one): radius > 0 means an interior.
+    ball = chebyshev_ball(G, h, radius_cap=1e9)
+    if ball is None or ball[1] <= 1e-12:
         return [(loc + ("h",), f"the polytope {{z : G z <= h}} is empty or has no interior; {_OUTWARD}")]
     for i in range(d):
         for sign in (1.0, -1.0):
-            ray = linprog(-sign * np.eye(d)[i], A_ub=G, b_ub=h, bounds=[(None, None)] * d, method="highs")
-            if ray.status == 3:
+            if math.isinf(support(G, h, sign * np.eye(d)[i])[0]):
                 return [(loc + ("G",), f"the polytope is unbounded along {o.axes[i]}; expected a bounded obstacle: "
                                        f"{_OUTWARD}")]
     return []
@@ -171,7 +196,7 @@ def axes_problems(loc: tuple, axes: list[str], states: list[str]) -> Problems:
     return []
 
 
-def _box_order_problems(loc: tuple, lower: list[float], upper: list[float], d: int) -> Problems:
+def box_order_problems(loc: tuple, lower: list[float], upper: list[float], d: int) -> Problems:
     """``lower`` and ``upper`` have d values each and lower < upper."""
     out = [(loc + (key,), f"expected {d} values (one per axis), found {len(v)}")
            for key, v in (("lower", lower), ("upper", upper)) if len(v) != d]
@@ -190,13 +215,7 @@ def obstacle_problems(s: Scenario, states: list[str]) -> Problems:
             out += bad
             continue
         d = len(o.axes)
-        if isinstance(o, SphereObstacle):
-            if len(o.center) != d:
-                out.append((loc + ("center",), f"expected {d} values (one per axis), found {len(o.center)}"))
-        elif isinstance(o, PolytopeObstacle):
-            out += _polytope_problems(loc, o, d)
-        else:
-            out += _box_order_problems(loc, o.lower, o.upper, d)
+        out += o.shape_problems(loc, d)
         if o.motion is not None:
             out += _motion_problems(loc + ("motion",), o.motion, d)
     return out
@@ -225,7 +244,7 @@ def workspace_problems(s: Scenario, states: list[str]) -> Problems:
     w = s.workspace
     if w is None:
         return []
-    return axes_problems(("workspace",), w.axes, states) or _box_order_problems(("workspace",), w.lower, w.upper,
+    return axes_problems(("workspace",), w.axes, states) or box_order_problems(("workspace",), w.lower, w.upper,
                                                                                    len(w.axes))
 
 

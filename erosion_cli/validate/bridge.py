@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.sets import Box, ConstraintSet, PairSeparation, Polytope, Sphere, Workspace
+from ..geometry.sets import ConstraintSet
 from ..geometry.motion import Motion
 
 OUTSIDE_BALL = "outside-ball"
@@ -167,23 +167,14 @@ def bridge_sets(sets: list[ConstraintSet], noise: np.ndarray) -> list[BridgeSet]
     for o in sets:
         C = o.selector(n)
         S = C @ gg @ C.T
-        if isinstance(o, Workspace):
-            d = len(o.axes)
-            G = np.vstack([np.eye(d), -np.eye(d)])
-            h = np.concatenate([np.asarray(o.upper, float), -np.asarray(o.lower, float)])
-            out.append(BridgeSet(INSIDE_BOX, C, S, G=G, h=h))
-        elif isinstance(o, Sphere):
-            out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.asarray(o.center, float), radius=float(o.radius),
-                                 motion=o.motion))
-        elif isinstance(o, PairSeparation):
-            # C gives (p_i − p_j)/√2, in which the forbidden set is the ball of radius D/√2 about 0.
-            out.append(BridgeSet(OUTSIDE_BALL, C, S, center=np.zeros(C.shape[0]),
-                                 radius=o.distance_min / np.sqrt(2.0)))
-        elif isinstance(o, (Box, Polytope)):
-            G, h = _unit_faces(*o.halfspaces())
-            out.append(BridgeSet(OUTSIDE_POLYTOPE, C, S, G=G, h=h, motion=o.motion))
-        else:
-            raise TypeError(f"no crossing estimate for {type(o).__name__}")
+        form, motion = o.convex_form(), getattr(o, "motion", None)
+        if form.radius is not None:  # a sphere; a separation is a ball about 0 in its coordinates
+            out.append(BridgeSet(OUTSIDE_BALL, C, S, center=form.center, radius=form.radius, motion=motion))
+        elif form.free_inside:  # the workspace
+            out.append(BridgeSet(INSIDE_BOX, C, S, G=form.G, h=form.h))
+        else:  # a polytope (a box is one)
+            G, h = _unit_faces(form.G, form.h)
+            out.append(BridgeSet(OUTSIDE_POLYTOPE, C, S, G=G, h=h, motion=motion))
     return out
 
 
