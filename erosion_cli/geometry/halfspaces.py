@@ -39,8 +39,9 @@ def chebyshev_ball(G: np.ndarray, h: np.ndarray, radius_cap: float | None = None
     Returns
     -------
     (ndarray, float) or None
-        The centre and the radius (≤ 0 when the polytope has no interior); None when the LP has no
-        solution (an empty polytope, or without ``radius_cap`` one that holds arbitrarily large balls).
+        The centre and the radius: ≤ 0 when the polytope is empty or has no interior (then minus how far
+        the faces must move out for a point to satisfy them all); None when the LP has no solution
+        (without ``radius_cap``, a polytope that holds arbitrarily large balls).
     """
     d = G.shape[1]
     res = _lp(np.r_[np.zeros(d), -1.0], np.c_[G, np.linalg.norm(G, axis=1)], h,

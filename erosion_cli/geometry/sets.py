@@ -280,11 +280,11 @@ class Polytope:
         Raises
         ------
         ValueError
-            When the polytope is empty or unbounded.
+            When the polytope has no interior, or holds arbitrarily large balls.
         """
         ball = chebyshev_ball(self.G, self.h)
-        if ball is None:
-            raise ValueError(f"polytope {self.name!r} is empty or unbounded: it has no Chebyshev centre")
+        if ball is None or ball[1] <= 0:
+            raise ValueError(f"polytope {self.name!r} has no interior or is unbounded: it has no Chebyshev centre")
         return ball
 
     def outline(self, dims: tuple[int, int], depth: float, resolution: int = 96) -> np.ndarray:
