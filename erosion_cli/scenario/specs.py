@@ -153,7 +153,7 @@ FeedbackSpec = Annotated[
 ]
 
 
-# ------------------------------------------------------------------------ the rest
+# ---------------------------------------------------- noise, goal, horizon, inputs, cost
 class NoiseSpec(Strict):
     """Constant diffusion ``g``: a scalar (``g·I``), a diagonal list, or an (n, m) matrix."""
 
@@ -201,6 +201,7 @@ class CostSpec(Strict):
     terminal: NonNegativeFloat | list[NonNegativeFloat] = 10.0
 
 
+# ------------------------------------------------------------------ tube and solver
 class LmiRate(Strict):
     """Contraction rate of a linear closed loop from the LMI.
 
