@@ -182,7 +182,7 @@ def applied_jacobian(loop: ClosedLoop) -> np.ndarray | None:
 
 def applied_checks(loop: ClosedLoop, x_fine: np.ndarray, plan: Plan, K: int, T_inv: np.ndarray,
                     limits: tuple[np.ndarray, np.ndarray] | None) -> dict:
-    """The ``applied_*`` fields of :class:`Simulation`.
+    """The ``applied_*`` fields of :class:`~erosion_cli.validate.montecarlo.Simulation`.
 
     With an affine law, the deviation of the applied input from its nominal
     value is ``K_e e = (K_e T⁻¹) y``; at grid time j it must stay in
