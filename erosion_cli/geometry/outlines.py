@@ -7,7 +7,7 @@ radius d). These functions draw that set exactly:
 * a sphere of radius ρ grown by d is a sphere of radius ρ + d;
 * a box grown by d is a box with rounded edges and corners (:func:`rounded_box`);
 * a polytope grown by d is the convex hull of the balls of radius d around its
-  vertices (:func:`grown_hull` of :func:`polytope_vertices`).
+  vertices (:func:`grown_hull` of the vertices).
 
 The projection of a Minkowski sum onto coordinates is the Minkowski sum of the
 projections, and the projection of a ball is a disk of the same radius, so the
@@ -20,9 +20,7 @@ projected vertices. The sets draw themselves with these functions
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, HalfspaceIntersection
-
-from .halfspaces import chebyshev_ball
+from scipy.spatial import ConvexHull
 
 
 def rounded_box(lower: np.ndarray, upper: np.ndarray, depth: float, resolution: int = 48) -> np.ndarray:
@@ -62,12 +60,6 @@ def rounded_box(lower: np.ndarray, upper: np.ndarray, depth: float, resolution: 
     shape = (-1,) + (1,) * (normal.ndim - 1)
     points = mid.reshape(shape) + half.reshape(shape) * sign + depth * normal
     return points.T if lower.size == 2 else points
-
-
-def polytope_vertices(G: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Vertices (v, d) of the bounded polytope ``{z : G z ≤ h}`` (with an interior), about its Chebyshev centre."""
-    centre, _ = chebyshev_ball(G, h)
-    return HalfspaceIntersection(np.c_[G, -h], centre).intersections
 
 
 def _ball_offsets(d: int, depth: float, resolution: int) -> np.ndarray:

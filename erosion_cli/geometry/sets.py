@@ -264,10 +264,11 @@ class Polytope:
         return ConvexForm(False, G=self.G, h=self.h)
 
     def vertices(self) -> np.ndarray:
-        """Its vertices (v, d) (it is bounded, with an interior)."""
-        from .outlines import polytope_vertices  # scipy: not in the Monte-Carlo workers
+        """Its vertices (v, d) (it is bounded, with an interior): the half-spaces intersected about its Chebyshev
+        centre."""
+        from scipy.spatial import HalfspaceIntersection  # not in the Monte-Carlo workers
 
-        return polytope_vertices(self.G, self.h)
+        return HalfspaceIntersection(np.c_[self.G, -self.h], self.chebyshev_centre()[0]).intersections
 
     def bounding_box(self, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """The box of its vertices, grown by ``depth``."""

@@ -74,7 +74,7 @@ from ..errors import InputError, OutputExists  # noqa: E402
 from ..geometry.sets import moves  # noqa: E402
 from ..io.file_lock import exclusive  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
-from ..geometry.outlines import polytope_vertices, rounded_box  # noqa: E402
+from ..geometry.outlines import rounded_box  # noqa: E402
 from ..validate.stats import verdict_words  # noqa: E402
 from ..io.results import Result, atomic_path, load_result  # noqa: E402
 from ..validate.validation_data import Validation  # noqa: E402
@@ -429,7 +429,7 @@ def _draw_solid_obstacles(ax, scene: Scene, clip: bool = False, t: float | dict 
             ax.add_patch(Polygon(o.outline((0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none"))
         elif o.shape == "polytope":
-            points = polytope_vertices(o.G, o.h)
+            points = o.vertices()
             ax.plot_trisurf(*points.T, triangles=ConvexHull(points).simplices, color=OBSTACLE, alpha=0.85,
                             linewidth=0, antialiased=False, shade=True, rasterized=True)
         else:
@@ -882,7 +882,7 @@ def _nearest_point(o, z: np.ndarray) -> np.ndarray:
         away = z - o.center
         return o.center + o.radius * away / max(float(np.linalg.norm(away)), 1e-12)
     if o.shape == "polytope":
-        v = polytope_vertices(o.G, o.h)
+        v = o.vertices()
         w = np.random.default_rng(0).dirichlet(np.ones(len(v)), size=4000) @ v
         samples = np.vstack([v, w])
         return samples[np.argmin(np.linalg.norm(samples - z, axis=1))]
