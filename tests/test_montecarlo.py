@@ -421,3 +421,23 @@ def test_float32_trig_paths(monkeypatch):
     assert 0 < exact.collisions < 500 and 0 < exact.tube_exits < 500
     assert 0 < np.abs(fast.sample_paths - exact.sample_paths).max() < 1e-6
     assert abs(fast.collisions - exact.collisions) + abs(fast.tube_exits - exact.tube_exits) <= 1
+
+
+def test_a_worker_loads_the_chunk_numerics_without_scipy_the_ocp_or_the_schema():
+    """What a spawned worker imports (the pool, the chunk numerics and the prepared simulation's modules) holds
+    no scipy, no OCP and no scenario schema: the pool left the numerics without pulling the parent's
+    preparation in (the screening thresholds import the tube's scales only when they are computed)."""
+    import os
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    code = ("import sys, erosion_cli.validate.pool, erosion_cli.validate.chunks; "
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'erosion_cli'))))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    loaded = set(run.stdout.split())
+    assert {"erosion_cli.validate.pool", "erosion_cli.validate.chunks", "erosion_cli.validate.montecarlo"} <= loaded
+    assert not {m for m in loaded if m == "scipy" or m.startswith(("scipy.", "erosion_cli.ocp", "erosion_cli.scenario",
+                                                                   "erosion_cli.tube"))}, sorted(loaded)
