@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.report.plots import save_figure, tradeoff_figure
+from erosion_cli.report.command_figures import tradeoff_figure
+from erosion_cli.report.figures import save_figure
 from erosion_cli.scenario.build import build_obstacles, build_workspace
 from erosion_cli.scenario.schema import SynthesizeFeedback, load_scenario, model_dimensions
 from erosion_cli.pipeline.solving import scenario_synthesis

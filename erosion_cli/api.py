@@ -314,37 +314,6 @@ def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list
         If a figure file exists and ``overwrite`` is False: checked before drawing, and again
         with the writes under the folder's write lock (another process may have written them meanwhile).
     """
-    import warnings
+    from .report.figures import figures_of
 
-    from .report.plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
-                        figure_folder_lock, parse_style, refuse_existing, save_figure, select_figures)
-
-    chosen, dpi = parse_style(style), check_dpi(dpi)
-    scene, available, skipped = figure_choice(result)
-    names = select_figures(which, available, skipped)
-    note = None
-    if times is None:
-        times = DEFAULT_TIMES
-    else:
-        times = check_times(times)
-        note = clamp_note(times, float(result.plan.t[-1])) if "snapshots" in names else None
-    if note:
-        warnings.warn(note, UserWarning, stacklevel=2)
-    if ax is not None:
-        if len(names) != 1 or out_dir is not None:
-            raise InputError("ax", f"draws one figure's panel and writes no file: pass which='scene', 'tube' or "
-                                   f"'cost' and no out_dir (found which={which!r}, out_dir={out_dir!r})")
-        draw_panel(scene, names[0], ax, chosen)
-        return {names[0]: ax.figure}
-    if out_dir is not None:
-        out = Path(out_dir)
-        if out.exists() and not out.is_dir():
-            raise InputError(str(out), "exists and is not a folder")
-        refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")
-    figures = {name: draw_figure(scene, name, times, style=chosen) for name in names}
-    if out_dir is not None:
-        with figure_folder_lock(out):
-            refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")  # another writer may have been faster
-            for name, fig in figures.items():
-                save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
-    return figures
+    return figures_of(result, out_dir, which, times, ax, style, dpi, overwrite)

@@ -148,7 +148,7 @@ def test_the_checker_sees_a_cycle_and_a_layer_breach():
                      "    from ..ocp.solver import Plan\nfrom .. import errors\n", "tube.contraction")
     assert {"scenario.schema", "tube.radius", "errors"} <= found and "ocp.solver" not in found
     assert _layer("scenario.schema") > _layer("ocp.solver") > _layer("errors")
-    assert _layer("cli.app") > _layer("api") > _layer("report.plots")
+    assert _layer("cli.app") > _layer("api") > _layer("report.figures")
 
 
 def test_no_function_is_longer_than_80_lines():

@@ -227,7 +227,7 @@ def test_importing_the_figures_keeps_the_users_backend_and_figures():
     import sys
 
     code = ("import matplotlib; matplotlib.use('svg'); import matplotlib.pyplot as plt; fig = plt.figure(); "
-            "import erosion_cli.report.plots; assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
+            "import erosion_cli.report.figures; assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
             "assert plt.fignum_exists(fig.number)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr

@@ -20,8 +20,10 @@ from erosion_cli.errors import InputError
 from erosion_cli.report.figure_data import applied_inputs, clearance_series, held_interval
 from erosion_cli.geometry.sets import Box, Polytope, Sphere
 from erosion_cli.geometry.outlines import projected_outline, rounded_box
-from erosion_cli.report.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
-                               scene_figure, snapshot_times, widest_plane)
+from erosion_cli.report.figures import parse_times, snapshot_times
+from erosion_cli.report.scene import build_scene, closest_approaches, draw_section, widest_plane
+from erosion_cli.report.scene_figures import scene_figure
+from erosion_cli.report.style import PAPER_WIDTH, STYLES
 from erosion_cli.io.results import load_result
 from .conftest import with_paper_box
 
@@ -354,7 +356,7 @@ def test_inputs_figure_only_with_applied_limits(applied, tmp_path):
 
 def test_inputs_figure_states_validates_count(applied):
     """The inputs figure reports validate's count of applied-input exits over every simulated path."""
-    from erosion_cli.report.plots import inputs_figure
+    from erosion_cli.report.series_figures import inputs_figure
 
     r = load_result(applied)
     v = r.validation
@@ -432,7 +434,7 @@ def test_cross_section_of_a_grown_sphere():
     point = np.array([0.0, 0.0, 3.4])  # 0.4 above the centre: cuts the sphere and the grown sphere
     fig, ax = plt.subplots()
     try:
-        _draw_section(ax, sphere, point, (0, 1), d, "blue", 1.0)
+        draw_section(ax, sphere, point, (0, 1), d, "blue", 1.0)
         sets = {c.filled: c for c in ax.collections}
         assert set(sets) == {True, False}
         vertices = {filled: np.vstack([p.vertices for p in c.get_paths() if len(p.vertices)])
@@ -448,9 +450,9 @@ def test_cross_section_of_a_grown_sphere():
 
 def test_clearance_panel_labels_the_sets_nearest_their_depth(planar, monkeypatch):
     """With many sets (a swarm's separations) only the LABELLED nearest their depth are labelled."""
-    import erosion_cli.report.plots as plots
+    import erosion_cli.report.clearance as clearance
 
-    monkeypatch.setattr(plots, "LABELLED", 2)
+    monkeypatch.setattr(clearance, "LABELLED", 2)
     r = load_result(planar)
     series = clearance_series(r)
     gaps = series.slack[np.arange(len(series.names)), closest_approaches(series)]

@@ -183,7 +183,8 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
 
 
 def test_tradeoff_figure_draws_the_synthesized_curve_and_the_given_gain(tmp_path):
-    from erosion_cli.report.plots import save_figure, tradeoff_figure
+    from erosion_cli.report.command_figures import tradeoff_figure
+    from erosion_cli.report.figures import save_figure
     from erosion_cli.tube.synthesis import tradeoff
 
     given = assess_gain(di_problem(0.65), K_PAPER)

@@ -228,7 +228,7 @@ def plot(
     (snapshots, tube and cost need `erosion validate`)."""
 
     def body() -> int:
-        from ..report.plots import DEFAULT_TIMES, make_figures, parse_times
+        from ..report.figures import DEFAULT_TIMES, make_figures, parse_times
 
         if animate:
             from ..report.animation import write_animation
@@ -391,7 +391,8 @@ def tube(
         except ValueError as exc:
             raise InputError(str(scenario), str(exc), field="model") from None
         if plot_file is not None:
-            from ..report.plots import deviation_figure, save_figure
+            from ..report.command_figures import deviation_figure
+            from ..report.figures import save_figure
 
             save_figure(deviation_figure(e, s.name), plot_file, overwrite=True)
         from ..report.wording import tube_lines

@@ -20,8 +20,9 @@ from matplotlib import pyplot as plt
 from ..geometry.outlines import rounded_box
 from .figure_data import clearance_series
 from ..geometry.sets import moves
-from .plots import MAX_CURVES, NOMINAL, SAMPLE, STYLES, Scene, _draw_solid_obstacles, _ends, _limits, _space_axes, \
-    build_scene, figure_folder_lock, refuse_existing
+from .style import MAX_CURVES, NOMINAL, SAMPLE, STYLES
+from .scene import Scene, build_scene, draw_ends, draw_solid_obstacles, set_limits, space_axes
+from .figures import figure_folder_lock, refuse_existing
 from ..io.results import load_result
 
 #: Frames of an animation, and its frame rate (frames per second).
@@ -40,7 +41,7 @@ def _frame(ax, scene: Scene, t: float, fine_t: np.ndarray, nominal: np.ndarray, 
     axes = list(scene.axes)
     three_d = len(axes) == 3
     ax.cla()
-    _draw_solid_obstacles(ax, scene, t=t)
+    draw_solid_obstacles(ax, scene, t=t)
     k = int(np.argmin(np.abs(fine_t - t)))
     ax.plot(*nominal[:, axes].T, color=NOMINAL, alpha=0.35, linewidth=1.0)
     ax.plot(*nominal[:k + 1, axes].T, color=NOMINAL, linewidth=2.0)
@@ -54,7 +55,7 @@ def _frame(ax, scene: Scene, t: float, fine_t: np.ndarray, nominal: np.ndarray, 
         ax.plot_surface(*ball, color=NOMINAL, alpha=0.15, linewidth=0, shade=False)
     else:
         ax.fill(*ball.T, color=NOMINAL, alpha=0.15)
-    _ends(ax, scene.start, scene.goal, STYLES["default"])
+    draw_ends(ax, scene.start, scene.goal, STYLES["default"])
     for i, axis in enumerate("xyz"[:len(axes)]):
         getattr(ax, f"set_{axis}lim")(*limits[i])
         getattr(ax, f"set_{axis}label")(scene.label(i))
@@ -89,10 +90,10 @@ def write_animation(results: str | Path, output: str | Path, overwrite: bool = F
     times = animation_times(float(r.plan.t[-1]), frames)
     erosion = np.interp(times, r.plan.t, r.erosion)
     fig = plt.figure(figsize=(6.4, 5.6))
-    ax = _space_axes(fig, scene, 1, 1, 1)
+    ax = space_axes(fig, scene, 1, 1, 1)
     points = [nominal[:, list(scene.axes)]] + ([samples[:, :, list(scene.axes)].reshape(-1, len(scene.axes))]
                                                if samples is not None else [])
-    _limits(ax, scene, tuple(range(len(scene.axes))), np.vstack(points))
+    set_limits(ax, scene, tuple(range(len(scene.axes))), np.vstack(points))
     limits = np.array([ax.get_xlim(), ax.get_ylim()] + ([ax.get_zlim()] if len(scene.axes) == 3 else []))
     anim = animation.FuncAnimation(fig, lambda i: _frame(ax, scene, float(times[i]), fine_t, nominal, samples,
                                                          float(erosion[i]), limits), frames=len(times))

@@ -11,6 +11,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.special import ndtr
 
 from ..validate import montecarlo as mc
 from ..validate import stats
@@ -24,6 +25,107 @@ if TYPE_CHECKING:  # only for annotations: importing them would load the solver 
     from ..pipeline.compare import RuleResult
     from ..tube.radius import TubeRadius
     from ..pipeline.tube_report import TubeReport
+
+# ------------------------------------------------------------------- the level
+def level() -> str:
+    """The confidence level of every Monte-Carlo bound and interval, ``'95 %'`` (from ``stats.CONFIDENCE``)."""
+    return stats.percent(stats.CONFIDENCE)
+
+
+def verdict_words(verdict: str) -> str:
+    """A verdict of :func:`stats.verdict` in words: ``'confirmed at 95 %'``, ``'violated at 95 %'`` or
+    ``'inconclusive'`` (the level is part of the word: a Monte-Carlo statement, never a proof)."""
+    if verdict in (stats.CONFIRMED, stats.VIOLATED):
+        return f"{verdict} at {level()}"
+    return verdict
+
+
+def verdict_kind() -> str:
+    """What a verdict is (``--json``'s ``verdict_kind``)."""
+    return (f"Monte-Carlo statement at {level()} confidence (one-sided Clopper-Pearson bound against delta), "
+            "not a proof")
+
+
+def upper_bound_text(s: stats.BinomialSummary, digits: int, verdict: bool = False) -> str:
+    """``'95 % upper bound 0.0012, Monte Carlo'`` (with the verdict in words when ``verdict``), for figures."""
+    tail = f": {verdict_words(s.verdict)}" if verdict else ""
+    return f"{level()} upper bound {s.cp_upper:.{digits}g}, Monte Carlo{tail}"
+
+
+def mean_interval_text(low: float, high: float, digits: int) -> str:
+    """``'95 % CI [low, high]'`` of a Monte-Carlo mean."""
+    return f"{level()} CI [{low:.{digits}g}, {high:.{digits}g}]"
+
+
+def normal_band_text(z: float) -> str:
+    """The label of a band of ± ``z`` standard errors about a mean: its two-sided normal level and width."""
+    return rf"{stats.percent(float(ndtr(z) - ndtr(-z)))} CI of the mean (± {z:g} std/$\sqrt{{N}}$)"
+
+
+# ----------------------------------------------------------------- rate words
+#: How a rate was obtained, by basis (a method of :class:`Contraction`, or ``'along the plan'`` for an interval
+#: rate certified over the plan's tube): the words of a figure title, and the short ones of the paper style.
+RATE_WORDS = {
+    "lmi": ("certified (LMI)", "c certified"),
+    "interval": ("certified over the region (interval branch and bound)", "c certified over the region"),
+    "along the plan": ("certified along the plan's tube (interval branch and bound)", "c certified along the plan"),
+    "sampled": ("ESTIMATE from sampling, not certified", "c: sampled ESTIMATE, not certified"),
+    "declared": ("declared, not checked", "c declared, not checked"),
+}
+
+
+def rate_basis(method: str, along_plan: bool = False) -> str:
+    """The key of :data:`RATE_WORDS` for a rate obtained by ``method`` (along the plan for an interval one)."""
+    if method == "interval" and along_plan:
+        return "along the plan"
+    return method if method in RATE_WORDS else "declared"
+
+
+def _basis(c: Contraction) -> str:
+    return rate_basis(c.method, c.details.get("rate_basis") == "along the plan")
+
+
+def rate_words(method: str, along_plan: bool = False) -> str:
+    """How a rate was obtained, e.g. ``'certified over the region (interval branch and bound)'``."""
+    return RATE_WORDS[rate_basis(method, along_plan)][0]
+
+
+def rate_text(c: Contraction) -> str:
+    """A figure title's line on the rate: its value and how it was obtained."""
+    return f"contraction rate c = {c.rate:+.4g} 1/s, {RATE_WORDS[_basis(c)][0]}"
+
+
+def rate_short(c: Contraction) -> str:
+    """The paper style's few words on the rate: how it was obtained."""
+    return RATE_WORDS[_basis(c)][1]
+
+
+# ---------------------------------------------------------------------- figures
+def collision_text(v: Validation, short: bool) -> str:
+    """The collisions of a validation for a figure's legend (``short``: the paper style's)."""
+    c = v.collisions
+    if short:
+        return f"{c.count} collisions in {v.paths} paths ({upper_bound_text(c, 2)})"
+    return (f"{c.count} collisions in {v.paths} simulated paths ({level()} Clopper-Pearson upper bound "
+            f"{c.cp_upper:.3g}), Monte-Carlo verdict: {verdict_words(c.verdict)}")
+
+
+def applied_exits_text(v: Validation, outside: int, stored: int, short: bool) -> str:
+    """The applied-input exits of a validation for the inputs figure; ``outside`` of the ``stored`` sample paths
+    leave a limit (the only count of a validation written before validate counted them)."""
+    a = v.applied
+    if a is None:
+        return f"{outside} of the {stored} stored sample paths leave a limit"
+    if short:
+        return f"{a.count} of {v.paths} paths leave a limit ({upper_bound_text(a, 2)})"
+    return (f"{a.count} of {v.paths} simulated paths leave a limit at a grid time "
+            f"({upper_bound_text(a, 3, verdict=True)}); {outside} of the {stored} stored sample paths")
+
+
+def exits_text(v: Validation, delta: float) -> str:
+    """The tube exits among the sampled paths against what δ allows."""
+    return f"{v.tube_exits.count} of {v.paths} paths leave the tube (δ allows {delta * v.paths:.3g})"
+
 
 # ------------------------------------------------------------------ contraction
 def describe_method(c: Contraction) -> str:
@@ -312,14 +414,14 @@ def bounds_text(s: stats.BinomialSummary) -> str:
 
 def verdict_line(label: str, s: stats.BinomialSummary, delta: float, rate_note: str) -> str:
     if s.verdict == stats.CONFIRMED:
-        text = (f"CONFIRMED at 95 %: P({label}) < delta = {delta:g} with 95 % confidence "
+        text = (f"CONFIRMED at {level()}: P({label}) < delta = {delta:g} with {level()} confidence "
                 f"(upper bound {s.cp_upper:.3g}; Monte Carlo, not a proof)")
     elif s.verdict == stats.VIOLATED:
-        text = (f"VIOLATED: P({label}) is ABOVE delta = {delta:g} with 95 % confidence "
+        text = (f"VIOLATED: P({label}) is ABOVE delta = {delta:g} with {level()} confidence "
                 f"(lower bound {s.cp_low:.3g} > {delta:g}); the plan does NOT meet its chance constraint")
     else:
         needed = stats.paths_to_confirm(delta)
-        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not confirmed at 95 % "
+        text = (f"INCONCLUSIVE: consistent with P({label}) <= delta = {delta:g}, but not confirmed at {level()} "
                 f"(upper bound {s.cp_upper:.3g} >= {delta:g}"
                 + (f"; at least {needed} paths are needed" if s.paths < needed else "") + ")")
     return text + rate_note
@@ -389,7 +491,7 @@ def validation_lines(o: Validation) -> list[str]:
         ]
     lines += between_grid_lines(o)
     lines += [
-        f"cost            E[J_s] = {o.cost.mean:.6g}, 95 % CI [{o.cost.low:.6g}, {o.cost.high:.6g}] (Monte Carlo); "
+        f"cost            E[J_s] = {o.cost.mean:.6g}, {mean_interval_text(o.cost.low, o.cost.high, 6)} (Monte Carlo); "
         f"J_d = {o.cost_deterministic:.6g} (stored), {o.cost_deterministic_fine:.6g} (fine grid)",
     ]
     gap_low, gap_high = o.cost.low - o.cost_deterministic_fine, o.cost.high - o.cost_deterministic_fine
@@ -411,7 +513,7 @@ def validation_lines(o: Validation) -> list[str]:
 def compare_table(results: list[RuleResult], delta: float) -> str:
     """The comparison as a markdown table."""
     lines = [
-        f"| rule | max tightening | J_d | Monte-Carlo mean cost [95 % CI] | collisions / paths | CP upper (δ = {delta:g}) "
+        f"| rule | max tightening | J_d | Monte-Carlo mean cost [{level()} CI] | collisions / paths | CP upper (δ = {delta:g}) "
         "| verdict | solve [s] | guarantee |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
