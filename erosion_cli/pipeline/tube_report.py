@@ -209,6 +209,40 @@ class _DeviationProcess:
         return sup, int(out.sum()), norms_P, norms_C
 
 
+def _deviation_process(loop: ClosedLoop, design: Tube, C: np.ndarray, t: np.ndarray, step: float) -> _DeviationProcess:
+    """The exact deviation process of a linear loop on the grid t (M+1,) of ``step`` s, with the tube it is held to."""
+    Phi, Q = ou_transition(loop.A_cl, loop.noise, step)
+    if design.agents is None:
+        blocks = [tuple(range(loop.n))]
+        thetas = [np.linalg.cholesky(design.contraction.metric).T]  # ‖e‖_P = ‖Θ e‖
+        r = np.asarray(design.radius(t), float)[None, :]
+    else:  # each agent's ‖e_a‖_{P_a} against its own r_a(t)
+        blocks = list(design.agents.states)
+        thetas = [np.linalg.cholesky(c.metric).T for c in design.agents.contractions]
+        r = design.agents.radius(t)
+    return _DeviationProcess(Phi, psd_factor(Q), blocks, thetas, C, r)
+
+
+def _simulate_chunks(deviation: _DeviationProcess, paths: int, seed: int, keep: int,
+                     chunk: int) -> tuple[np.ndarray, int, list, list]:
+    """``paths`` paths in chunks, chunk c seeded by the c-th child of ``SeedSequence(seed)``: the sups (paths,),
+    the exits, and the norms of the first ``keep`` paths (lists of (k, M+1) arrays, in P and in C)."""
+    sups = np.empty(paths)
+    exits = 0
+    kept_P, kept_C = [], []
+    children = np.random.SeedSequence(seed).spawn(-(-paths // chunk))
+    for c, child in enumerate(children):
+        size = min(chunk, paths - c * chunk)
+        record = min(max(keep - c * chunk, 0), size)
+        sup, chunk_exits, nP, nC = deviation.simulate(np.random.default_rng(child), size, record)
+        sups[c * chunk:c * chunk + size] = sup
+        exits += chunk_exits
+        if record:
+            kept_P.append(nP)
+            kept_C.append(nC)
+    return sups, exits, kept_P, kept_C
+
+
 def deviation_tightness(
     loop: ClosedLoop,
     design: Tube,
@@ -253,29 +287,8 @@ def deviation_tightness(
                          "the tube exits and `erosion plot` draws them")
     M = intervals * substeps
     t = np.linspace(0.0, T, M + 1)
-    Phi, Q = ou_transition(loop.A_cl, loop.noise, T / M)
-    if design.agents is None:
-        blocks = [tuple(range(loop.n))]
-        thetas = [np.linalg.cholesky(design.contraction.metric).T]  # ‖e‖_P = ‖Θ e‖
-        r = np.asarray(design.radius(t), float)[None, :]
-    else:  # each agent's ‖e_a‖_{P_a} against its own r_a(t)
-        blocks = list(design.agents.states)
-        thetas = [np.linalg.cholesky(c.metric).T for c in design.agents.contractions]
-        r = design.agents.radius(t)
-    deviation = _DeviationProcess(Phi, psd_factor(Q), blocks, thetas, C, r)
-    sups = np.empty(paths)
-    exits = 0
-    kept_P, kept_C = [], []
-    children = np.random.SeedSequence(seed).spawn(-(-paths // chunk))
-    for c, child in enumerate(children):
-        size = min(chunk, paths - c * chunk)
-        record = min(max(keep - c * chunk, 0), size)
-        sup, chunk_exits, nP, nC = deviation.simulate(np.random.default_rng(child), size, record)
-        sups[c * chunk:c * chunk + size] = sup
-        exits += chunk_exits
-        if record:
-            kept_P.append(nP)
-            kept_C.append(nC)
+    deviation = _deviation_process(loop, design, C, t, T / M)
+    sups, exits, kept_P, kept_C = _simulate_chunks(deviation, paths, seed, keep, chunk)
     delta = design.radius.delta if design.agents is None else design.agents.delta
     if paths >= 10 / delta:
         statistic, kind = float(np.quantile(sups, 1 - delta)), "quantile"

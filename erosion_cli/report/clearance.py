@@ -56,20 +56,8 @@ def clearance_panel(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, 
         ax.plot(t, series.distance[i], color=SAMPLE, linewidth=0.5 * width, alpha=0.6)
         if not common:
             ax.plot(t, series.depth[i], color=SAMPLE, linewidth=0.5 * width, linestyle="--", alpha=0.6)
-    labels = _LabelPlacer(ax, t, bottom, top, style)
-    far = []
-    for rank, i in enumerate(sorted(nearest, key=lambda i: t[approach[i]])):
-        j = approach[i]
-        colour = SET_COLOURS[rank % len(SET_COLOURS)]
-        ax.plot(t, series.distance[i], color=colour, linewidth=width)
-        if not common:
-            ax.plot(t, series.depth[i], color=colour, linewidth=width, linestyle="--")
-        if series.distance[i, j] > top:
-            far.append(_set_label(series, i))
-            continue
-        ax.scatter([t[j]], [series.distance[i, j]], color=[TIME_CMAP(norm(t[j]))], s=14 if style.paper else 40,
-                   edgecolors="black", linewidths=0.6, zorder=6)
-        labels.place(_set_label(series, i), t[j], series.distance[i, j], colour)
+    far = _labelled_curves(ax, series, sorted(nearest, key=lambda i: t[approach[i]]), approach, norm, style,
+                           common, (bottom, top), width)
     handles = []
     if common:
         handles += ax.plot(t, series.depth[0], color=OBSTACLE, linewidth=style.line, label="erosion depth")
@@ -81,20 +69,48 @@ def clearance_panel(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, 
     if others:
         handles.append(Line2D([], [], color=SAMPLE, linewidth=0.5 * width,
                               label=f"{len(others)} other sets, farther from their depth"))
-    i = int(np.argmin(gaps))
-    j = approach[i]
-    unit = scene.unit(axis_names(r, series.axes[i]))
-    least = f"{series.names[i]}, {series.slack[i, j]:+.2g} {unit}" if style.paper else \
-        f"{series.names[i]}, t = {t[j]:.3g} s, {series.slack[i, j]:+.2g} {unit} from its depth"
-    handles.append(Line2D([], [], color=TIME_CMAP(0.6), marker="o", markeredgecolor="black", linestyle="none",
-                          markersize=marker_size(style), label=f"closest approach\n(least: {least})" if style.paper else
-                          f"closest approach of each set (least: {least})"))
+    handles.append(_least_handle(scene, series, approach, gaps, style))
     if far:
         handles.append(Patch(facecolor="none", edgecolor="none", label=f"farther than shown: {', '.join(far)}"))
     ax.set_ylim(bottom, top)
     units = {scene.unit(axis_names(r, a)) for a in series.axes}
     ax.set_ylabel(f"distance to the set ({units.pop() if len(units) == 1 else 'set coordinates'})")
     return handles
+
+
+def _least_handle(scene: Scene, series: ClearanceSeries, approach: np.ndarray, gaps: np.ndarray, style: Style):
+    """The legend entry of the closest approaches, naming the set that comes nearest its depth and by how much."""
+    t = series.t
+    i = int(np.argmin(gaps))
+    j = approach[i]
+    unit = scene.unit(axis_names(scene.result, series.axes[i]))
+    least = f"{series.names[i]}, {series.slack[i, j]:+.2g} {unit}" if style.paper else \
+        f"{series.names[i]}, t = {t[j]:.3g} s, {series.slack[i, j]:+.2g} {unit} from its depth"
+    return Line2D([], [], color=TIME_CMAP(0.6), marker="o", markeredgecolor="black", linestyle="none",
+                  markersize=marker_size(style), label=f"closest approach\n(least: {least})" if style.paper else
+                  f"closest approach of each set (least: {least})")
+
+
+def _labelled_curves(ax, series: ClearanceSeries, chosen: list[int], approach: np.ndarray, norm: Normalize,
+                     style: Style, common: bool, span: tuple[float, float], width: float) -> list[str]:
+    """The ``chosen`` sets' distances (and their own depths unless ``common``) in colour, each labelled at its
+    closest approach (``approach``, indices into ``series.t``); the names of those above the panel's ``span``."""
+    t = series.t
+    labels = _LabelPlacer(ax, t, span[0], span[1], style)
+    far = []
+    for rank, i in enumerate(chosen):
+        j = approach[i]
+        colour = SET_COLOURS[rank % len(SET_COLOURS)]
+        ax.plot(t, series.distance[i], color=colour, linewidth=width)
+        if not common:
+            ax.plot(t, series.depth[i], color=colour, linewidth=width, linestyle="--")
+        if series.distance[i, j] > span[1]:
+            far.append(_set_label(series, i))
+            continue
+        ax.scatter([t[j]], [series.distance[i, j]], color=[TIME_CMAP(norm(t[j]))], s=14 if style.paper else 40,
+                   edgecolors="black", linewidths=0.6, zorder=6)
+        labels.place(_set_label(series, i), t[j], series.distance[i, j], colour)
+    return far
 
 
 class _LabelPlacer:

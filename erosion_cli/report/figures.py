@@ -300,18 +300,25 @@ def make_figures(results: str | Path, outdir: str | Path, times: tuple[float, ..
     suffixes = (".png", ".pdf") if pdf else (".png",)
     targets = [outdir / f"{name}{s}" for name in names for s in suffixes]
     refuse_existing(targets, overwrite)  # before drawing: fail fast
-    written: list[Path] = []
     with figure_folder_lock(outdir):
         refuse_existing(targets, overwrite)  # again, with the writes: another run may have written them meanwhile
-        for name in names:  # one at a time: a swarm's figures are large
-            fig = draw_figure(scene, name, times, chosen)
-            try:
-                for s in suffixes:
-                    save_figure(fig, outdir / f"{name}{s}", True, dpi, chosen, close=False)
-                    written.append(outdir / f"{name}{s}")
-            finally:
-                plt.close(fig)
+        written = _write_figures(scene, names, times, chosen, outdir, suffixes, dpi)
     return PlotReport(written, skipped)
+
+
+def _write_figures(scene: Scene, names: list[str], times: tuple[float, ...], style: Style, outdir: Path,
+                   suffixes: tuple[str, ...], dpi: int) -> list[Path]:
+    """Draw and write the figures ``names`` one at a time (a swarm's figures are large); the files written."""
+    written: list[Path] = []
+    for name in names:
+        fig = draw_figure(scene, name, times, style)
+        try:
+            for s in suffixes:
+                save_figure(fig, outdir / f"{name}{s}", True, dpi, style, close=False)
+                written.append(outdir / f"{name}{s}")
+        finally:
+            plt.close(fig)
+    return written
 
 
 def figures_of(result: Result, out_dir: str | Path | None, which, times, ax, style: str, dpi: int,
