@@ -11,6 +11,7 @@ from erosion_cli.cli.app import app
 from erosion_cli.scenario.schema import load_scenario
 from erosion_cli.pipeline.solving import set_up
 from erosion_cli.pipeline.tightening import euclidean_shortcut
+from erosion_cli.report.wording import guarantee_words
 
 from .conftest import SCENARIOS, scenario_dict, write_scenario
 
@@ -129,6 +130,7 @@ def test_the_shortcut_is_the_sound_tube_when_the_metric_is_the_identity():
     rule = euclidean_shortcut(setup.loop, setup.tube)
     t = np.linspace(0.0, 3.0, 31)
     np.testing.assert_allclose(rule.radius(t), setup.tube.radius(t), rtol=1e-12)
-    assert rule.guarantee.startswith("as erosion's")
+    assert rule.guarantee.kind == "as erosion" and guarantee_words(rule.guarantee).startswith("as erosion's")
     paper = set_up(load_scenario(SCENARIOS / "double_integrator_3d.yaml"))
-    assert euclidean_shortcut(paper.loop, paper.tube).guarantee.startswith("none")
+    shortcut = euclidean_shortcut(paper.loop, paper.tube).guarantee
+    assert shortcut.kind == "unsound" and guarantee_words(shortcut).startswith("none")

@@ -19,7 +19,7 @@ from ..ocp.solver import solve as ocp_solve
 from .progress import Progress
 from .solving import build_solver, initial_guesses, make_result, set_up
 from ..scenario.schema import Scenario, error_at
-from .tightening import RULES, tightening
+from .tightening import RULES, Guarantee, tightening
 from .validation import ValidationOptions, run_validation
 from ..validate.validation_data import Validation
 
@@ -31,8 +31,8 @@ class RuleResult:
     Attributes
     ----------
     rule : str
-    guarantee : str
-        What the rule promises, in words.
+    guarantee : Guarantee
+        What the rule promises (:func:`erosion_cli.report.wording.guarantee_words` says it).
     max_tightening : float
         Largest inflation of any obstacle over the horizon, obstacle coordinates.
     solved : bool
@@ -45,7 +45,7 @@ class RuleResult:
     """
 
     rule: str
-    guarantee: str
+    guarantee: Guarantee
     max_tightening: float
     solved: bool
     return_status: str
@@ -79,7 +79,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
             try:
                 tg = tightening(rule, s, loop, design, obstacles, workspace)
             except ValueError as exc:
-                out.append(RuleResult(rule, f"not applicable: {exc}", float("nan"), False, "not run",
+                out.append(RuleResult(rule, Guarantee("not applicable", reason=str(exc)), float("nan"), False, "not run",
                                       float("nan"), 0.0, None))
                 continue
             depth = float(np.max(tg.radius(t))) * max(tg.scales.values(), default=0.0)
@@ -100,7 +100,7 @@ def compare(s: Scenario, rules: tuple[str, ...] = RULES,
                 make_result(s, row, sol).save(path)
                 say(f"rule {rule}: validating ...")
                 validation = run_validation(path, options, progress)
-            guarantee = tg.guarantee if sol.status == "solved" else f"none: no verified plan ({sol.status})"
+            guarantee = tg.guarantee if sol.status == "solved" else Guarantee("unverified", reason=sol.status)
             out.append(RuleResult(rule, guarantee, depth, sol.status == "solved", sol.report.return_status,
                                   sol.report.objective, elapsed, validation))
     return out

@@ -56,6 +56,42 @@ RULES = ("none", "erosion", "gaussian", "gaussian-pointwise", "euclidean-shortcu
 
 
 @dataclass(frozen=True)
+class Guarantee:
+    """What a rule promises, as facts; :func:`erosion_cli.report.wording.guarantee_words` says it in words.
+
+    Attributes
+    ----------
+    kind : {'none', 'horizon', 'nodes', 'as erosion', 'unsound', 'not applicable', 'unverified'}
+        No erosion; ``P(collision over [0, T]) <= delta``; ``P(collision at a node) <= delta`` (Boole over the
+        nodes); the Euclidean shortcut that is the sound tube itself (identity metric); the shortcut that is
+        not sound; a rule that does not apply (``reason``); a plan that is not verified (``reason``: its status).
+    bound : str
+        ``'theorem1'`` or ``'gaussian'``: the bound of a ``horizon`` tube.
+    rate : str
+        How the tube's rate was obtained (a :class:`Contraction` method), for the ``theorem1`` bound.
+    grid : int
+        Intervals M of the Gaussian tube (``gaussian`` bound of the scenario's gain), 0 otherwise.
+    nodes : int
+        Nodes of the Boole bound (``nodes``), 0 otherwise.
+    gain : {'', 'synthesized', 'compare_with'}
+        The gain in the loop when the rule changes it ('' : the scenario's).
+    share : float
+        The input share a ``synthesized`` gain was designed at, in (0, 1).
+    reason : str
+        Why a rule does not apply, or the status of a plan that is not verified.
+    """
+
+    kind: str
+    bound: str = ""
+    rate: str = ""
+    grid: int = 0
+    nodes: int = 0
+    gain: str = ""
+    share: float = float("nan")
+    reason: str = ""
+
+
+@dataclass(frozen=True)
 class Tightening:
     """A rule's inflation of the obstacles.
 
@@ -66,8 +102,8 @@ class Tightening:
         ``r(t)`` for an array of times (s).
     scales : dict
         Depth per unit radius per obstacle name and ``'workspace'``.
-    guarantee : str
-        What the rule promises, in words.
+    guarantee : Guarantee
+        What the rule promises.
     loop, tube : ClosedLoop and Tube, or None
         The rule's own closed loop and tube when it changes the gain (None: the scenario's); a rule that keeps
         the gain but bounds the tube its own way (``erosion``, ``gaussian``) brings only its tube.
@@ -76,7 +112,7 @@ class Tightening:
     rule: str
     radius: Callable[[np.ndarray], np.ndarray]
     scales: dict[str, float]
-    guarantee: str
+    guarantee: Guarantee
     loop: ClosedLoop | None = None
     tube: Tube | None = None
 
@@ -115,7 +151,7 @@ def gaussian_pointwise(t: np.ndarray, delta: float, loop: ClosedLoop, obstacles:
         return np.interp(np.asarray(tt, float), t, depth)
 
     return Tightening("gaussian-pointwise", radius, {name: 1.0 for name in sets},
-                      f"P(collision at a node) <= delta by Boole over the {N + 1} nodes; nothing between nodes")
+                      Guarantee("nodes", nodes=N + 1))
 
 
 def bound_tube(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obstacle],
@@ -138,13 +174,9 @@ def bound_rule(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacle
     if radius.bound != bound:  # the Gaussian tube does not apply: with_bound fell back to Theorem 1
         raise ValueError(radius.note)
     if bound == "gaussian":
-        guarantee = (f"P(collision over [0, T]) <= delta (certified, gaussian bound: exact covariance, "
-                     f"M = {radius.gaussian.grid} intervals)")
+        guarantee = Guarantee("horizon", bound="gaussian", grid=radius.gaussian.grid)
     else:
-        kind = {"lmi": "certified", "interval": "rate certified over the region",
-                "sampled": "conditional on the sampled contraction rate",
-                "declared": "conditional on the declared contraction rate"}[tube.contraction.method]
-        guarantee = f"P(collision over [0, T]) <= delta ({kind}, theorem1 bound)"
+        guarantee = Guarantee("horizon", bound="theorem1", rate=tube.contraction.method)
     return Tightening(bound if bound == "gaussian" else "erosion", radius, dict(tube.scales), guarantee, tube=tube)
 
 
@@ -159,10 +191,9 @@ def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
 
     P = design.contraction.metric
     if "fastest_rate" not in design.contraction.details and np.allclose(P, np.eye(P.shape[0]), rtol=0, atol=1e-12):
-        guarantee = ("as erosion's: the metric is the identity, so the Euclidean formula with this rate is the "
-                     "sound tube itself")
+        guarantee = Guarantee("as erosion")
     else:
-        guarantee = "none: the metric's rate does not hold in the Euclidean norm (docs/theory.md §3.5)"
+        guarantee = Guarantee("unsound")
     return Tightening("euclidean-shortcut", radius, {name: 1.0 for name in design.scales}, guarantee)
 
 
@@ -193,9 +224,7 @@ def synthesized(s: Scenario, loop: ClosedLoop, design: Tube, obstacles: list[Obs
     new_loop = _with_gain(loop, "synthesized", result.design.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None, synthesized_contraction(problem, result))
     return Tightening("synthesized", tube.radius, dict(tube.scales),
-                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); gain synthesized "
-                      f"at the given gain's "
-                      f"input share {share:.3f}", new_loop, tube)
+                      Guarantee("horizon", bound=tube.radius.bound, gain="synthesized", share=share), new_loop, tube)
 
 
 def compare_with(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None) -> Tightening:
@@ -205,15 +234,14 @@ def compare_with(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], works
     new_loop = _with_gain(loop, "linear", s.feedback.compare_with.K)
     tube = design_tube(s, new_loop, obstacles, workspace, None)
     return Tightening("compare-with", tube.radius, dict(tube.scales),
-                      f"P(collision over [0, T]) <= delta (certified, {tube.radius.bound} bound); the compare_with "
-                      "gain", new_loop, tube)
+                      Guarantee("horizon", bound=tube.radius.bound, gain="compare_with"), new_loop, tube)
 
 
 def tightening(rule: str, s: Scenario, loop: ClosedLoop, design: Tube,
                obstacles: list[Obstacle], workspace: Workspace | None) -> Tightening:
     """The named rule for a scenario whose tube design is ``design``."""
     if rule == "none":
-        return Tightening("none", _zero, dict(design.scales), "none")
+        return Tightening("none", _zero, dict(design.scales), Guarantee("none"))
     if rule == "erosion":
         return bound_rule("theorem1", s, loop, design, obstacles, workspace)
     if rule == "gaussian":

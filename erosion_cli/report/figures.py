@@ -16,7 +16,7 @@ Five figures, each written as PNG (and PDF on request):
   ``r_P(t)``, and the deviations in the obstacle coordinates against the
   erosion depth;
 * ``cost``: the running cost of the deterministic path against the
-  Monte-Carlo mean with its 95 % confidence band and the spread of the paths;
+  Monte-Carlo mean with its confidence band and the spread of the paths;
 * ``inputs`` (when the scenario bounds the applied input): the nominal applied
   input against its limits tightened by the input erosion and, once validated,
   the applied inputs of the sampled paths.
@@ -27,7 +27,8 @@ every projection of a 3-D scene) and ``paper`` (single-column figures 3.5 in
 wide, small fonts, one-line titles).
 
 Words: a proof is *certified* (the LMI or interval certificate of the rate);
-a Monte-Carlo verdict is *confirmed at 95 %* (a statistical statement).
+a Monte-Carlo verdict is *confirmed* at the level of ``stats.CONFIDENCE`` (a statistical statement).
+The words are those of :mod:`erosion_cli.report.wording`.
 
 Why a clearance panel: the erosion depth grows with time, so an obstacle
 inflated by its largest depth overlaps the early part of a plan that is clear

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from ..validate import stats
-from .wording import describe_method
+from .wording import describe_method, guarantee_words, verdict_kind
 from ..io.results import Result, guarantee_text
 from ..validate.validation_data import CP_BOUNDS_NOTE, Validation
 
@@ -30,9 +30,6 @@ if TYPE_CHECKING:  # only for annotations: importing them would load the solver 
     from ..tube.contraction import Contraction
     from ..scenario.schema import Scenario
     from ..tube.radius import TubeRadius
-
-#: What a validation verdict is, next to it in every JSON object.
-VERDICT_KIND = "Monte-Carlo statement at 95 % confidence (one-sided Clopper-Pearson bound against delta), not a proof"
 
 
 def plain(value):
@@ -187,7 +184,7 @@ def _binomial(s: stats.BinomialSummary) -> dict:
 def validation_object(v: Validation) -> dict:
     """The figures of a validation, every one a Monte-Carlo estimate (``kind`` says so)."""
     return {
-        "kind": "Monte-Carlo estimate", "estimate_note": v.estimate_note, "verdict_kind": VERDICT_KIND,
+        "kind": "Monte-Carlo estimate", "estimate_note": v.estimate_note, "verdict_kind": verdict_kind(),
         "cp_bounds": CP_BOUNDS_NOTE,
         "paths": v.paths, "paths_note": v.paths_note, "seed": v.seed, "workers": v.workers,
         "scheduler": v.scheduler, "sampler": v.sampler, "step_s": v.step, "substeps": v.substeps,
@@ -219,7 +216,7 @@ def compare_object(rows: list["RuleResult"], source: str, delta: float) -> dict:
     """``erosion compare --json``: one entry per rule, in the order of the table."""
     return {
         "command": "compare", "scenario": source, "delta": delta,
-        "rules": [{"rule": r.rule, "guarantee": r.guarantee, "max_tightening": r.max_tightening,
+        "rules": [{"rule": r.rule, "guarantee": guarantee_words(r.guarantee), "max_tightening": r.max_tightening,
                    "solved": r.solved, "return_status": r.return_status, "objective": r.objective,
                    "solve_time_s": r.solve_time_s,
                    "validation": None if r.validation is None else validation_object(r.validation)}

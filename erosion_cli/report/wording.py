@@ -23,6 +23,7 @@ from ..validate.validation_data import EULER_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from ..pipeline.compare import RuleResult
+    from ..pipeline.tightening import Guarantee
     from ..tube.radius import TubeRadius
     from ..pipeline.tube_report import TubeReport
 
@@ -509,7 +510,35 @@ def validation_lines(o: Validation) -> list[str]:
     return lines
 
 
-# ---------------------------------------------------------------------- compare
+# -------------------------------------------------------------------- compare
+#: How the tube's rate was obtained, in a rule's guarantee (Theorem 1's bound on the scenario's gain).
+GUARANTEE_RATE = {"lmi": "certified", "interval": "rate certified over the region",
+                  "sampled": "conditional on the sampled contraction rate",
+                  "declared": "conditional on the declared contraction rate"}
+
+
+def guarantee_words(g: "Guarantee") -> str:
+    """What a tightening rule promises (``erosion compare``'s guarantee column and ``--json``)."""
+    fixed = {"none": "none",
+             "as erosion": "as erosion's: the metric is the identity, so the Euclidean formula with this rate is "
+                           "the sound tube itself",
+             "unsound": "none: the metric's rate does not hold in the Euclidean norm (docs/theory.md §3.5)",
+             "nodes": f"P(collision at a node) <= delta by Boole over the {g.nodes} nodes; nothing between nodes",
+             "not applicable": f"not applicable: {g.reason}",
+             "unverified": f"none: no verified plan ({g.reason})"}
+    if g.kind in fixed:
+        return fixed[g.kind]
+    if g.gain:
+        basis = f"certified, {g.bound} bound"
+    elif g.bound == "gaussian":
+        basis = f"certified, gaussian bound: exact covariance, M = {g.grid} intervals"
+    else:
+        basis = f"{GUARANTEE_RATE[g.rate]}, theorem1 bound"
+    gain = {"": "", "synthesized": f"; gain synthesized at the given gain's input share {g.share:.3f}",
+            "compare_with": "; the compare_with gain"}[g.gain]
+    return f"P(collision over [0, T]) <= delta ({basis}){gain}"
+
+
 def compare_table(results: list[RuleResult], delta: float) -> str:
     """The comparison as a markdown table."""
     lines = [
@@ -523,12 +552,12 @@ def compare_table(results: list[RuleResult], delta: float) -> str:
             objective = f"{r.objective:.5g}" if np.isfinite(r.objective) else "–"
             solve_s = f"{r.solve_time_s:.2f}" if r.solve_time_s > 0 else "–"
             lines.append(f"| {r.rule} | {tightening} | {objective} | – | – | – | "
-                         f"{r.return_status} | {solve_s} | {r.guarantee} |")
+                         f"{r.return_status} | {solve_s} | {guarantee_words(r.guarantee)} |")
             continue
         v = r.validation
         lines.append(
             f"| {r.rule} | {r.max_tightening:.4g} | {r.objective:.5g} | {v.cost.mean:.5g} "
             f"[{v.cost.low:.5g}, {v.cost.high:.5g}] | {v.collisions.count} / {v.paths} | {v.collisions.cp_upper:.3g} "
-            f"| {v.collisions.verdict} | {r.solve_time_s:.2f} | {r.guarantee} |"
+            f"| {v.collisions.verdict} | {r.solve_time_s:.2f} | {guarantee_words(r.guarantee)} |"
         )
     return "\n".join(lines)
