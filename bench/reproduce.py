@@ -36,6 +36,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from erosion_cli.report.wording import level, rate_words
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 FIGURES = ROOT / "figures"
@@ -87,10 +89,7 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
     """One table row read from a solved and validated result file."""
     with h5py.File(result, "r") as f:
         con, v = f["contraction"].attrs, f["validation"].attrs
-        how = {"lmi": "certified (LMI)", "interval": "certified over the region", "sampled": "sampled estimate"}.get(
-            _text(con["method"]), "declared, not checked")
-        if _text(con["kind"]).startswith("certified along the plan"):  # /contraction kind (issue 20)
-            how = "certified along the plan"
+        how = rate_words(_text(con["method"]), _text(con.get("rate_basis", "")) == "along the plan")
         return [
             _text(f.attrs["name"]),
             f"{float(con['rate']):+.4f} 1/s",
@@ -112,7 +111,7 @@ PAPER = ["double_integrator_3d", "unicycle"]
 BEYOND = ["double_integrator_3d_applied", "double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
 
 HEADER = ["scenario", "contraction rate c", "obtained by", "cond(P)", "max erosion", "J_d",
-          "mean stochastic cost [95 % CI]", "collisions / paths", "95 % CP upper bound",
+          f"mean stochastic cost [{level()} CI]", "collisions / paths", f"{level()} CP upper bound",
           "applied-input exits / CP upper bound", "verdict (Monte Carlo)",
           "solve (s)", "validate (s)", "plot (s)"]
 
@@ -161,7 +160,7 @@ def update_docs_figures(names: list[str]) -> list[Path]:
 
 
 def ci_problems(result: Path) -> list[str]:
-    """What keeps a reproduced case from passing CI: not solved, not clear, not confirmed at 95 % by the Monte Carlo."""
+    """What keeps a reproduced case from passing CI: not solved, not clear, not confirmed by the Monte Carlo."""
     with h5py.File(result, "r") as f:
         out = []
         if _text(f.attrs["status"]) != "solved":
