@@ -110,15 +110,18 @@ def summary_row(case: Case, result: Path, timings: dict[str, float]) -> list[str
 PAPER = ["double_integrator_3d", "unicycle"]
 BEYOND = ["double_integrator_3d_applied", "double_integrator_3d_synth", "unicycle_expr", "kinematic_car"]
 
-HEADER = ["scenario", "contraction rate c", "obtained by", "cond(P)", "max erosion", "J_d",
-          f"mean stochastic cost [{level()} CI]", "collisions / paths", f"{level()} CP upper bound",
-          "applied-input exits / CP upper bound", "verdict (Monte Carlo)",
-          "solve (s)", "validate (s)", "plot (s)"]
+def header() -> list[str]:
+    """The table's column names (the confidence level as :mod:`erosion_cli.report.wording` words it)."""
+    return ["scenario", "contraction rate c", "obtained by", "cond(P)", "max erosion", "J_d",
+            f"mean stochastic cost [{level()} CI]", "collisions / paths", f"{level()} CP upper bound",
+            "applied-input exits / CP upper bound", "verdict (Monte Carlo)",
+            "solve (s)", "validate (s)", "plot (s)"]
 
 
 def markdown(rows: list[list[str]]) -> str:
-    """A markdown table of the rows under :data:`HEADER`."""
-    lines = ["| " + " | ".join(HEADER) + " |", "|" + "|".join("---" for _ in HEADER) + "|"]
+    """A markdown table of the rows under :func:`header`."""
+    columns = header()
+    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
