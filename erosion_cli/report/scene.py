@@ -220,7 +220,7 @@ def draw_section(ax, o, point: np.ndarray, dims: tuple[int, int], depth: float, 
 
 
 def plane_panel(ax, scene: Scene, dims: tuple[int, int], series: ClearanceSeries, norm: Normalize,
-                 style: Style) -> None:
+                style: Style) -> None:
     """A 2-D scene, or the projection of a 3-D one on drawn coordinates ``dims``.
 
     Every drawn obstacle with, at its closest approach (the time its distance is
@@ -275,9 +275,9 @@ def draw_ends(ax, start: np.ndarray, goal: np.ndarray, style: Style) -> None:
     """Start (green disk) and goal (gold star) markers."""
     small = style.paper
     draw_point(ax, start, color="green", s=22 if small else 60, marker="o", edgecolor="black", linewidths=0.6,
-           zorder=7, gid="start")
+               zorder=7, gid="start")
     draw_point(ax, goal, color="gold", s=55 if small else 160, marker="*", edgecolor="black", linewidths=0.6, zorder=7,
-           gid="goal")
+               gid="goal")
 
 
 def workspace_box(scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:

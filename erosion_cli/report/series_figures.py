@@ -98,7 +98,7 @@ def _agent_tube_series(scene: Scene, dev: np.ndarray) -> list:
 
 
 def tube_panel(ax, scene: Scene, style: Style, values: np.ndarray, bound: np.ndarray, what: str,
-                bound_label: str, ylabel: str) -> None:
+               bound_label: str, ylabel: str) -> None:
     """One panel of the tube figure: sampled values (k, M) on the fine grid against their bound at the nodes."""
     r, v = scene.result, scene.validation
     ax.add_collection(LineCollection([np.column_stack([v.sample_t, d]) for d in values[:MAX_CURVES * 2]],
