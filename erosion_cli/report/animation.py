@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .style import MAX_CURVES, NOMINAL, SAMPLE, STYLES  # before pyplot: it chooses the backend
+
 import numpy as np
 from matplotlib import animation
 from matplotlib import pyplot as plt
@@ -20,7 +22,6 @@ from matplotlib import pyplot as plt
 from ..geometry.outlines import rounded_box
 from .figure_data import clearance_series
 from ..geometry.sets import moves
-from .style import MAX_CURVES, NOMINAL, SAMPLE, STYLES
 from .scene import Scene, build_scene, draw_ends, draw_solid_obstacles, set_limits, space_axes
 from .figures import figure_folder_lock, refuse_existing
 from ..io.results import load_result

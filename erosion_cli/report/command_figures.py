@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 from .wording import rate_words
 from .style import NOMINAL, OBSTACLE, SAMPLE
 
-import matplotlib.pyplot as plt  # noqa: E402  (after .style: it chooses the backend)
+import matplotlib.pyplot as plt  # after .style: it chooses the backend
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure

@@ -50,7 +50,7 @@ from pathlib import Path
 
 from .style import DPI, STYLES, Style, check_dpi, parse_style
 
-import matplotlib.pyplot as plt  # noqa: E402  (after .style: it chooses the backend)
+import matplotlib.pyplot as plt  # after .style: it chooses the backend
 import numpy as np
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from .style import CURVE_POINTS, MAX_CURVES, OBSTACLE, SAMPLE, TIME_CMAP, Style
 
-import matplotlib.pyplot as plt  # noqa: E402  (after .style: it chooses the backend)
+import matplotlib.pyplot as plt  # after .style: it chooses the backend
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.colors import Normalize
