@@ -136,11 +136,14 @@ def test_a_normal_band_is_labelled_with_its_own_level():
     ("declared", False, "declared, not checked", "c declared, not checked"),
 ])
 def test_the_rate_words_call_only_a_certificate_certified(method, along, words, short):
-    c = SimpleNamespace(rate=-0.5, method=method, details={"rate_basis": "along the plan"} if along else {})
+    c = SimpleNamespace(rate=-0.5, method=method, certified=method in ("lmi", "interval"),
+                        details={"rate_basis": "along the plan"} if along else {})
     assert wording.rate_words(method, along) == words
     assert wording.rate_text(c) == f"contraction rate c = -0.5 1/s, {words}"
     assert wording.rate_short(c) == short
     assert ("ESTIMATE" in words) == (method == "sampled") and words.startswith("certified") == (method in ("lmi", "interval"))
+    if method == "lmi":  # an LMI rate that is not certified (a file that says so) is not called certified
+        assert "certified" not in wording.rate_text(SimpleNamespace(rate=-0.5, method="lmi", certified=False, details={}))
 
 
 @pytest.mark.parametrize("guarantee, words", [

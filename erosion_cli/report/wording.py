@@ -83,7 +83,9 @@ def rate_basis(method: str, along_plan: bool = False) -> str:
 
 
 def _basis(c: Contraction) -> str:
-    return rate_basis(c.method, c.details.get("rate_basis") == "along the plan")
+    """The rate's key of :data:`RATE_WORDS`; an LMI rate is called certified only when it is."""
+    basis = rate_basis(c.method, c.details.get("rate_basis") == "along the plan")
+    return "declared" if basis == "lmi" and not c.certified else basis
 
 
 def rate_words(method: str, along_plan: bool = False) -> str:
