@@ -30,7 +30,6 @@ ELSEWHERE = {
     "erosion_cli/validate/stats.py": {"95 %", "confirmed at"},
     "erosion_cli/validate/validation_data.py": {"95 %"},
     "erosion_cli/validate/receding_data.py": {"95 %"},
-    "erosion_cli/pipeline/validation.py": {"95 %"},
     "erosion_cli/pipeline/receding.py": {"95 %", "Clopper-Pearson upper bound"},
     "erosion_cli/pipeline/solving.py": {"certified along the plan"},
     "erosion_cli/cli/app.py": {"95 %"},

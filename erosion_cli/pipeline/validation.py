@@ -116,16 +116,16 @@ def choose_paths(delta: float, requested: int | None, max_paths: int) -> tuple[i
     95 % (``1 − 0.05^{1/N} < δ``, about 3/δ), rounded up to two significant
     digits and capped at ``max_paths``.
     """
-    needed = stats.paths_to_confirm(delta)
+    needed, level = stats.paths_to_confirm(delta), stats.percent(stats.CONFIDENCE)
     if requested is not None:
         if requested < needed:
-            return requested, f"requested; at least {needed} paths are needed to confirm delta = {delta:g} at 95 %"
+            return requested, f"requested; at least {needed} paths are needed to confirm delta = {delta:g} at {level}"
         return requested, "requested"
     default = stats.round_up(needed)
     if default > max_paths:
-        return max_paths, (f"capped by --max-paths; {needed} paths are needed to confirm delta = {delta:g} at 95 %, "
-                           f"so the verdict cannot be 'confirmed'")
-    return default, f"default: zero collisions in {default} paths confirm delta = {delta:g} at 95 %"
+        return max_paths, (f"capped by --max-paths; {needed} paths are needed to confirm delta = {delta:g} at "
+                           f"{level}, so the verdict cannot be 'confirmed'")
+    return default, f"default: zero collisions in {default} paths confirm delta = {delta:g} at {level}"
 
 
 def cost_gap_bound(loop: ClosedLoop, cost: CostModel, metric: np.ndarray, sigma_P: float,
