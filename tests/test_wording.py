@@ -73,7 +73,8 @@ def test_every_sentence_has_one_home():
     strays = {path: sorted(held) for path, held in strays.items() if held}
     assert not strays, f"sentences outside {HOME}: {strays}"
     stale = {path: sorted(held - found.get(path, set())) for path, held in ELSEWHERE.items()}
-    assert not {p: h for p, h in stale.items() if h}, f"ELSEWHERE lists words a file no longer holds: {stale}"
+    stale = {path: held for path, held in stale.items() if held}
+    assert not stale, f"ELSEWHERE lists words a file no longer holds: {stale}"
 
 
 def _count(count: int, paths: int, delta: float) -> stats.BinomialSummary:
