@@ -24,7 +24,7 @@ import yaml
 
 import erosion_cli as er
 from erosion_cli.errors import ErosionError
-from erosion_cli.validate.stats import paths_to_confirm, round_up
+from erosion_cli.simulate.stats import paths_to_confirm, round_up
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.validate import montecarlo as mc
+from erosion_cli.simulate import montecarlo as mc
 
 # Spawned workers import this module again: the heavier modules (CasADi and SciPy's
 # optimisers through erosion_cli.io.results) are imported inside the functions that need them.

@@ -35,7 +35,7 @@ _EXPORTS = {
     "load_result": "io.results",
     "Result": "io.results",
     "Scenario": "scenario.schema",
-    "Validation": "validate.validation_data",
+    "Validation": "simulate.validation_data",
     "InputError": "errors",
     "OutputExists": "errors",
 }

@@ -23,7 +23,7 @@ from .io.results import Result
 from .scenario.schema import Origin, Scenario, parse_scenario
 from .scenario.schema_errors import format_loc
 from .scenario.schema import load_scenario as _load_file
-from .validate.validation_data import Validation
+from .simulate.validation_data import Validation
 
 
 def load_scenario(source: str | Path | Mapping) -> Scenario:

@@ -13,10 +13,10 @@ PACKAGE = ROOT / "erosion_cli"
 #: ``api`` sits above the folders, ``cli/`` uses it, and the entry points are last.
 BASE = {"errors", "display"}
 ENTRY = {"__init__", "__main__"}
-ORDER = ["base", "model", "geometry", "tube", "ocp", "validate", "io", "scenario", "pipeline", "report", "api", "cli",
+ORDER = ["base", "model", "geometry", "tube", "ocp", "simulate", "io", "scenario", "pipeline", "report", "api", "cli",
          "entry"]
 #: Folders that hold numerics: none of them may reach the schema, directly or not.
-NUMERICS = ("model", "geometry", "tube", "ocp", "validate")
+NUMERICS = ("model", "geometry", "tube", "ocp", "simulate")
 
 
 def _folder(module: str) -> str:
@@ -158,3 +158,17 @@ def test_no_function_is_longer_than_80_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
                 long.append(f"{path.name}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")
     assert not long, long
+
+
+def test_no_folder_shadows_a_public_name():
+    """Importing a folder sets it as an attribute of the package: a folder named like a public name
+    (``er.validate``) would replace the function once anything imported the folder."""
+    import importlib
+
+    import erosion_cli
+
+    folders = [f for f in ORDER if (PACKAGE / f / "__init__.py").exists()]
+    for folder in folders:
+        importlib.import_module(f"erosion_cli.{folder}")
+    assert not set(folders) & set(erosion_cli.__all__)
+    assert callable(erosion_cli.validate) and erosion_cli.validate is importlib.import_module("erosion_cli.api").validate

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from erosion_cli.validate import cluster
-from erosion_cli.validate import montecarlo as mc
+from erosion_cli.simulate import cluster
+from erosion_cli.simulate import montecarlo as mc
 from erosion_cli.cli.app import app
 from erosion_cli.io.results import load_result
 

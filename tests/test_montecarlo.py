@@ -12,8 +12,8 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from erosion_cli.validate import bridge
-from erosion_cli.validate import montecarlo as mc
+from erosion_cli.simulate import bridge
+from erosion_cli.simulate import montecarlo as mc
 from erosion_cli.model.cost import CostModel
 from erosion_cli.geometry.sets import Box, Sphere, Workspace
 from erosion_cli.model.integrate import replay

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from erosion_cli.validate import stats
+from erosion_cli.simulate import stats
 
 
 @pytest.mark.parametrize("n", [1, 10, 2995, 10_000, 29_956, 100_000, 1_000_000])

@@ -104,7 +104,7 @@ CATCH = """\
 import multiprocessing
 import sys
 import erosion_cli as er
-from erosion_cli.validate import montecarlo
+from erosion_cli.simulate import montecarlo
 from erosion_cli.errors import ErosionError
 montecarlo.STARTUP_TIMEOUT_S = 2.0
 try:

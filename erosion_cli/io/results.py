@@ -27,7 +27,7 @@ import numpy as np
 from .. import __version__
 from . import file_format
 from . import file_lock
-from ..validate import stats
+from ..simulate import stats
 from ..tube.contraction import Contraction
 from ..model.cost import CostModel
 from ..errors import InputError, OutputExists
@@ -42,9 +42,9 @@ from ..ocp.premises import PremiseCheck, Premises
 from ..tube.agents import AgentTubes
 from ..tube.gaussian import GaussianRadius
 from ..tube.radius import TubeRadius, applied_input_scales
-from ..validate.montecarlo import EULER_MARUYAMA
-from ..validate.validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
-from ..validate.receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
+from ..simulate.montecarlo import EULER_MARUYAMA
+from ..simulate.validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
+from ..simulate.receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 
 FORMAT = "erosion-result"
 FORMAT_VERSION = 1
@@ -347,7 +347,7 @@ class Result:
                          f"({', '.join(self.loop.state_names)}), {self.loop.p} inputs"),
                 ("contraction", f"c = {c.rate:.4g} 1/s, {c.kind}"),
                 ("erosion", f"max {self.erosion.max():.4g} at delta = {self.delta:g}"),
-                ("validation", "none (erosion_cli.validate(result))" if self.validation is None
+                ("validation", "none (erosion_cli.simulate(result))" if self.validation is None
                  else self.validation.headline)]
         return rows + ([("file", str(self.path))] if self.path is not None else [])
 

@@ -21,7 +21,7 @@ from .solving import build_solver, initial_guesses, make_result, set_up
 from ..scenario.schema import Scenario, error_at
 from .tightening import RULES, tightening
 from .validation import ValidationOptions, run_validation
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 
 
 @dataclass(frozen=True)

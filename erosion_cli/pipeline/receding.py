@@ -28,12 +28,12 @@ from ..errors import InputError
 from ..geometry.sets import every_set
 from ..ocp.initial_guess import straight
 from ..model.integrate import replay_closed_loop
-from ..validate.montecarlo import fine_nominal, ou_transition, psd_factor
+from ..simulate.montecarlo import fine_nominal, ou_transition, psd_factor
 from ..ocp.solver import Attempt, OcpSolver, Plan, motion_groups, node_erosion
 from ..ocp.solver import solve as ocp_solve
 from ..ocp.problem import Erosion, OcpProblem, TubeBounds
 from ..ocp.premises import check_premises
-from ..validate.receding_data import RecedingRuns
+from ..simulate.receding_data import RecedingRuns
 from ..io.results import Result
 from ..scenario.schema import Scenario, error_at
 from .solving import Setup, initial_guesses, length_scale, make_result, set_up
@@ -327,7 +327,7 @@ def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> tuple[float,
 
 def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
     """The report of ``erosion mpc``."""
-    from ..validate.receding_data import RECEDING_ESTIMATE_NOTE
+    from ..simulate.receding_data import RECEDING_ESTIMATE_NOTE
 
     c = data.collisions
     warm = data.warm_s

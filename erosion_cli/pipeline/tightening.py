@@ -44,7 +44,7 @@ from scipy.stats import chi2
 
 from ..geometry.sets import Obstacle, Workspace
 from ..model.models import ClosedLoop
-from ..validate.montecarlo import ou_transition
+from ..simulate.montecarlo import ou_transition
 from ..model.models import make_closed_loop
 from ..scenario.build import open_loop, synthesis_problem
 from .solving import Tube, coordinate_sets, design_tube, erosion_objective

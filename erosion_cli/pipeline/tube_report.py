@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.models import ClosedLoop
-from ..validate.montecarlo import ou_transition, psd_factor
+from ..simulate.montecarlo import ou_transition, psd_factor
 from .solving import Tube, coordinate_sets, set_up
 from ..scenario.schema import Scenario
 from ..tube.radius import TubeRadius, best_epsilon, log_term, selector, tube_radius

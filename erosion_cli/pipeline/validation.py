@@ -1,7 +1,7 @@
 """``erosion validate``: Monte-Carlo check of a stored plan (docs/theory.md §8).
 
 Reads a result file, re-simulates the stochastic closed loop from the stored
-plan (see :mod:`erosion_cli.validate.montecarlo`), counts collisions with the original
+plan (see :mod:`erosion_cli.simulate.montecarlo`), counts collisions with the original
 obstacles and exits from the tube, estimates the expected cost, compares them
 with δ and with the deterministic cost, and appends a ``/validation`` group to
 the file (atomically).
@@ -21,10 +21,10 @@ from typing import Callable
 import h5py
 import numpy as np
 
-from ..validate import cluster
+from ..simulate import cluster
 from ..io import file_lock
-from ..validate import montecarlo as mc
-from ..validate import stats
+from ..simulate import montecarlo as mc
+from ..simulate import stats
 from ..tube.contraction import metric_measure
 from ..model.cost import CostModel
 from ..errors import InputError, OutputExists
@@ -32,7 +32,7 @@ from ..model.models import ClosedLoop
 from .progress import Progress, reporter
 from ..io.results import Result, load_result, update_file, write_validation_group
 from ..tube.radius import sigma_in_metric
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 
 #: Paths per chunk: the unit of seeding and of work handed to a worker.
 CHUNK_SIZE = 2000
@@ -76,7 +76,7 @@ class ValidationOptions:
     scheduler : str or None
         Run the chunks as tasks of a Dask cluster: a scheduler address
         (``tcp://host:port``) or ``local:N`` for a local cluster of N worker
-        processes (see :mod:`erosion_cli.validate.cluster`). None for local worker
+        processes (see :mod:`erosion_cli.simulate.cluster`). None for local worker
         processes (``workers``).
     overwrite : bool
         Replace a ``/validation`` group the file already holds (without it,

@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ..validate import stats
+from ..simulate import stats
 from .wording import describe_method
 from ..io.results import Result, guarantee_text
-from ..validate.validation_data import CP_BOUNDS_NOTE, Validation
+from ..simulate.validation_data import CP_BOUNDS_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from ..tube.agents import AgentTubes

@@ -12,13 +12,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..validate import montecarlo as mc
-from ..validate import stats
+from ..simulate import montecarlo as mc
+from ..simulate import stats
 from ..tube.agents import AgentTubes
 from ..tube.contraction import Contraction
 from ..io.results import Result
 from ..pipeline.validation import REPLAY_TOLERANCE
-from ..validate.validation_data import EULER_NOTE, Validation
+from ..simulate.validation_data import EULER_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from ..pipeline.compare import RuleResult

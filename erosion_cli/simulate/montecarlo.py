@@ -30,7 +30,7 @@ Collisions, tube exits and applied-input limits are checked at the grid
 times. Between grid times, the paths that came near a set (the screen keeps
 a margin of ``BRIDGE_SIGMAS`` standard deviations of one step for this) get a
 Brownian-bridge estimate of the crossings the grid missed
-(:mod:`erosion_cli.validate.bridge`), summed per path and reported apart.
+(:mod:`erosion_cli.simulate.bridge`), summed per path and reported apart.
 
 Paths are simulated in chunks of columns; a chunk's result holds counters and
 streaming sums only (plus a few recorded paths), so memory does not grow with
@@ -1122,7 +1122,7 @@ def usable_workers(workers: int) -> int:
     ------
     InputError
         When the calling script's top-level code is not under the ``__main__``
-        guard, so that every worker would re-run it (:func:`erosion_cli.validate.workers.check_guard`).
+        guard, so that every worker would re-run it (:func:`erosion_cli.simulate.workers.check_guard`).
     """
     if workers <= 1 or start_mode() == IN_PROCESS:
         return 1
@@ -1212,7 +1212,7 @@ def run_chunks(
     (:func:`usable_workers`) the chunks run in this process. Each worker
     reports when it has started; one that dies, or does not start within
     :data:`STARTUP_TIMEOUT_S`, stops the run with a
-    :class:`~erosion_cli.validate.workers.WorkerStartError` that says why. Results are
+    :class:`~erosion_cli.simulate.workers.WorkerStartError` that says why. Results are
     merged in chunk order, each chunk from its own seed, so the counts and sums
     do not depend on ``workers``.
 

@@ -1,11 +1,11 @@
 """Monte-Carlo chunks as tasks on a Dask distributed cluster (``erosion validate --scheduler``).
 
-The chunks are those of :func:`erosion_cli.validate.montecarlo.plan_chunks`: fixed
+The chunks are those of :func:`erosion_cli.simulate.montecarlo.plan_chunks`: fixed
 sizes, one ``SeedSequence`` child each. Each chunk is one task, a pure
 function of (simulation, size, seed, recorded columns) computed by
-:func:`~erosion_cli.validate.montecarlo.simulate_chunk`; the simulation is scattered
+:func:`~erosion_cli.simulate.montecarlo.simulate_chunk`; the simulation is scattered
 to every worker once. The results are merged in chunk order, as
-:func:`~erosion_cli.validate.montecarlo.run_chunks` merges them, so the counts and
+:func:`~erosion_cli.simulate.montecarlo.run_chunks` merges them, so the counts and
 floating-point sums are those of a local run with the same seed and paths.
 
 A chunk's task has a key of its own, and its result is taken once per key.
@@ -148,7 +148,7 @@ def run_on_cluster(
     Returns
     -------
     ChunkResult
-        Equal, counts and sums, to :func:`erosion_cli.validate.montecarlo.run_chunks`
+        Equal, counts and sums, to :func:`erosion_cli.simulate.montecarlo.run_chunks`
         of the same chunks.
 
     Notes

@@ -18,7 +18,7 @@ so code at the top level of a script runs again in every worker. Three cases
   process, with a notice.
 
 Any other failure to start (a worker killed, or stuck in the main module's
-top-level code) is caught while the workers start, by :mod:`erosion_cli.validate.montecarlo`,
+top-level code) is caught while the workers start, by :mod:`erosion_cli.simulate.montecarlo`,
 with :func:`worker_failure` as its message.
 """
 
