@@ -13,7 +13,7 @@ import pytest
 
 from erosion_cli.pipeline.tightening import Guarantee
 from erosion_cli.report import wording
-from erosion_cli.validate import stats
+from erosion_cli.simulate import stats
 
 from .conftest import ROOT
 
@@ -27,9 +27,9 @@ PHRASES = ("95 %", "95%", "certified over the region", "certified along the plan
 #: by the layer that writes them; the others are to move. An entry that no longer holds its phrase fails too.
 ELSEWHERE = {
     "erosion_cli/tube/contraction.py": {"certified over the region", "certified along the plan"},
-    "erosion_cli/validate/stats.py": {"95 %", "confirmed at"},
-    "erosion_cli/validate/validation_data.py": {"95 %"},
-    "erosion_cli/validate/receding_data.py": {"95 %"},
+    "erosion_cli/simulate/stats.py": {"95 %", "confirmed at"},
+    "erosion_cli/simulate/validation_data.py": {"95 %"},
+    "erosion_cli/simulate/receding_data.py": {"95 %"},
     "erosion_cli/pipeline/receding.py": {"95 %", "Clopper-Pearson upper bound"},
     "erosion_cli/pipeline/solving.py": {"certified along the plan"},
     "erosion_cli/cli/app.py": {"95 %"},

@@ -23,7 +23,7 @@ from .wording import rate_short, rate_text
 from .figure_data import ClearanceSeries
 from ..geometry.outlines import extent, polytope_vertices, projected_outline, rounded_box
 from ..io.results import Result
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 
 
 # ----------------------------------------------------------------- the figures

@@ -16,7 +16,7 @@ from matplotlib.ticker import MaxNLocator
 from .figure_data import applied_inputs, clearance_series
 from .wording import applied_exits_text, exits_text, mean_interval_text, normal_band_text
 from ..io.results import Result
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 from ..tube.radius import selector
 
 from .scene import Scene
