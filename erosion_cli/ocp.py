@@ -427,7 +427,8 @@ class OcpSolver:
         return np.vstack([0.5 * np.linalg.norm(step @ grp.C.T, axis=1) for grp in self.groups])
 
     def run(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None = None,
-            offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None) -> Attempt:
+            offsets: np.ndarray | None = None, duals: tuple[np.ndarray, np.ndarray] | None = None,
+            goal: np.ndarray | None = None) -> Attempt:
         """Solve from ``v0`` with the given erosion; with screened pairs, until every pair meets its node rule.
 
         Without screened pairs this is one solver call, without rebuilding the NLP. With them, the
@@ -453,10 +454,14 @@ class OcpSolver:
         duals : (ndarray, ndarray), optional
             Multipliers ``(lam_x, lam_g)`` on the current ``self.nlp`` to start from (a warm start,
             see ``SolverSettings.warm_start``).
+        goal : ndarray, shape (len(problem.fixed),), optional
+            Other values of the goal's fixed components (the problem's by default): the end state of
+            a receding-horizon window (:mod:`erosion_cli.receding`).
         """
         offsets = self.offsets if offsets is None else offsets
+        ends = (x0, goal)
         if not self.screened:
-            self.last = self._call(erosion, v0, label, x0, offsets, duals)
+            self.last = self._call(erosion, v0, label, ends, offsets, duals)
             return self.last
         _, near = self.screen(erosion, v0)
         calls: list[Attempt] = []
@@ -474,7 +479,7 @@ class OcpSolver:
                 self.build_s += time.perf_counter() - started
             elif calls:  # a violated pair whose rows are in already: no new rows, no progress
                 break
-            calls.append(self._call(erosion, v, label, x0, offsets, multipliers))
+            calls.append(self._call(erosion, v, label, ends, offsets, multipliers))
             a = calls[-1]
             if not (a.success or a.acceptable):
                 break
@@ -504,12 +509,14 @@ class OcpSolver:
                 out[rows[tuple(item)]] = lam_g[base + i]
         return out
 
-    def _call(self, erosion: Erosion, v0: np.ndarray, label: str, x0: np.ndarray | None, offsets: np.ndarray,
+    def _call(self, erosion: Erosion, v0: np.ndarray, label: str, ends: tuple, offsets: np.ndarray,
               duals: tuple[np.ndarray, np.ndarray] | None) -> Attempt:
-        """One solver call on the current NLP from ``v0``, start ``x0`` (the problem's if None), the
-        obstacles' translations ``offsets`` (D, N+1) and the multipliers ``(lam_x, lam_g)`` to start from."""
+        """One solver call on the current NLP from ``v0``, with ``ends = (x0, goal)``: the start and the
+        goal's fixed components (the problem's where None), the obstacles' translations ``offsets``
+        (D, N+1) and the multipliers ``(lam_x, lam_g)`` to start from."""
         nlp = self.nlp
-        lbg, ubg = nlp.with_start(x0) if x0 is not None else (nlp.lbg, nlp.ubg)
+        x0, goal = ends
+        lbg, ubg = nlp.with_start(self.problem.start if x0 is None else x0, goal)
         warm = {"lam_x0": duals[0], "lam_g0": duals[1]} if duals is not None else {}
         start, start_cpu = time.perf_counter(), time.process_time()
         with interrupts_recorded() as interrupt:

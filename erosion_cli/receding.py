@@ -26,10 +26,10 @@ import numpy as np
 from .clearance import witness_clearance, witness_path
 from .errors import InputError
 from .geometry import every_set
-from .initial_guess import straight
+from .initial_guess import InitialGuess, straight
 from .integrate import replay_closed_loop
 from .montecarlo import fine_nominal, ou_transition, psd_factor
-from .ocp import Attempt, OcpSolver, Plan, motion_groups, node_erosion
+from .ocp import Attempt, OcpSolution, OcpSolver, Plan, motion_groups, node_erosion
 from .ocp import solve as ocp_solve
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .premises import check_premises
@@ -42,11 +42,19 @@ from .tube import Tube, TubeRadius, resolve_bound
 
 @dataclass
 class _Horizon:
-    """The plan that starts at node ``start``: its problem, tube, erosion, the tube's bounds at absolute times
-    (for the witness and the premises) and (warm and cold) solvers."""
+    """The plan that starts at node ``start``: its solver plans the window of nodes ``start … end``, and
+    the plan follows the plan it replaces after ``end`` (nothing follows when ``end = N``).
+
+    ``problem`` spans the plan (nodes ``start … N``), for its witness and premises; ``window`` is the
+    solver's problem (nodes ``start … end``; every state is fixed at ``end < N``, to the replaced plan's
+    state there). ``tube`` is the plan's (level δ_j, horizon ``T − t_start``), ``erosion`` its depths at
+    the window's nodes, ``bounds`` the tube's at absolute times; ``cold`` the same window solved cold.
+    """
 
     start: int
+    end: int
     problem: OcpProblem
+    window: OcpProblem
     tube: Tube
     erosion: Erosion
     bounds: TubeBounds
@@ -72,11 +80,22 @@ def plan_tube(setup: Setup, s: Scenario, t0: float, delta_plan: float) -> Tube:
     return Tube(c, TubeRadius(r.c, r.sigma, r.n, T, delta_plan, epsilon, window), dict(setup.tube.scales))
 
 
-def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: bool) -> _Horizon:
-    """Problem, tube, erosion and solvers of the plan starting at node ``start`` (times are absolute)."""
-    t = setup.problem.t[start:]
-    t0 = float(t[0])
-    problem = replace(setup.problem, t=t)
+def window_ends(starts: np.ndarray, N: int, window: int) -> np.ndarray:
+    """The last node of each plan's window: ``min(start + W, N)``, and N for the first plan and for W = 0."""
+    ends = np.minimum(starts + window, N) if window > 0 else np.full(starts.shape, N)
+    ends[0] = N
+    return ends
+
+
+def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: bool, end: int | None = None) -> _Horizon:
+    """Problem, window, tube, erosion and solvers of the plan starting at node ``start`` (times are
+    absolute); its solver plans nodes ``start … end`` (``end = N`` by default)."""
+    N, n = setup.problem.N, setup.loop.n
+    end = N if end is None else end
+    t = setup.problem.t
+    t0 = float(t[start])
+    problem = replace(setup.problem, t=t[start:])
+    window = problem if end == N else replace(problem, t=t[start:end + 1], fixed=tuple(range(n)))
     tube = plan_tube(setup, s, t0, delta_plan)
 
     K = setup.loop.parameters.get("K")
@@ -84,18 +103,18 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
     bounds = TubeBounds(lambda name, times: tube.depth(name, np.asarray(times, float) - t0),
                         lambda times: tube.state_extent(np.asarray(times, float) - t0),
                         lambda times: tube.applied_deviation(K, np.asarray(times, float) - t0))
-    erosion = node_erosion(problem, bounds)
-    groups, applied_groups = motion_groups(problem, setup.loop, None)
-    # Every pair's separation rows in every stage (no screening): the next horizon's warm start is the tail
-    # of this NLP (Nlp.tail), which screened (pair, node) rows after the stages would not have.
-    warm = OcpSolver(problem, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=start > 0),
-                     length_scale(problem), screen=False)
-    cold_solver = OcpSolver(problem, setup.loop, groups, applied_groups, setup.settings,
-                            length_scale(problem), screen=False) if cold and start > 0 else None
-    return _Horizon(start, problem, tube, erosion, bounds, warm, cold_solver)
+    erosion = node_erosion(window, bounds)
+    groups, applied_groups = motion_groups(window, setup.loop, None)
+    # Every pair's separation rows in every stage (no screening): a re-solve is one call of a solver
+    # built once, whatever the plan it starts from.
+    scale = length_scale(setup.problem)
+    warm = OcpSolver(window, setup.loop, groups, applied_groups, setup.settings, scale, screen=False)
+    cold_solver = OcpSolver(window, setup.loop, groups, applied_groups, setup.settings, scale,
+                            screen=False) if cold and start > 0 else None
+    return _Horizon(start, end, problem, window, tube, erosion, bounds, warm, cold_solver)
 
 
-def _refuse(s: Scenario, setup: Setup, every: int, runs: int) -> None:
+def _refuse(s: Scenario, setup: Setup, every: int, runs: int, window: int) -> None:
     """Clear errors for what ``mpc`` does not do."""
     if not setup.loop.is_linear:
         raise error_at(s, ("model",), "erosion mpc simulates linear closed loops only (the deviation from every "
@@ -108,10 +127,14 @@ def _refuse(s: Scenario, setup: Setup, every: int, runs: int) -> None:
                                    f"{s.horizon.intervals - 1} (horizon.intervals = {s.horizon.intervals})")
     if runs < 1:
         raise InputError(s.source, f"--runs {runs}: expected at least 1 closed-loop run")
+    if not 0 <= window <= s.horizon.intervals:
+        raise InputError(s.source, f"--window {window}: expected 0 (the whole remaining horizon) or a number of "
+                                   f"intervals from 1 to {s.horizon.intervals}")
 
 
 def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: int = 10,
-            cold_runs: int = 1, notify: Callable[[str], None] | None = None) -> tuple[Result, RecedingRuns]:
+            cold_runs: int = 1, notify: Callable[[str], None] | None = None,
+            window: int | None = None) -> tuple[Result, RecedingRuns]:
     """Simulate the receding-horizon closed loop ``runs`` times.
 
     Parameters
@@ -129,6 +152,9 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
         warm-start gain.
     notify : callable, optional
         Called with a progress line.
+    window : int, optional
+        W, intervals a replan re-solves (its window); the plan follows the plan it replaces after
+        them (docs/theory.md §15.4). 0: the whole remaining horizon. Default ``2 K``.
 
     Returns
     -------
@@ -138,18 +164,40 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     Raises
     ------
     InputError
-        For a nonlinear loop, per-agent tubes, K or R out of range, or a first plan that cannot be solved.
+        For a nonlinear loop, per-agent tubes, K, R or W out of range, or a first plan that cannot be solved.
     """
     say = notify or (lambda _: None)
     setup = set_up(s)
-    _refuse(s, setup, replan_every, runs)
-    N, n, p = setup.problem.N, setup.loop.n, setup.loop.p
-    starts = plan_starts(N, replan_every)
-    J = starts.size
-    delta_plan = s.tube.delta / J
-    say(f"building {J} horizons (delta_j = {delta_plan:.3g}) ...")
-    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0) for k in starts]
-    first = horizons[0]
+    window = 2 * replan_every if window is None else window
+    _refuse(s, setup, replan_every, runs, window)
+    starts = plan_starts(setup.problem.N, replan_every)
+    delta_plan = s.tube.delta / starts.size
+    say(f"building {starts.size} horizons (delta_j = {delta_plan:.3g}, window {window or 'to T'}) ...")
+    ends = window_ends(starts, setup.problem.N, window)
+    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0, int(e)) for k, e in zip(starts, ends)]
+    result, ocp, first_cpu = _first_plan(s, setup, horizons[0], delta_plan, say)
+    rng = np.random.default_rng(seed)
+    sim = _Sampler(setup, substeps)
+    out = _Arrays(runs, starts.size, setup.problem.N, setup.loop.n, setup.loop.p)
+    cold_s: list[tuple[float, float]] = []
+    for run in range(runs):
+        if run % max(1, runs // 20) == 0:
+            say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
+                + (f", warm re-solve median {np.nanmedian(out.solve_s[:run, 1:]):.3f} s" if run else "") + " ...")
+        _one_run(run, setup, horizons, ocp.plan, ocp.report, first_cpu, sim, rng, out,
+                 cold_s if run < cold_runs else None)
+    cold = np.asarray(cold_s, float).reshape(-1, 2)
+    data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
+                        out.plan_u, out.plan_x_ref, out.accepted, out.solve_s, out.iterations, out.collided,
+                        out.tube_exit, cold[:, 0], substeps, seed, setup.tube.contraction.certified,
+                        out.solve_cpu_s, cold[:, 1], window)
+    return result, data
+
+
+def _first_plan(s: Scenario, setup: Setup, first: _Horizon, delta_plan: float,
+                say: Callable[[str], None]) -> tuple[Result, OcpSolution, float]:
+    """The first plan, solved cold over the whole horizon: its result, solution and CPU seconds (NaN
+    when it took more than one solver call)."""
     say("solving the first plan ...")
     first_setup = replace(setup, tube=first.tube, problem=first.problem)
     guesses, _ = initial_guesses(first_setup)
@@ -159,25 +207,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
                                    f"{ocp.reason}): no closed loop to simulate")
     result = make_result(s, first_setup, ocp, {"ocp_s": ocp.report.solve_time_s})
     last = first.solver.last  # the accepted attempt: a solved plan is the last one tried
-    first_v = (last.v, last.lam_x, last.lam_g)
-    first_cpu = last.cpu_seconds if ocp.report.solves == 1 else float("nan")  # CPU of one call only
-    rng = np.random.default_rng(seed)
-    sim = _Sampler(setup, substeps)
-    out = _Arrays(runs, J, N, n, p)
-    cold_s: list[tuple[float, float]] = []
-    for run in range(runs):
-        if run % max(1, runs // 20) == 0:
-            done = out.solve_s[:run, 1:]
-            say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
-                + (f", warm re-solve median {np.nanmedian(done):.3f} s" if run else "") + " ...")
-        _one_run(run, setup, horizons, ocp.plan, first_v, ocp.report, first_cpu, sim, rng, out,
-                 cold_s if run < cold_runs else None)
-    cold = np.asarray(cold_s, float).reshape(-1, 2)
-    data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
-                        out.plan_u, out.plan_x_ref, out.accepted, out.solve_s, out.iterations, out.collided,
-                        out.tube_exit, cold[:, 0], substeps, seed, setup.tube.contraction.certified,
-                        out.solve_cpu_s, cold[:, 1])
-    return result, data
+    return result, ocp, last.cpu_seconds if ocp.report.solves == 1 else float("nan")
 
 
 class _Arrays:
@@ -226,13 +256,12 @@ class _Sampler:
         return bool(np.any(np.einsum("ij,jk,ik->i", e, self.P, e) > r * r))
 
 
-def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan, first_v: tuple,
-             report, first_cpu: float, sim: _Sampler, rng: np.random.Generator, out: _Arrays,
-             cold_s: list[tuple[float, float]] | None) -> None:
+def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan, report, first_cpu: float,
+             sim: _Sampler, rng: np.random.Generator, out: _Arrays, cold_s: list[tuple[float, float]] | None) -> None:
     """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions."""
     N = setup.problem.N
     t_nodes = setup.problem.t
-    active, active_h, point = first_plan, horizons[0], first_v
+    active, active_h = first_plan, horizons[0]
     fine_active = fine_nominal(sim.loop, active, sim.K, sim.rk4)
     out.accepted[run, 0], out.solve_s[run, 0], out.iterations[run, 0] = True, report.solve_time_s, report.iterations
     out.solve_cpu_s[run, 0] = first_cpu
@@ -241,19 +270,15 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan,
     for j, hz in enumerate(horizons):
         if j > 0:  # replan from the sampled state at node hz.start
             x_now = out.executed[run, hz.start]
-            plan, point, attempt = _replan(hz, horizons[j - 1], x_now, point, setup, sim)
+            plan, attempt = _replan(hz, active, hz.start - active_h.start, x_now, setup, sim, cold_s)
             out.solve_s[run, j], out.iterations[run, j] = attempt.seconds, attempt.iterations
             out.solve_cpu_s[run, j] = attempt.cpu_seconds
-            if cold_s is not None and hz.cold is not None:
-                cold_s.append(_cold_seconds(hz, x_now, setup))
-            if plan is not None:
+            if plan is not None:  # else the previous plan goes on, certified by its own tube
                 active, active_h = plan, hz
                 fine_active = fine_nominal(sim.loop, plan, sim.K, sim.rk4)
                 e = np.zeros(setup.loop.n)
                 out.accepted[run, j] = True
                 _store_plan(out, run, j, plan, hz.start)
-            else:
-                point = None  # the previous plan goes on; the next replan starts cold from it
         end = horizons[j + 1].start if j + 1 < len(horizons) else N
         steps = (end - hz.start) * sim.K
         offset = (hz.start - active_h.start) * sim.K  # fine index of now in the active plan
@@ -267,19 +292,25 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan,
         e = e_seg[-1]
 
 
-def _from_state(solver: OcpSolver, v: np.ndarray, x_now: np.ndarray, sim: _Sampler) -> np.ndarray:
-    """The previous plan's tail ``v`` with its states replaced by the closed loop's from x_now under the same
-    held inputs and references: ``x_k + Φ^k (x_now − x_0)``, which meets every shooting constraint."""
-    nlp, L = solver.nlp, solver.nlp.layout
-    stages, last = nlp.split(v)
-    u = stages[L.blocks["u"]].T
-    x_ref = stages[L.blocks["r"]].T if L.reference else np.zeros((nlp.N, L.n))
-    x = replay_closed_loop(sim.loop, x_now, u, x_ref, solver.problem.h, 1)
-    stages[L.blocks["x"]] = x[:-1].T
-    last[L.last["x"]] = x[-1]
-    if L.groups:  # a plan's first node carries no margin from before it
-        stages[L.blocks["s"], 0] = 0.0
-    return nlp.join(stages, last)
+def _window_guess(hz: _Horizon, active: Plan, offset: int, x_now: np.ndarray, sim: _Sampler) -> InitialGuess:
+    """The active plan's inputs and references over the window (the active plan starts ``offset`` nodes
+    before ``hz.start``) with its states replayed from x_now: they meet every shooting constraint."""
+    W = hz.end - hz.start
+    u, x_ref = active.u[offset:offset + W], active.x_ref[offset:offset + W]
+    x = replay_closed_loop(sim.loop, x_now, u, x_ref, hz.window.h, 1)
+    return InitialGuess("previous plan from the sampled state", x, u, x_ref)
+
+
+def joined(window_plan: Plan, active: Plan, offset: int, t: np.ndarray) -> Plan:
+    """The plan of a window followed by the active plan after the window's end (node times t, (M+1,)).
+
+    ``offset``: nodes from the active plan's start to the window's; the window's last state is the
+    active plan's state at that node (the window's terminal rows), so the tail's held inputs and
+    references carry it on as before.
+    """
+    cut = offset + window_plan.u.shape[0]  # the window's end in the active plan's nodes
+    return Plan(t, np.vstack([window_plan.x, active.x[cut + 1:]]), np.vstack([window_plan.u, active.u[cut:]]),
+                np.vstack([window_plan.x_ref, active.x_ref[cut:]]))
 
 
 def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
@@ -288,40 +319,39 @@ def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
     out.plan_x_ref[run, j, start:] = plan.x_ref
 
 
-def _replan(hz: _Horizon, previous: _Horizon, x_now: np.ndarray, point: tuple | None, setup: Setup,
-            sim: _Sampler) -> tuple[Plan | None, tuple | None, Attempt]:
-    """Solve the plan starting at ``hz.start`` from the state x_now, warm from the previous horizon's
-    solution point (from the straight line when there is none: the previous replan failed).
+def _replan(hz: _Horizon, active: Plan, offset: int, x_now: np.ndarray, setup: Setup, sim: _Sampler,
+            cold_s: list[tuple[float, float]] | None = None) -> tuple[Plan | None, Attempt]:
+    """Solve the window of the plan starting at ``hz.start`` from the state x_now, from the active plan
+    (which started ``offset`` nodes before) replayed from x_now; join the active plan's tail after it.
 
-    Returns the plan (None when the solver does not meet its own tolerance, its witness is not clear
-    or a premise of its guarantee fails, :func:`erosion_cli.premises.check_premises`), its solution
-    point, and the solver call (its wall and CPU seconds, iterations).
+    Returns the joined plan (None when the solver does not meet its own tolerance, or the joined plan's
+    witness is not clear or a premise of its guarantee fails on it, under the plan's own tube,
+    :func:`erosion_cli.premises.check_premises`) and the solver call (its wall and CPU seconds,
+    iterations). With ``cold_s`` the same window is also solved cold and its seconds appended.
     """
     solver = hz.solver
-    if point is not None:
-        v, lam_x, lam_g = previous.solver.nlp.tail(*point, hz.start - previous.start)
-        v = _from_state(solver, v, x_now, sim)
-        duals = (lam_x, lam_g)
-    else:
-        line = straight(hz.problem.t, x_now, hz.problem.goal, setup.loop.p)
-        v, duals = solver.initial_vector(line), None
-    attempt = solver.run(hz.erosion, v, "warm re-solve", x0=x_now, duals=duals)
+    goal = active.x[offset + hz.end - hz.start] if hz.end < setup.problem.N else None
+    guess = _window_guess(hz, active, offset, x_now, sim)
+    attempt = solver.run(hz.erosion, solver.initial_vector(guess), "warm re-solve", x0=x_now, goal=goal)
+    if cold_s is not None and hz.cold is not None:
+        cold_s.append(_cold_seconds(hz, x_now, hz.problem.goal if goal is None else goal))
     if not attempt.success:
-        return None, None, attempt
-    plan = solver.plan(attempt.v)
+        return None, attempt
+    plan = joined(solver.plan(attempt.v), active, offset, hz.problem.t)
     st = setup.settings
     times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
     dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
     if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
                                              times, x).passed:
-        return None, None, attempt
-    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt
+        return None, attempt
+    return plan, attempt
 
 
-def _cold_seconds(hz: _Horizon, x_now: np.ndarray, setup: Setup) -> tuple[float, float]:
-    """IPOPT wall and CPU time of the same replan solved cold: from the straight line, default options."""
-    line = straight(hz.problem.t, x_now, hz.problem.goal, setup.loop.p)
-    attempt = hz.cold.run(hz.erosion, hz.cold.initial_vector(line), "cold re-solve", x0=x_now)
+def _cold_seconds(hz: _Horizon, x_now: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
+    """Wall and CPU time of the same window solved cold: from the straight line x_now → goal (n,)."""
+    line = straight(hz.window.t, x_now, goal, hz.solver.loop.p)
+    fixed = list(hz.window.fixed)
+    attempt = hz.cold.run(hz.erosion, hz.cold.initial_vector(line), "cold re-solve", x0=x_now, goal=goal[fixed])
     return attempt.seconds, attempt.cpu_seconds
 
 

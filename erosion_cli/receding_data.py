@@ -75,6 +75,9 @@ class RecedingRuns:
         the CPU time hardly); column 0 is NaN when the first plan took more than one solver call.
     cold_cpu_s : ndarray, shape (c,)
         CPU times of the cold solves of ``cold_s``.
+    window : int
+        W, intervals each replan re-solved (it follows the plan it replaced after them); 0: the whole
+        remaining horizon.
     """
 
     t: np.ndarray
@@ -97,6 +100,7 @@ class RecedingRuns:
     certified: bool
     solve_cpu_s: np.ndarray
     cold_cpu_s: np.ndarray
+    window: int = 0
 
     @property
     def guarantee(self) -> str:

@@ -437,6 +437,7 @@ def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite
             c = runs.collisions
             warm = runs.warm_s
             _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "window": runs.window,
                            "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
                            "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
                            "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,

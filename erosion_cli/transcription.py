@@ -114,6 +114,8 @@ class Nlp:
     items : ndarray of int, shape (P, 2)
         ``(set index, node)`` of every row of a screened set (:class:`Transcription`), after the
         stages' rows in this order.
+    goal_rows : slice
+        The rows of g whose bounds are the goal's fixed components ``goal[fixed]`` at the last node.
     """
 
     nlp: StagewiseNlp
@@ -129,12 +131,21 @@ class Nlp:
     stage_rows: int
     first_rows: int
     items: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    goal_rows: slice = field(default_factory=lambda: slice(0, 0))
 
-    def with_start(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(lbg, ubg)`` with the first node fixed at ``x0`` (n,) instead of the problem's start."""
+    def with_start(self, x0: np.ndarray, goal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(lbg, ubg)`` with the first node fixed at ``x0`` (n,) instead of the problem's start, and
+        the goal's fixed components at ``goal`` (len(fixed),) instead of the problem's when given."""
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         lbg[self.start_rows] = x0
         ubg[self.start_rows] = x0
+        if goal is not None:
+            goal = np.asarray(goal, float)
+            if goal.size != self.goal_rows.stop - self.goal_rows.start:
+                raise ValueError(f"Nlp.with_start: goal has {goal.size} components, the NLP fixes "
+                                 f"{self.goal_rows.stop - self.goal_rows.start} at its last node")
+            lbg[self.goal_rows] = goal
+            ubg[self.goal_rows] = goal
         return lbg, ubg
 
     def tail(self, v: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
@@ -427,6 +438,8 @@ class Transcription:
         self.ubg = np.concatenate([shi, fhi, np.tile(shi, N - 1), lhi])
         self.equality = seq + feq + seq * (N - 1) + leq
         self.start_rows, self.stage_rows, self.first_rows = slice(slo.size, slo.size + n), slo.size, flo.size
+        goal_end = slo.size * N + flo.size + llo.size  # the goal's rows close the last node's rows
+        self.goal_rows = slice(goal_end - len(problem.fixed), goal_end)
         self.lbx, self.ubx = _variable_bounds(problem, self.layout, N)
         self.dual_sets = [i for i, st in enumerate(problem.sets) if st.dual_size()]
         self.cache: dict = {}
@@ -464,7 +477,8 @@ class Transcription:
         extra = sum(a.size for a in lo)
         return Nlp(nlp, self.lbx, self.ubx, np.concatenate([self.lbg, *lo]), np.concatenate([self.ubg, *hi]),
                    self.equality + [False] * extra, L, N, self.dual_sets, self.start_rows, self.stage_rows,
-                   self.first_rows, np.vstack(ordered) if ordered else np.zeros((0, 2), np.int64))
+                   self.first_rows, np.vstack(ordered) if ordered else np.zeros((0, 2), np.int64),
+                   self.goal_rows)
 
 
 def transcribe(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup],
