@@ -201,12 +201,14 @@ def _print_line(line: str) -> None:
 
 
 def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int = 200, seed: int = 0,
-        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None):
+        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None,
+        window: int | None = None):
     """Simulate receding-horizon replanning in closed loop (``erosion mpc``, docs/theory.md §15).
 
-    Every ``replan_every`` intervals the sampled state starts a new plan over the remaining
-    horizon, warm-started from the previous one on an NLP built once per horizon; each plan is
-    certified at δ/J by its own tube (J plans per run), a failed replan keeps the previous plan.
+    Every ``replan_every`` intervals the sampled state starts a new plan to T: its first ``window``
+    intervals (default ``2 replan_every``; 0: all) are re-solved warm from the previous plan on an NLP
+    built once per plan, and the previous plan is followed after them; each plan is certified at δ/J
+    by its own tube (J plans per run), a failed replan keeps the previous plan.
     ``cold_runs`` runs also solve every replan cold, for the warm-start gain.
 
     Returns
@@ -218,7 +220,7 @@ def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int 
     from .receding import run_mpc
 
     s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress)
+    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress, window)
 
 
 def validate(result: Result, paths: int | None = None, seed: int = 0, workers: int | None = None, *,

@@ -326,6 +326,9 @@ def mpc(
     substeps: int = typer.Option(10, "--substeps", min=1, help="Fine simulation steps per control interval."),
     cold_runs: int = typer.Option(1, "--cold-runs", min=0, help="Runs whose replans are also solved cold, for the "
                                   "warm-start gain."),
+    window: int = typer.Option(None, "--window", help="Intervals each replan re-solves (default 2K); after them "
+                               "the plan follows the plan it replaces (docs/theory.md §15.4). 0: the whole "
+                               "remaining horizon."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
     quiet: Quiet = False,
     debug: Debug = False,
@@ -343,7 +346,7 @@ def mpc(
         if output is not None and output.exists() and not overwrite:
             raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
         first, data = api.mpc(api.load_scenario(scenario), replan_every, runs, seed, substeps, cold_runs,
-                              progress=out.progress)
+                              progress=out.progress, window=window)
         first.command_line = command_line()
         if output is not None:  # written before the report, so that the runs are kept whatever happens next
             save_receding(output, first, data, overwrite)

@@ -87,9 +87,12 @@ def window_ends(starts: np.ndarray, N: int, window: int) -> np.ndarray:
     return ends
 
 
-def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: bool, end: int | None = None) -> _Horizon:
+def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: bool, end: int | None = None,
+             duals: bool | None = None) -> _Horizon:
     """Problem, window, tube, erosion and solvers of the plan starting at node ``start`` (times are
-    absolute); its solver plans nodes ``start … end`` (``end = N`` by default)."""
+    absolute); its solver plans nodes ``start … end`` (``end = N`` by default). ``duals``: its solver
+    starts from given multipliers (IPOPT's warm start, ``SolverSettings.warm_start``); by default
+    when ``start > 0`` and the window runs to N."""
     N, n = setup.problem.N, setup.loop.n
     end = N if end is None else end
     t = setup.problem.t
@@ -108,7 +111,9 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
     # Every pair's separation rows in every stage (no screening): a re-solve is one call of a solver
     # built once, whatever the plan it starts from.
     scale = length_scale(setup.problem)
-    warm = OcpSolver(window, setup.loop, groups, applied_groups, setup.settings, scale, screen=False)
+    duals = start > 0 and end == N if duals is None else duals
+    warm = OcpSolver(window, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=duals), scale,
+                     screen=False)
     cold_solver = OcpSolver(window, setup.loop, groups, applied_groups, setup.settings, scale,
                             screen=False) if cold and start > 0 else None
     return _Horizon(start, end, problem, window, tube, erosion, bounds, warm, cold_solver)
@@ -174,8 +179,13 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     delta_plan = s.tube.delta / starts.size
     say(f"building {starts.size} horizons (delta_j = {delta_plan:.3g}, window {window or 'to T'}) ...")
     ends = window_ends(starts, setup.problem.N, window)
-    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0, int(e)) for k, e in zip(starts, ends)]
+    # A replan starts from the multipliers of the plan it replaces when both windows run to N (Nlp.tail).
+    duals = [False] + [bool(ends[j - 1] == setup.problem.N) for j in range(1, starts.size)]
+    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0, int(e), d)
+                for k, e, d in zip(starts, ends, duals)]
     result, ocp, first_cpu = _first_plan(s, setup, horizons[0], delta_plan, say)
+    last = horizons[0].solver.last  # the accepted attempt: a solved plan is the last one tried
+    first_point = (last.v, last.lam_x, last.lam_g)
     rng = np.random.default_rng(seed)
     sim = _Sampler(setup, substeps)
     out = _Arrays(runs, starts.size, setup.problem.N, setup.loop.n, setup.loop.p)
@@ -184,7 +194,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
         if run % max(1, runs // 20) == 0:
             say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
                 + (f", warm re-solve median {np.nanmedian(out.solve_s[:run, 1:]):.3f} s" if run else "") + " ...")
-        _one_run(run, setup, horizons, ocp.plan, ocp.report, first_cpu, sim, rng, out,
+        _one_run(run, setup, horizons, (ocp.plan, first_point), ocp.report, first_cpu, sim, rng, out,
                  cold_s if run < cold_runs else None)
     cold = np.asarray(cold_s, float).reshape(-1, 2)
     data = RecedingRuns(setup.problem.t, replan_every, starts, s.tube.delta, delta_plan, out.executed, out.plan_x,
@@ -256,12 +266,14 @@ class _Sampler:
         return bool(np.any(np.einsum("ij,jk,ik->i", e, self.P, e) > r * r))
 
 
-def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan, report, first_cpu: float,
+def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first: tuple[Plan, tuple], report, first_cpu: float,
              sim: _Sampler, rng: np.random.Generator, out: _Arrays, cold_s: list[tuple[float, float]] | None) -> None:
-    """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions."""
+    """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions.
+
+    ``first``: the first plan and its solution point ``(v, lam_x, lam_g)``."""
     N = setup.problem.N
     t_nodes = setup.problem.t
-    active, active_h = first_plan, horizons[0]
+    (active, point), active_h = first, horizons[0]
     fine_active = fine_nominal(sim.loop, active, sim.K, sim.rk4)
     out.accepted[run, 0], out.solve_s[run, 0], out.iterations[run, 0] = True, report.solve_time_s, report.iterations
     out.solve_cpu_s[run, 0] = first_cpu
@@ -270,11 +282,11 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first_plan: Plan,
     for j, hz in enumerate(horizons):
         if j > 0:  # replan from the sampled state at node hz.start
             x_now = out.executed[run, hz.start]
-            plan, attempt = _replan(hz, active, hz.start - active_h.start, x_now, setup, sim, cold_s)
+            plan, solved, attempt = _replan(hz, (active, active_h, point), x_now, setup, sim, cold_s)
             out.solve_s[run, j], out.iterations[run, j] = attempt.seconds, attempt.iterations
             out.solve_cpu_s[run, j] = attempt.cpu_seconds
             if plan is not None:  # else the previous plan goes on, certified by its own tube
-                active, active_h = plan, hz
+                active, active_h, point = plan, hz, solved
                 fine_active = fine_nominal(sim.loop, plan, sim.K, sim.rk4)
                 e = np.zeros(setup.loop.n)
                 out.accepted[run, j] = True
@@ -313,38 +325,64 @@ def joined(window_plan: Plan, active: Plan, offset: int, t: np.ndarray) -> Plan:
                 np.vstack([window_plan.x_ref, active.x_ref[cut:]]))
 
 
+def _from_state(solver: OcpSolver, v: np.ndarray, x_now: np.ndarray, sim: _Sampler) -> np.ndarray:
+    """The previous plan's tail ``v`` with its states replaced by the closed loop's from x_now under the same
+    held inputs and references: ``x_k + Φ^k (x_now − x_0)``, which meets every shooting constraint."""
+    nlp, L = solver.nlp, solver.nlp.layout
+    stages, last = nlp.split(v)
+    u = stages[L.blocks["u"]].T
+    x_ref = stages[L.blocks["r"]].T if L.reference else np.zeros((nlp.N, L.n))
+    x = replay_closed_loop(sim.loop, x_now, u, x_ref, solver.problem.h, 1)
+    stages[L.blocks["x"]] = x[:-1].T
+    last[L.last["x"]] = x[-1]
+    if L.groups:  # a plan's first node carries no margin from before it
+        stages[L.blocks["s"], 0] = 0.0
+    return nlp.join(stages, last)
+
+
 def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
     out.plan_x[run, j, start:] = plan.x
     out.plan_u[run, j, start:] = plan.u
     out.plan_x_ref[run, j, start:] = plan.x_ref
 
 
-def _replan(hz: _Horizon, active: Plan, offset: int, x_now: np.ndarray, setup: Setup, sim: _Sampler,
-            cold_s: list[tuple[float, float]] | None = None) -> tuple[Plan | None, Attempt]:
-    """Solve the window of the plan starting at ``hz.start`` from the state x_now, from the active plan
-    (which started ``offset`` nodes before) replayed from x_now; join the active plan's tail after it.
+def _replan(hz: _Horizon, following: tuple[Plan, _Horizon, tuple | None], x_now: np.ndarray, setup: Setup,
+            sim: _Sampler, cold_s: list[tuple[float, float]] | None = None) -> tuple[Plan | None, tuple | None, Attempt]:
+    """Solve the window of the plan starting at ``hz.start`` from the state x_now, warm from the active plan,
+    and join the active plan's tail after the window.
+
+    ``following = (active plan, its horizon, its solution point (v, lam_x, lam_g) or None)``. With a
+    point and a solver that takes multipliers, both windows running to N, the start is the point's tail
+    (:meth:`Nlp.tail`) with its states replayed from x_now; otherwise the active plan's inputs and
+    references over the window with the states replayed from x_now (:func:`_window_guess`).
 
     Returns the joined plan (None when the solver does not meet its own tolerance, or the joined plan's
     witness is not clear or a premise of its guarantee fails on it, under the plan's own tube,
-    :func:`erosion_cli.premises.check_premises`) and the solver call (its wall and CPU seconds,
-    iterations). With ``cold_s`` the same window is also solved cold and its seconds appended.
+    :func:`erosion_cli.premises.check_premises`), its solution point and the solver call (its wall and CPU
+    seconds, iterations). With ``cold_s`` the same window is also solved cold and its seconds appended.
     """
     solver = hz.solver
+    active, active_h, point = following
+    offset = hz.start - active_h.start
     goal = active.x[offset + hz.end - hz.start] if hz.end < setup.problem.N else None
-    guess = _window_guess(hz, active, offset, x_now, sim)
-    attempt = solver.run(hz.erosion, solver.initial_vector(guess), "warm re-solve", x0=x_now, goal=goal)
+    if point is not None and solver.settings.warm_start and active_h.end == hz.end:
+        v, lam_x, lam_g = active_h.solver.nlp.tail(*point, offset)
+        v, duals = _from_state(solver, v, x_now, sim), (lam_x, lam_g)
+    else:
+        v, duals = solver.initial_vector(_window_guess(hz, active, offset, x_now, sim)), None
+    attempt = solver.run(hz.erosion, v, "warm re-solve", x0=x_now, goal=goal, duals=duals)
     if cold_s is not None and hz.cold is not None:
         cold_s.append(_cold_seconds(hz, x_now, hz.problem.goal if goal is None else goal))
     if not attempt.success:
-        return None, attempt
+        return None, None, attempt
     plan = joined(solver.plan(attempt.v), active, offset, hz.problem.t)
     st = setup.settings
     times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
     dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
     if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
                                              times, x).passed:
-        return None, attempt
-    return plan, attempt
+        return None, None, attempt
+    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt
 
 
 def _cold_seconds(hz: _Horizon, x_now: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
@@ -363,8 +401,9 @@ def summary_lines(result: Result, data: RecedingRuns) -> list[str]:
     warm = data.warm_s
     accepted = data.accepted[:, 1:]
     lines = [
-        f"scenario        {result.name}: replan every {data.replan_every} intervals, {data.plan_start.size} plans "
-        f"per run, delta_j = {data.delta_plan:.3g} each (sum {data.delta:.3g})",
+        f"scenario        {result.name}: replan every {data.replan_every} intervals, re-solving "
+        f"{f'{data.window} of them' if data.window else 'all up to T'} (the previous plan after them), "
+        f"{data.plan_start.size} plans per run, delta_j = {data.delta_plan:.3g} each (sum {data.delta:.3g})",
         f"first plan      J_d = {result.report.objective:.6g}, {result.report.iterations} iterations in "
         f"{result.report.solve_time_s:.2f} s (cold), witness min clearance {result.dense.min_clearance:+.3g}",
         f"replans         {int(accepted.sum())} / {accepted.size} accepted (converged, clear on the witness, every premise "
