@@ -1,19 +1,23 @@
 """``erosion mpc``: receding-horizon replanning in closed loop, with δ shared over the plans (docs/theory.md §15).
 
 Every K intervals the stochastic closed loop's state is taken as the start of a
-new plan over the remaining horizon, solved warm from the previous plan (its
-variables and multipliers from the current node on, :meth:`Nlp.tail`) on an
-NLP built once per remaining horizon and reused by every run: only the start
-(a bound), the erosion and the obstacles' translations (parameters) change.
-A swarm's pairwise separations are in every stage of these NLPs, not screened
-(docs/theory.md §16): a tail of the previous NLP is then a point of the next.
+new plan to T. Its solver re-solves a window of W intervals (default 2K; all up
+to T with W = 0) from the sampled state to the replaced plan's state at the
+window's end, and the plan follows the replaced plan after the window
+(docs/theory.md §15.4). The window's NLP is built once per plan start and reused
+by every run: only the start and end (bounds), the erosion and the obstacles'
+translations (parameters) change. It starts from the replaced plan replayed from
+the sampled state, and from its multipliers too (:meth:`Nlp.tail`) where both
+windows run to T. A swarm's pairwise separations are in every stage of these
+NLPs, not screened (docs/theory.md §16).
 
 The plans are ``J = ceil(N / K)``, fixed before any noise is drawn, and each is
 certified at ``δ_j = δ / J`` by its own tube, which starts at the sampled state
-(radius 0 there) and runs to T. A replan whose solve fails, whose witness
-is not clear or whose re-checked premises fail is dropped: the previous plan goes on, still certified by its
-tube. Linear closed loops with one joint tube only (the deviation from any plan
-is then the same Ornstein–Uhlenbeck process, sampled exactly).
+(radius 0 there) and runs to T: the whole joined plan (window and kept tail) is
+re-checked. A replan whose solve fails, whose witness is not clear or whose
+re-checked premises fail is dropped: the previous plan goes on, still certified
+by its tube. Linear closed loops with one joint tube only (the deviation from any
+plan is then the same Ornstein–Uhlenbeck process, sampled exactly).
 """
 
 from __future__ import annotations
@@ -153,8 +157,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     substeps : int
         Fine steps per interval of the simulation and of the collision check.
     cold_runs : int
-        How many runs also solve each replan cold (from the straight line, default options), for the
-        warm-start gain.
+        Runs that also solve each replan cold (straight line, default options), for the warm-start gain.
     notify : callable, optional
         Called with a progress line.
     window : int, optional
@@ -178,11 +181,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     starts = plan_starts(setup.problem.N, replan_every)
     delta_plan = s.tube.delta / starts.size
     say(f"building {starts.size} horizons (delta_j = {delta_plan:.3g}, window {window or 'to T'}) ...")
-    ends = window_ends(starts, setup.problem.N, window)
-    # A replan starts from the multipliers of the plan it replaces when both windows run to N (Nlp.tail).
-    duals = [False] + [bool(ends[j - 1] == setup.problem.N) for j in range(1, starts.size)]
-    horizons = [_horizon(setup, s, int(k), delta_plan, cold_runs > 0, int(e), d)
-                for k, e, d in zip(starts, ends, duals)]
+    horizons = _horizons(setup, s, starts, window, delta_plan, cold_runs > 0)
     result, ocp, first_cpu = _first_plan(s, setup, horizons[0], delta_plan, say)
     last = horizons[0].solver.last  # the accepted attempt: a solved plan is the last one tried
     first_point = (last.v, last.lam_x, last.lam_g)
@@ -192,8 +191,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     cold_s: list[tuple[float, float]] = []
     for run in range(runs):
         if run % max(1, runs // 20) == 0:
-            say(f"closed-loop run {run + 1}/{runs}: {int(out.collided[:run].sum())} collisions so far"
-                + (f", warm re-solve median {np.nanmedian(out.solve_s[:run, 1:]):.3f} s" if run else "") + " ...")
+            say(out.progress(run))
         _one_run(run, setup, horizons, (ocp.plan, first_point), ocp.report, first_cpu, sim, rng, out,
                  cold_s if run < cold_runs else None)
     cold = np.asarray(cold_s, float).reshape(-1, 2)
@@ -202,6 +200,16 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
                         out.tube_exit, cold[:, 0], substeps, seed, setup.tube.contraction.certified,
                         out.solve_cpu_s, cold[:, 1], window)
     return result, data
+
+
+def _horizons(setup: Setup, s: Scenario, starts: np.ndarray, window: int, delta_plan: float,
+              cold: bool) -> list[_Horizon]:
+    """Every plan's horizon; a replan starts from the multipliers of the plan it replaces when both
+    windows run to N (:meth:`Nlp.tail`)."""
+    N = setup.problem.N
+    ends = window_ends(starts, N, window)
+    duals = [False] + [bool(ends[j - 1] == N) for j in range(1, starts.size)]
+    return [_horizon(setup, s, int(k), delta_plan, cold, int(e), d) for k, e, d in zip(starts, ends, duals)]
 
 
 def _first_plan(s: Scenario, setup: Setup, first: _Horizon, delta_plan: float,
@@ -234,6 +242,12 @@ class _Arrays:
         self.iterations = np.zeros((R, J), dtype=np.int64)
         self.collided = np.zeros(R, dtype=bool)
         self.tube_exit = np.zeros(R, dtype=bool)
+
+    def progress(self, run: int) -> str:
+        """A progress line before run ``run`` (0-based)."""
+        R = self.collided.size
+        return (f"closed-loop run {run + 1}/{R}: {int(self.collided[:run].sum())} collisions so far"
+                + (f", warm re-solve median {np.nanmedian(self.solve_s[:run, 1:]):.3f} s" if run else "") + " ...")
 
 
 class _Sampler:

@@ -6,6 +6,10 @@
 * a re-solve of the built NLP from another start equals a solver built for that start;
 * the tail of a solution, with the multipliers ``Nlp.tail`` gives it, is stationary for the
   problem over the remaining horizon (the costate carries over to the fixed first node);
+* a window's warm re-solve equals a cold solve of a solver built for that window (its start and
+  end state in the problem itself), and the joined plan keeps the replaced plan's tail;
+* a joined plan that fails its check (its tail leaves the workspace) is not accepted, though
+  its window converged;
 * the file holds the runs; bad input is refused with a message.
 """
 
@@ -23,7 +27,7 @@ from erosion_cli.initial_guess import straight
 from erosion_cli.ocp import OcpSolver, Plan, motion_groups
 from erosion_cli.ocp_problem import Erosion
 from erosion_cli.transcription import parameter_vector
-from erosion_cli.receding import _horizon, run_mpc
+from erosion_cli.receding import _horizon, _replan, _Sampler, run_mpc
 from erosion_cli.receding_data import RECEDING_GUARANTEE
 from erosion_cli.results import save_receding
 from erosion_cli.solving import length_scale, set_up
@@ -45,7 +49,8 @@ def scene():
 
 @pytest.fixture(scope="module")
 def mpc(scene):
-    return run_mpc(scenario_of(scene), EVERY, runs=3, seed=4, cold_runs=1)
+    # window K: plan 1 re-solves nodes K … 2K and keeps plan 0 after them, plan 2 runs to T
+    return run_mpc(scenario_of(scene), EVERY, runs=3, seed=4, cold_runs=1, window=EVERY)
 
 
 def test_every_plan_is_clear_of_its_own_inflated_sets(scene, mpc):
@@ -186,3 +191,58 @@ def test_mpc_reports_and_writes(scene, tmp_path):
         assert key in result.stdout + result.stderr, key
     with h5py.File(out) as f:
         assert f["receding"].attrs["runs"] == 2
+
+
+@pytest.fixture(scope="module")
+def window_case(scene):
+    """Plan 0 solved over the whole horizon, and the window of plan 1 (nodes K … 2K) with its sampler."""
+    s = scenario_of(scene)
+    setup = set_up(s)
+    delta_plan = scene["tube"]["delta"] / 3
+    hz0 = _horizon(setup, s, 0, delta_plan, cold=False)
+    hz1 = _horizon(setup, s, EVERY, delta_plan, cold=False, end=2 * EVERY)
+    line = straight(hz0.problem.t, setup.problem.start, hz0.problem.goal, setup.loop.p)
+    solved = hz0.solver.run(hz0.erosion, hz0.solver.initial_vector(line), "cold")
+    assert solved.success
+    x_now = hz0.solver.plan(solved.v).x[EVERY] + np.random.default_rng(7).normal(0.0, 0.02, setup.loop.n)
+    return setup, hz0, hz1, solved, x_now, _Sampler(setup, 10)
+
+
+def test_a_window_re_solve_equals_a_cold_solve_of_the_same_window(window_case):
+    setup, hz0, hz1, solved, x_now, sim = window_case
+    plan0 = hz0.solver.plan(solved.v)
+    point = (solved.v, solved.lam_x, solved.lam_g)
+    _, _, warm = _replan(hz1, (plan0, hz0, point), x_now, setup, sim)
+    end = plan0.x[2 * EVERY]
+    assert warm.success and not hz1.solver.settings.warm_start  # a window before T: primal start only
+    # independent: the window's problem with its start and end state in the problem, from the straight line
+    problem = dataclasses.replace(hz1.window, start=x_now, goal=end)
+    groups, applied = motion_groups(problem, setup.loop, None)
+    fresh = OcpSolver(problem, setup.loop, groups, applied, setup.settings, length_scale(setup.problem),
+                      screen=False)
+    cold = fresh.run(hz1.erosion, fresh.initial_vector(straight(problem.t, x_now, end, setup.loop.p)), "cold")
+    assert cold.success
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
+    window = hz1.solver.plan(warm.v)
+    np.testing.assert_allclose(window.x, fresh.plan(cold.v).x, atol=1e-5)
+    np.testing.assert_allclose(window.u, fresh.plan(cold.v).u, atol=1e-4)
+    np.testing.assert_allclose(window.x[0], x_now, atol=1e-9)
+    np.testing.assert_allclose(window.x[-1], end, atol=1e-9)
+
+
+def test_a_joined_plan_is_checked_in_full_and_its_window_equals_the_replaced_tail(window_case):
+    setup, hz0, hz1, solved, x_now, sim = window_case
+    plan0 = hz0.solver.plan(solved.v)
+    plan, _, attempt = _replan(hz1, (plan0, hz0, None), x_now, setup, sim)
+    assert attempt.success and plan is not None
+    W = 2 * EVERY - EVERY
+    np.testing.assert_array_equal(plan.u[W:], plan0.u[2 * EVERY:])
+    np.testing.assert_array_equal(plan.x[W + 1:], plan0.x[2 * EVERY + 1:])
+    np.testing.assert_allclose(plan.t, setup.problem.t[EVERY:])
+    # the replaced plan's tail pushed to the input bound: the window still converges (its end state is
+    # unchanged) but the joined plan leaves the workspace after the window, so it is not accepted
+    bad_u = plan0.u.copy()
+    bad_u[2 * EVERY:] = setup.problem.input_upper
+    bad = Plan(plan0.t, plan0.x, bad_u, plan0.x_ref)
+    refused, point, attempt = _replan(hz1, (bad, hz0, None), x_now, setup, sim)
+    assert attempt.success and refused is None and point is None
