@@ -30,7 +30,7 @@ import numpy as np
 from .clearance import witness_clearance, witness_path
 from .errors import InputError
 from .geometry import every_set
-from .initial_guess import InitialGuess, straight
+from .initial_guess import straight
 from .integrate import replay_closed_loop
 from .montecarlo import fine_nominal, ou_transition, psd_factor
 from .ocp import Attempt, OcpSolution, OcpSolver, Plan, motion_groups, node_erosion
@@ -96,7 +96,7 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
     """Problem, window, tube, erosion and solvers of the plan starting at node ``start`` (times are
     absolute); its solver plans nodes ``start … end`` (``end = N`` by default). ``duals``: its solver
     starts from given multipliers (IPOPT's warm start, ``SolverSettings.warm_start``); by default
-    when ``start > 0`` and the window runs to N."""
+    when ``start > 0``."""
     N, n = setup.problem.N, setup.loop.n
     end = N if end is None else end
     t = setup.problem.t
@@ -115,7 +115,7 @@ def _horizon(setup: Setup, s: Scenario, start: int, delta_plan: float, cold: boo
     # Every pair's separation rows in every stage (no screening): a re-solve is one call of a solver
     # built once, whatever the plan it starts from.
     scale = length_scale(setup.problem)
-    duals = start > 0 and end == N if duals is None else duals
+    duals = start > 0 if duals is None else duals
     warm = OcpSolver(window, setup.loop, groups, applied_groups, replace(setup.settings, warm_start=duals), scale,
                      screen=False)
     cold_solver = OcpSolver(window, setup.loop, groups, applied_groups, setup.settings, scale,
@@ -184,7 +184,7 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
     horizons = _horizons(setup, s, starts, window, delta_plan, cold_runs > 0)
     result, ocp, first_cpu = _first_plan(s, setup, horizons[0], delta_plan, say)
     last = horizons[0].solver.last  # the accepted attempt: a solved plan is the last one tried
-    first_point = (last.v, last.lam_x, last.lam_g)
+    first_point = _Point(horizons[0].solver.nlp, last.v, last.lam_x, last.lam_g)
     rng = np.random.default_rng(seed)
     sim = _Sampler(setup, substeps)
     out = _Arrays(runs, starts.size, setup.problem.N, setup.loop.n, setup.loop.p)
@@ -204,12 +204,9 @@ def run_mpc(s: Scenario, replan_every: int, runs: int, seed: int = 0, substeps: 
 
 def _horizons(setup: Setup, s: Scenario, starts: np.ndarray, window: int, delta_plan: float,
               cold: bool) -> list[_Horizon]:
-    """Every plan's horizon; a replan starts from the multipliers of the plan it replaces when both
-    windows run to N (:meth:`Nlp.tail`)."""
-    N = setup.problem.N
-    ends = window_ends(starts, N, window)
-    duals = [False] + [bool(ends[j - 1] == N) for j in range(1, starts.size)]
-    return [_horizon(setup, s, int(k), delta_plan, cold, int(e), d) for k, e, d in zip(starts, ends, duals)]
+    """Every plan's horizon, the first over the whole horizon and the replans' over their windows."""
+    ends = window_ends(starts, setup.problem.N, window)
+    return [_horizon(setup, s, int(k), delta_plan, cold, int(e)) for k, e in zip(starts, ends)]
 
 
 def _first_plan(s: Scenario, setup: Setup, first: _Horizon, delta_plan: float,
@@ -284,10 +281,10 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first: tuple[Plan
              sim: _Sampler, rng: np.random.Generator, out: _Arrays, cold_s: list[tuple[float, float]] | None) -> None:
     """One closed-loop run: follow plan 0, replan every K intervals from the sampled state, check collisions.
 
-    ``first``: the first plan and its solution point ``(v, lam_x, lam_g)``."""
+    ``first``: the first plan and its solution point."""
     N = setup.problem.N
     t_nodes = setup.problem.t
-    (active, point), active_h = first, horizons[0]
+    (active, point), active_h = (first[0], first[1].copy()), horizons[0]
     fine_active = fine_nominal(sim.loop, active, sim.K, sim.rk4)
     out.accepted[run, 0], out.solve_s[run, 0], out.iterations[run, 0] = True, report.solve_time_s, report.iterations
     out.solve_cpu_s[run, 0] = first_cpu
@@ -296,11 +293,12 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first: tuple[Plan
     for j, hz in enumerate(horizons):
         if j > 0:  # replan from the sampled state at node hz.start
             x_now = out.executed[run, hz.start]
-            plan, solved, attempt = _replan(hz, (active, active_h, point), x_now, setup, sim, cold_s)
+            plan, attempt = _replan(hz, (active, active_h, point), x_now, setup, sim, cold_s)
             out.solve_s[run, j], out.iterations[run, j] = attempt.seconds, attempt.iterations
             out.solve_cpu_s[run, j] = attempt.cpu_seconds
             if plan is not None:  # else the previous plan goes on, certified by its own tube
-                active, active_h, point = plan, hz, solved
+                active, active_h = plan, hz
+                point.update(attempt, hz.start, hz.end - hz.start)
                 fine_active = fine_nominal(sim.loop, plan, sim.K, sim.rk4)
                 e = np.zeros(setup.loop.n)
                 out.accepted[run, j] = True
@@ -316,15 +314,6 @@ def _one_run(run: int, setup: Setup, horizons: list[_Horizon], first: tuple[Plan
         out.tube_exit[run] |= sim.outside(e_seg, r)
         out.executed[run, hz.start:end + 1] = x_seg[::sim.K]
         e = e_seg[-1]
-
-
-def _window_guess(hz: _Horizon, active: Plan, offset: int, x_now: np.ndarray, sim: _Sampler) -> InitialGuess:
-    """The active plan's inputs and references over the window (the active plan starts ``offset`` nodes
-    before ``hz.start``) with its states replayed from x_now: they meet every shooting constraint."""
-    W = hz.end - hz.start
-    u, x_ref = active.u[offset:offset + W], active.x_ref[offset:offset + W]
-    x = replay_closed_loop(sim.loop, x_now, u, x_ref, hz.window.h, 1)
-    return InitialGuess("previous plan from the sampled state", x, u, x_ref)
 
 
 def joined(window_plan: Plan, active: Plan, offset: int, t: np.ndarray) -> Plan:
@@ -354,49 +343,99 @@ def _from_state(solver: OcpSolver, v: np.ndarray, x_now: np.ndarray, sim: _Sampl
     return nlp.join(stages, last)
 
 
+class _Point:
+    """The solution point ``(v, lam_x, lam_g)`` of the active (joined) plan, on the first plan's NLP (nodes
+    0 … N): each accepted window overwrites its stages, the rest is the plan it replaced (its tail).
+
+    A window's warm start is read from it: its stages' variables and multipliers, the costate of the
+    gap rows before it on the first node's rows (:meth:`Nlp.tail`) and, for a window that ends before N,
+    its last node's variables from that node's stage, with zero multipliers on the last node's rows
+    (the window's end state and that node's sets, which the full NLP has in the next stage).
+    """
+
+    def __init__(self, nlp, v: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray) -> None:
+        self.nlp, self.v, self.lam_x, self.lam_g = nlp, v.copy(), lam_x.copy(), lam_g.copy()
+
+    def copy(self) -> _Point:
+        return _Point(self.nlp, self.v, self.lam_x, self.lam_g)
+
+    def _stage_rows(self, lam_g: np.ndarray, N: int) -> np.ndarray:
+        """Rows of g of the N stages (m, N) of an NLP's multipliers, the first node's rows left out."""
+        m, mf = self.nlp.stage_rows, self.nlp.first_rows
+        return np.concatenate([lam_g[:m], lam_g[m + mf:m + mf + (N - 1) * m]]).reshape(N, m).T
+
+    def window(self, target, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The point of ``target`` (an Nlp over nodes ``start … start + target.N``)."""
+        v, lam_x, lam_g = self.nlp.tail(self.v, self.lam_x, self.lam_g, start)
+        W, L = target.N, target.layout
+        if start + W == self.nlp.N:
+            return v, lam_x, lam_g
+        out = []
+        for vec in (v, lam_x):
+            stages = vec[:(self.nlp.N - start) * L.stage_size].reshape(-1, L.stage_size).T
+            last = np.zeros(L.last_size)
+            for name, where in L.last.items():
+                last[where] = stages[L.blocks[name], W]
+            out.append(target.join(stages[:, :W], last))
+        m, mf = target.stage_rows, target.first_rows
+        g = np.concatenate([lam_g[:m + mf + (W - 1) * m], np.zeros(target.lbg.size - m * W - mf)])
+        return out[0], out[1], g
+
+    def update(self, solved, start: int, W: int) -> None:
+        """Write an accepted window's solution (over nodes ``start … start + W``) in."""
+        L, N, m = self.nlp.layout, self.nlp.N, self.nlp.stage_rows
+        for full, part in ((self.v, solved.v), (self.lam_x, solved.lam_x)):
+            full[start * L.stage_size:(start + W) * L.stage_size] = part[:W * L.stage_size]
+            if start + W == N:
+                full[N * L.stage_size:] = part[W * L.stage_size:]
+        rows = self._stage_rows(solved.lam_g, W)
+        g = self._stage_rows(self.lam_g, N)
+        g[:, start:start + W] = rows
+        last = self.lam_g[m * N + self.nlp.first_rows:]
+        if start + W == N:
+            last = solved.lam_g[m * W + self.nlp.first_rows:]
+        mf = self.nlp.first_rows
+        self.lam_g = np.concatenate([g[:, 0], self.lam_g[m:m + mf], g[:, 1:].T.reshape(-1), last])
+
+
 def _store_plan(out: _Arrays, run: int, j: int, plan: Plan, start: int) -> None:
     out.plan_x[run, j, start:] = plan.x
     out.plan_u[run, j, start:] = plan.u
     out.plan_x_ref[run, j, start:] = plan.x_ref
 
 
-def _replan(hz: _Horizon, following: tuple[Plan, _Horizon, tuple | None], x_now: np.ndarray, setup: Setup,
-            sim: _Sampler, cold_s: list[tuple[float, float]] | None = None) -> tuple[Plan | None, tuple | None, Attempt]:
+def _replan(hz: _Horizon, following: tuple[Plan, _Horizon, _Point], x_now: np.ndarray, setup: Setup,
+            sim: _Sampler, cold_s: list[tuple[float, float]] | None = None) -> tuple[Plan | None, Attempt]:
     """Solve the window of the plan starting at ``hz.start`` from the state x_now, warm from the active plan,
     and join the active plan's tail after the window.
 
-    ``following = (active plan, its horizon, its solution point (v, lam_x, lam_g) or None)``. With a
-    point and a solver that takes multipliers, both windows running to N, the start is the point's tail
-    (:meth:`Nlp.tail`) with its states replayed from x_now; otherwise the active plan's inputs and
-    references over the window with the states replayed from x_now (:func:`_window_guess`).
+    ``following = (active plan, its horizon, its solution point)``: the start is the point's window
+    (:meth:`_Point.window`) with its states replayed from x_now under the same inputs and references.
 
     Returns the joined plan (None when the solver does not meet its own tolerance, or the joined plan's
     witness is not clear or a premise of its guarantee fails on it, under the plan's own tube,
-    :func:`erosion_cli.premises.check_premises`), its solution point and the solver call (its wall and CPU
-    seconds, iterations). With ``cold_s`` the same window is also solved cold and its seconds appended.
+    :func:`erosion_cli.premises.check_premises`) and the solver call (its wall and CPU seconds, its
+    iterations, its solution point). With ``cold_s`` the same window is also solved cold and its seconds appended.
     """
     solver = hz.solver
     active, active_h, point = following
     offset = hz.start - active_h.start
     goal = active.x[offset + hz.end - hz.start] if hz.end < setup.problem.N else None
-    if point is not None and solver.settings.warm_start and active_h.end == hz.end:
-        v, lam_x, lam_g = active_h.solver.nlp.tail(*point, offset)
-        v, duals = _from_state(solver, v, x_now, sim), (lam_x, lam_g)
-    else:
-        v, duals = solver.initial_vector(_window_guess(hz, active, offset, x_now, sim)), None
-    attempt = solver.run(hz.erosion, v, "warm re-solve", x0=x_now, goal=goal, duals=duals)
+    v, lam_x, lam_g = point.window(solver.nlp, hz.start)
+    attempt = solver.run(hz.erosion, _from_state(solver, v, x_now, sim), "warm re-solve", x0=x_now, goal=goal,
+                         duals=(lam_x, lam_g))
     if cold_s is not None and hz.cold is not None:
         cold_s.append(_cold_seconds(hz, x_now, hz.problem.goal if goal is None else goal))
     if not attempt.success:
-        return None, None, attempt
+        return None, attempt
     plan = joined(solver.plan(attempt.v), active, offset, hz.problem.t)
     st = setup.settings
     times, x = witness_path(sim.loop, plan.t, x_now, plan.u, plan.x_ref, st.dense_substeps, st.rk4_steps)
     dense = witness_clearance(times, x, list(hz.problem.sets), hz.bounds.depth, st.dense_substeps)
     if not dense.clear or not check_premises(hz.problem, sim.loop, plan.t, plan.x, plan.u, plan.x_ref, hz.bounds,
                                              times, x).passed:
-        return None, None, attempt
-    return plan, (attempt.v, attempt.lam_x, attempt.lam_g), attempt
+        return None, attempt
+    return plan, attempt
 
 
 def _cold_seconds(hz: _Horizon, x_now: np.ndarray, goal: np.ndarray) -> tuple[float, float]:

@@ -27,7 +27,7 @@ from erosion_cli.initial_guess import straight
 from erosion_cli.ocp import OcpSolver, Plan, motion_groups
 from erosion_cli.ocp_problem import Erosion
 from erosion_cli.transcription import parameter_vector
-from erosion_cli.receding import _horizon, _replan, _Sampler, run_mpc
+from erosion_cli.receding import _horizon, _Point, _replan, _Sampler, run_mpc
 from erosion_cli.receding_data import RECEDING_GUARANTEE
 from erosion_cli.results import save_receding
 from erosion_cli.solving import length_scale, set_up
@@ -211,10 +211,10 @@ def window_case(scene):
 def test_a_window_re_solve_equals_a_cold_solve_of_the_same_window(window_case):
     setup, hz0, hz1, solved, x_now, sim = window_case
     plan0 = hz0.solver.plan(solved.v)
-    point = (solved.v, solved.lam_x, solved.lam_g)
-    _, _, warm = _replan(hz1, (plan0, hz0, point), x_now, setup, sim)
+    point = _Point(hz0.solver.nlp, solved.v, solved.lam_x, solved.lam_g)
+    _, warm = _replan(hz1, (plan0, hz0, point), x_now, setup, sim)
     end = plan0.x[2 * EVERY]
-    assert warm.success and not hz1.solver.settings.warm_start  # a window before T: primal start only
+    assert warm.success and hz1.solver.settings.warm_start
     # independent: the window's problem with its start and end state in the problem, from the straight line
     problem = dataclasses.replace(hz1.window, start=x_now, goal=end)
     groups, applied = motion_groups(problem, setup.loop, None)
@@ -233,7 +233,8 @@ def test_a_window_re_solve_equals_a_cold_solve_of_the_same_window(window_case):
 def test_a_joined_plan_is_checked_in_full_and_its_window_equals_the_replaced_tail(window_case):
     setup, hz0, hz1, solved, x_now, sim = window_case
     plan0 = hz0.solver.plan(solved.v)
-    plan, _, attempt = _replan(hz1, (plan0, hz0, None), x_now, setup, sim)
+    point = _Point(hz0.solver.nlp, solved.v, solved.lam_x, solved.lam_g)
+    plan, attempt = _replan(hz1, (plan0, hz0, point), x_now, setup, sim)
     assert attempt.success and plan is not None
     W = 2 * EVERY - EVERY
     np.testing.assert_array_equal(plan.u[W:], plan0.u[2 * EVERY:])
@@ -244,5 +245,33 @@ def test_a_joined_plan_is_checked_in_full_and_its_window_equals_the_replaced_tai
     bad_u = plan0.u.copy()
     bad_u[2 * EVERY:] = setup.problem.input_upper
     bad = Plan(plan0.t, plan0.x, bad_u, plan0.x_ref)
-    refused, point, attempt = _replan(hz1, (bad, hz0, None), x_now, setup, sim)
-    assert attempt.success and refused is None and point is None
+    bad_point = _Point(hz0.solver.nlp, solved.v, solved.lam_x, solved.lam_g)  # the window reads only its own stages
+    refused, attempt = _replan(hz1, (bad, hz0, bad_point), x_now, setup, sim)
+    assert attempt.success and refused is None
+
+
+def test_the_point_of_a_window_reads_back_what_an_accepted_window_wrote(window_case):
+    """_Point keeps the active plan's point on the first plan's NLP: a window's stages written in read back
+    unchanged, the stages after it are still the replaced plan's, and over the whole horizon it is Nlp.tail."""
+    setup, hz0, hz1, solved, x_now, sim = window_case
+    nlp0, nlp1 = hz0.solver.nlp, hz1.solver.nlp
+    point = _Point(nlp0, solved.v, solved.lam_x, solved.lam_g)
+    for a, b in zip(point.window(nlp0, EVERY), nlp0.tail(solved.v, solved.lam_x, solved.lam_g, EVERY)):
+        np.testing.assert_array_equal(a, b)
+    rng = np.random.default_rng(3)
+    fake = dataclasses.replace(solved, v=rng.normal(size=nlp1.size), lam_x=rng.normal(size=nlp1.size),
+                               lam_g=rng.normal(size=nlp1.lbg.size))
+    point.update(fake, EVERY, nlp1.N)
+    v, lam_x, lam_g = point.window(nlp1, EVERY)
+    ns, m, mf = nlp1.layout.stage_size, nlp1.stage_rows, nlp1.first_rows
+    W = nlp1.N
+    np.testing.assert_array_equal(v[:W * ns], fake.v[:W * ns])
+    np.testing.assert_array_equal(lam_x[:W * ns], fake.lam_x[:W * ns])
+    np.testing.assert_array_equal(lam_g[:m], fake.lam_g[:m])
+    np.testing.assert_array_equal(lam_g[m + mf:m + mf + (W - 1) * m], fake.lam_g[m + mf:m + mf + (W - 1) * m])
+    assert v.size == nlp1.size and lam_g.size == nlp1.lbg.size and not lam_g[m * W + mf:].any()
+    # after the window: the first plan's stages, untouched
+    tail, lam_tail, _ = nlp0.tail(point.v, point.lam_x, point.lam_g, EVERY + W)
+    ref, lam_ref, _ = nlp0.tail(solved.v, solved.lam_x, solved.lam_g, EVERY + W)
+    np.testing.assert_array_equal(tail, ref)
+    np.testing.assert_array_equal(lam_tail, lam_ref)
