@@ -256,7 +256,8 @@ def test_the_point_of_a_window_reads_back_what_an_accepted_window_wrote(window_c
     setup, hz0, hz1, solved, x_now, sim = window_case
     nlp0, nlp1 = hz0.solver.nlp, hz1.solver.nlp
     point = _Point(nlp0, solved.v, solved.lam_x, solved.lam_g)
-    for a, b in zip(point.window(nlp0, EVERY), nlp0.tail(solved.v, solved.lam_x, solved.lam_g, EVERY)):
+    to_T = dataclasses.replace(nlp0, N=nlp0.N - EVERY)  # the shape of an NLP over nodes K … N
+    for a, b in zip(point.window(to_T, EVERY), nlp0.tail(solved.v, solved.lam_x, solved.lam_g, EVERY)):
         np.testing.assert_array_equal(a, b)
     rng = np.random.default_rng(3)
     fake = dataclasses.replace(solved, v=rng.normal(size=nlp1.size), lam_x=rng.normal(size=nlp1.size),
