@@ -15,10 +15,10 @@ import pytest
 from typer.testing import CliRunner
 
 from erosion_cli import api
-from erosion_cli.cli import app
-from erosion_cli.file_format import DATASETS
-from erosion_cli.results import RECORDED_PACKAGES, load_result
-from erosion_cli.validation import ValidationOptions, validate_file
+from erosion_cli.cli.app import app
+from erosion_cli.io.file_format import DATASETS
+from erosion_cli.io.results import RECORDED_PACKAGES, load_result
+from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
 from .conftest import ROOT
 
@@ -130,7 +130,7 @@ def test_command_line_reads_back_and_the_api_says_so(validated, tmp_path):
     again = stored.save(tmp_path / "api.h5")
     with h5py.File(again.path, "r") as f:
         assert f.attrs["command_line"] == stored.command_line  # what solved it, kept through a re-save
-    fresh = api.solve(api.load_scenario(ROOT / "erosion_cli" / "templates" / "linear.yaml")).save(tmp_path / "l.h5")
+    fresh = api.solve(api.load_scenario(ROOT / "erosion_cli" / "scenario" / "templates" / "linear.yaml")).save(tmp_path / "l.h5")
     with h5py.File(fresh.path, "r") as f:
         assert f.attrs["command_line"] == "python api"
         assert f["nominal/x"].attrs["units"].startswith("model units (px, py, vx, vy")  # a linear model declares none
