@@ -456,13 +456,26 @@ class OcpSolver:
             see ``SolverSettings.warm_start``).
         goal : ndarray, shape (len(problem.fixed),), optional
             Other values of the goal's fixed components (the problem's by default): the end state of
-            a receding-horizon window (:mod:`erosion_cli.receding`).
+            a receding-horizon window (:mod:`erosion_cli.pipeline.receding`).
         """
         offsets = self.offsets if offsets is None else offsets
         ends = (x0, goal)
         if not self.screened:
             self.last = self._call(erosion, v0, label, ends, offsets, duals)
             return self.last
+        calls = self._screened_calls(erosion, v0, label, ends, offsets, duals)
+        a = calls[-1]
+        rows, total = self.pair_count
+        note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
+        self.last = Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
+                            sum(c.seconds for c in calls), a.objective, a.acceptable, a.lam_x, a.lam_g,
+                            sum(c.cpu_seconds for c in calls), calls=len(calls))
+        return self.last
+
+    def _screened_calls(self, erosion: Erosion, v0: np.ndarray, label: str, ends: tuple, offsets: np.ndarray,
+                        duals: tuple[np.ndarray, np.ndarray] | None) -> list[Attempt]:
+        """The solver calls of :meth:`run` with screened pairs: rows near activity added until every
+        pair meets its node rule, no row is added, or a call fails (at most ``MAX_ROUNDS + 1`` calls)."""
         _, near = self.screen(erosion, v0)
         calls: list[Attempt] = []
         v, multipliers = v0, duals
@@ -487,13 +500,7 @@ class OcpSolver:
             if slack.min(initial=np.inf) >= 0.0:
                 break
             v, multipliers = a.v, (a.lam_x, a.lam_g)
-        a = calls[-1]
-        rows, total = self.pair_count
-        note = f" ({rows} of {total} pair-node rows, {len(calls)} call(s))"
-        self.last = Attempt(label + note, a.v, a.status, a.success, sum(c.iterations for c in calls),
-                            sum(c.seconds for c in calls), a.objective, a.acceptable, a.lam_x, a.lam_g,
-                            sum(c.cpu_seconds for c in calls), calls=len(calls))
-        return self.last
+        return calls
 
     def _moved_rows(self, previous: Nlp, lam_g: np.ndarray) -> np.ndarray:
         """Constraint multipliers of ``previous`` placed on the current NLP's rows (0 on new rows).
