@@ -8,7 +8,7 @@ TEST_STAMP := $(VENV)/.installed-test
 SCENARIO ?= scenarios/double_integrator_3d.yaml
 RESULTS := results
 
-.PHONY: install demo test lint bench bench-readme reproduce reproduce-ci clean
+.PHONY: install demo test lint docs bench bench-readme reproduce reproduce-ci clean
 
 # The package and its dependencies only; the test extras (pytest, hypothesis, dask, cvxpy, ...) on top for `make test`.
 $(STAMP): pyproject.toml
@@ -33,19 +33,23 @@ demo: $(STAMP)
 test: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q
 
+# The generated table of datasets of docs/result-file.md, from erosion_cli/io/file_format.py.
+docs: $(STAMP)
+	$(BIN)/python scripts/result_file_doc.py
+
 # ruff with the rules of pyproject.toml's [tool.ruff] (ruff is in the test extras).
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check .
 
 # One table of solve and validate times against the baseline and the random-number floor (issue 15);
-# `make bench BENCH_FLAGS=--quick` for a short run; `make bench-readme` copies the table into README.md.
+# `make bench BENCH_FLAGS=--quick` for a short run; `make bench-readme` copies the table into docs/results.md.
 BENCH_FLAGS ?=
 BENCH_TABLE := results/bench.md
 bench: $(STAMP)
 	$(BIN)/python bench/run.py --markdown $(BENCH_TABLE) $(BENCH_FLAGS)
 
 bench-readme: $(STAMP)
-	$(BIN)/python bench/update_readme.py $(BENCH_TABLE)
+	$(BIN)/python scripts/update_results.py $(BENCH_TABLE)
 
 reproduce: $(STAMP)
 	$(BIN)/python bench/reproduce.py

@@ -12,7 +12,7 @@ Usage::
     python bench/reproduce.py [--paths N] [--paper-only] [--workers W] [--docs]
     python bench/reproduce.py --ci
 
-With ``--docs`` the figures the README shows (``docs/figures/<case>_<figure>.png``)
+With ``--docs`` the figures docs/results.md shows (``docs/figures/<case>_<figure>.png``)
 are replaced by the ones just drawn, so that they come from this run.
 
 With ``--ci`` (``make reproduce-ci``, run by ``.ci/run`` after the tests) the
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                              "integrator and 1e4 for the unicycle).")
     parser.add_argument("--paper-only", action="store_true", help="only the paper's two cases")
     parser.add_argument("--docs", action="store_true",
-                        help="replace the README's figures (docs/figures/<case>_<figure>.png) by this run's")
+                        help="replace the figures of docs/results.md (docs/figures/<case>_<figure>.png) by this run's")
     parser.add_argument("--workers", type=int, default=None,
                         help="Worker processes of `erosion validate` (its default when omitted).")
     parser.add_argument("--ci", action="store_true",

@@ -23,7 +23,7 @@ from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 from .conftest import ROOT
 
 runner = CliRunner()
-LISTER = ROOT / "docs" / "list_datasets.py"
+LISTER = ROOT / "scripts" / "list_datasets.py"
 #: What the self-describing layout added to layout 1: stripped to make a file of the earlier layout.
 NEW_ROOT = {"command_line", "scenario_sha256", "python_version", *(f"{p}_version" for p in RECORDED_PACKAGES)}
 NEW_DATASET = {"units", "description", "columns", "DIMENSION_LIST", "REFERENCE_LIST", "DIMENSION_LABELS", "CLASS",

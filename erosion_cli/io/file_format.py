@@ -3,7 +3,7 @@
 :mod:`erosion_cli.io.results` writes these as the ``description`` and ``units``
 attributes of each dataset (and ``columns`` where a dataset's last axis is the
 states or the inputs), so that a file explains itself to h5py alone
-(``docs/list_datasets.py``).
+(``scripts/list_datasets.py``).
 
 Units of states and inputs come from the model: the built-in models declare
 them (double integrator: positions in m, velocities in m/s, forces in N with

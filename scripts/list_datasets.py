@@ -1,6 +1,6 @@
 """List every dataset of an erosion result file with its shape, units and description, using h5py alone.
 
-    python docs/list_datasets.py RESULT.h5
+    python scripts/list_datasets.py RESULT.h5
 
 Prints one line per dataset (path, shape, dtype, units, description, and the
 columns and dimension labels where the file gives them), then the root

@@ -1,12 +1,12 @@
-"""Copy the benchmark table into README.md's performance section (``make bench-readme``).
+"""Copy the benchmark table into the performance section of docs/results.md (``make bench-readme``).
 
 The table is the file ``bench/run.py --markdown FILE`` wrote (``make bench``
 writes ``results/bench.md``); it replaces whatever stands between the lines
-``<!-- bench:start -->`` and ``<!-- bench:end -->`` of README.md, so that the
-README's numbers are the table's. A file whose first table does not have
-``bench/run.py``'s header is refused.
+``<!-- bench:start -->`` and ``<!-- bench:end -->`` of docs/results.md, so that the
+document's numbers are the table's. A file whose first table does not have
+``bench/run.py``'s header (:data:`erosion_cli.report.bench_table.HEADER`) is refused.
 
-Run: ``python bench/update_readme.py [TABLE] [--readme README]``.
+Run: ``python scripts/update_results.py [TABLE] [--document docs/results.md]``.
 """
 
 from __future__ import annotations
@@ -15,23 +15,21 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from run import HEADER, parse_table  # noqa: E402
+from erosion_cli.report.bench_table import HEADER, parse_table
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
 
-def replace_block(readme: str, table: str) -> str:
-    """``readme`` with the text between its bench markers replaced by ``table``.
+def replace_block(document: str, table: str) -> str:
+    """``document`` with the text between its bench markers replaced by ``table``.
 
     Raises
     ------
     ValueError
         When the markers are missing, repeated or out of order.
     """
-    lines = readme.splitlines(keepends=True)
+    lines = document.splitlines(keepends=True)
     starts = [i for i, line in enumerate(lines) if line.strip() == START]
     ends = [i for i, line in enumerate(lines) if line.strip() == END]
     if len(starts) != 1 or len(ends) != 1 or starts[0] > ends[0]:
@@ -49,10 +47,10 @@ def check_table(table: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Replace README.md's bench block by the table file's text."""
+    """Replace the bench block of docs/results.md by the table file's text."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("table", type=Path, nargs="?", default=ROOT / "results" / "bench.md")
-    parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    parser.add_argument("--document", type=Path, default=ROOT / "docs" / "results.md")
     args = parser.parse_args(argv)
     if not args.table.exists():
         print(f"{args.table}: no benchmark table; run `make bench` (bench/run.py --markdown {args.table}) first",
@@ -65,12 +63,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{args.table}: {exc}", file=sys.stderr)
         sys.exit(2)
     try:
-        text = replace_block(args.readme.read_text(encoding="utf-8"), table)
+        text = replace_block(args.document.read_text(encoding="utf-8"), table)
     except ValueError as exc:
-        print(f"{args.readme}: {exc}", file=sys.stderr)
+        print(f"{args.document}: {exc}", file=sys.stderr)
         sys.exit(2)
-    args.readme.write_text(text, encoding="utf-8")
-    print(f"{args.readme}: performance section replaced by {args.table}")
+    args.document.write_text(text, encoding="utf-8")
+    print(f"{args.document}: performance section replaced by {args.table}")
 
 
 if __name__ == "__main__":
