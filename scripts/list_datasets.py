@@ -53,5 +53,5 @@ def main(path: str) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:
-        sys.exit("usage: python docs/list_datasets.py RESULT.h5")
+        sys.exit("usage: python scripts/list_datasets.py RESULT.h5")
     sys.exit(main(sys.argv[1]))

@@ -1,19 +1,33 @@
-"""The benchmark table of ``bench/run.py`` and the README updater (no timing: fixed numbers in, text out)."""
+"""The benchmark table of ``bench/run.py`` and its updater of docs/results.md (no timing: fixed numbers in, text out)."""
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "bench"
-sys.path.insert(0, str(BENCH))
+from erosion_cli.report import bench_table
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench"
+sys.path.insert(0, str(BENCH))  # bench/run.py imports bench/validate_bench.py by its bare name
 
 import run  # noqa: E402
-import update_readme  # noqa: E402
 import validate_bench  # noqa: E402
+
+
+def load_script(path: Path):
+    """The module of a script of ``scripts/``, loaded from its file (scripts are not a package)."""
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+update_results = load_script(ROOT / "scripts" / "update_results.py")
 
 
 def timed(times, status="solved", iterations=20, calls=1, stages=None, memory=300.0) -> run.Timed:
@@ -68,39 +82,47 @@ def test_a_text_without_a_table_parses_to_no_rows():
     assert run.parse_table("no table here\n") == []
 
 
-README = "# title\n\n## Performance\n\ntext\n\n<!-- bench:start -->\nold table\n<!-- bench:end -->\n\n## Next\n"
+def test_the_updater_reads_the_table_bench_run_writes():
+    # bench/run.py keeps its own copy of the header and reader until it imports them from the package.
+    assert bench_table.HEADER == run.HEADER
+    text = "\n".join(example_table())
+    assert bench_table.parse_table(text) == run.parse_table(text) and len(bench_table.parse_table(text)) == 4
+    assert bench_table.parse_table("no table here\n") == []
 
 
-def test_the_readme_block_is_replaced_and_the_rest_kept():
+DOCUMENT = "# title\n\n## Performance\n\ntext\n\n<!-- bench:start -->\nold table\n<!-- bench:end -->\n\n## Next\n"
+
+
+def test_the_bench_block_is_replaced_and_the_rest_kept():
     table = "\n".join(example_table()) + "\n"
-    once = update_readme.replace_block(README, table)
-    assert once == README.replace("old table\n", table)
-    assert update_readme.replace_block(once, table) == once
+    once = update_results.replace_block(DOCUMENT, table)
+    assert once == DOCUMENT.replace("old table\n", table)
+    assert update_results.replace_block(once, table) == once
 
 
-@pytest.mark.parametrize("readme", ["no markers\n", README + "<!-- bench:start -->\n",
-                                    "<!-- bench:end -->\n<!-- bench:start -->\n"])
-def test_missing_repeated_or_swapped_markers_are_refused(readme):
+@pytest.mark.parametrize("document", ["no markers\n", DOCUMENT + "<!-- bench:start -->\n",
+                                      "<!-- bench:end -->\n<!-- bench:start -->\n"])
+def test_missing_repeated_or_swapped_markers_are_refused(document):
     with pytest.raises(ValueError, match="bench:start"):
-        update_readme.replace_block(readme, "| a |\n")
+        update_results.replace_block(document, "| a |\n")
 
 
 def test_the_updater_refuses_a_file_that_is_not_the_benchmark_table(tmp_path, capsys):
-    readme, table = tmp_path / "README.md", tmp_path / "bench.md"
-    readme.write_text(README)
+    document, table = tmp_path / "results.md", tmp_path / "bench.md"
+    document.write_text(DOCUMENT)
     table.write_text("| a | b |\n|---|---|\n| 1 | 2 |\n")
     with pytest.raises(SystemExit) as exit_info:
-        update_readme.main([str(table), "--readme", str(readme)])
+        update_results.main([str(table), "--document", str(document)])
     assert exit_info.value.code == 2 and "bench.md" in capsys.readouterr().err
-    assert readme.read_text() == README
+    assert document.read_text() == DOCUMENT
     table.write_text("\n".join(example_table()) + "\n")
-    update_readme.main([str(table), "--readme", str(readme)])
-    assert readme.read_text() == README.replace("old table\n", table.read_text())
+    update_results.main([str(table), "--document", str(document)])
+    assert document.read_text() == DOCUMENT.replace("old table\n", table.read_text())
 
 
-def test_the_repository_readme_has_one_bench_block():
-    text = (BENCH.parent / "README.md").read_text(encoding="utf-8")
-    assert update_readme.replace_block(text, "x\n").count("x\n<!-- bench:end -->") == 1
+def test_the_results_document_has_one_bench_block():
+    text = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert update_results.replace_block(text, "x\n").count("x\n<!-- bench:end -->") == 1
 
 
 def test_run_measured_reads_the_child_peak_memory_and_stops_at_the_timeout():

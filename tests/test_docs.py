@@ -4,17 +4,22 @@ Three checks over the repository's text files (git's tracked and untracked-but-n
 files, or the tree without hidden, cache and output folders when git is not available):
 
 * every path under one of the repository's folders (``docs``, ``scenarios``, ``erosion_cli``,
-  ``bench``, ``tests``) names a file or folder that exists; ``{a,b}`` is expanded, ``<k>`` and
-  ``{k}`` are placeholders that must match at least one file;
+  ``bench``, ``scripts``, ``tests``) names a file or folder that exists; ``{a,b}`` is expanded,
+  ``<k>`` and ``{k}`` are placeholders that must match at least one file;
 * every document name (``*.md``, ``*.tex``, ...) in the prose (Markdown, YAML and Makefile text,
   Python docstrings and comments) names a document of the repository, or an output of it;
 * every ``docs/theory.md §N`` reference, and every ``§N`` inside docs/theory.md, names one of
   its section headings.
+
+And the documents themselves: every relative link of README.md and docs/*.md resolves to a file
+and, with ``#anchor``, to a heading of it; the README stays short and links every reference
+document; the table of datasets of docs/result-file.md is the one generated from the code.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib.util
 import io
 import itertools
 import re
@@ -48,7 +53,7 @@ SECTIONS = (
 #: Folders that tools write into (git-ignored); a document named there is an output, not a source.
 OUTPUTS = ("results/", "figures/", "bench/out/")
 
-PATH = re.compile(r"(?<![\w./\-])(?:docs|scenarios|erosion_cli|bench|tests)/[\w./{},<>*\-]*")
+PATH = re.compile(r"(?<![\w./\-])(?:docs|scenarios|erosion_cli|bench|scripts|tests)/[\w./{},<>*\-]*")
 DOCUMENT = re.compile(r"(?<![\w./\-])[\w./\-]*[\w\-]\.(?:md|rst|tex|txt|pdf)\b")
 THEORY_REF = re.compile("docs" r"/theory\.md`?(?:'s)?\s+§(\d+(?:\.\d+)?)(?:–(\d+(?:\.\d+)?))?")
 SECTION_REF = re.compile(r"§(\d+(?:\.\d+)?)(?:–(\d+(?:\.\d+)?))?")
@@ -151,7 +156,57 @@ def unresolved_references(text: str, pattern: re.Pattern, known: set[str]) -> li
     return [n for m in pattern.finditer(text) for n in m.groups() if n and n not in known]
 
 
+FENCE = re.compile(r"^```.*?^```", re.MULTILINE | re.DOTALL)
+LINK = re.compile(r"!?\[[^\]]*\]\(([^()\s]+)\)")
+MARKDOWN_HEADING = re.compile(r"^#{1,6} (.+?)\s*#*$", re.MULTILINE)
+
+#: The reference documents of docs/ that the README links, each with a heading it must keep.
+REFERENCE = {
+    "cli.md": "Exit codes and messages",
+    "scenario.md": "Scenario files",
+    "result-file.md": "Datasets",
+    "guarantees.md": "What is computed, and what is guaranteed",
+    "results.md": "Performance",
+    "cluster.md": "Monte Carlo on a cluster",
+}
+README_LINES = 250
+
+
+def slug(heading: str) -> str:
+    """The anchor GitHub gives a heading: lower case, punctuation dropped, spaces as hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def anchors(text: str) -> set[str]:
+    """The anchors of a Markdown text's headings (outside code blocks), a repeated one also as ``-1``, ``-2``."""
+    found: set[str] = set()
+    counts: dict[str, int] = {}
+    for heading in MARKDOWN_HEADING.findall(FENCE.sub("", text)):
+        base = slug(heading)
+        n = counts.get(base, 0)
+        found.add(base if n == 0 else f"{base}-{n}")
+        counts[base] = n + 1
+    return found
+
+
+def broken_links(document: Path, root: Path = ROOT) -> list[str]:
+    """The relative links of a Markdown file (outside code blocks) whose file or ``#anchor`` does not exist."""
+    text = (root / document).read_text(encoding="utf-8")
+    broken = []
+    for target in LINK.findall(FENCE.sub("", text)):
+        if re.match(r"[a-z][a-z0-9+.\-]*:", target):  # https:, mailto:: not a file of the repository
+            continue
+        name, _, anchor = target.partition("#")
+        path = (root / document).parent / name if name else root / document
+        if not path.exists():
+            broken.append(target)
+        elif anchor and (path.suffix != ".md" or anchor not in anchors(path.read_text(encoding="utf-8"))):
+            broken.append(target)
+    return broken
+
+
 FILES = repository_files()
+DOCUMENTS = [Path("README.md"), *sorted(p for p in FILES if p.parent == Path("docs") and p.suffix == ".md")]
 
 
 def test_the_scan_sees_the_repository():
@@ -206,3 +261,55 @@ def test_every_reference_to_a_section_of_theory_exists():
     bad = {str(p): unresolved_references((ROOT / p).read_text(encoding="utf-8"), THEORY_REF, known) for p in FILES}
     assert {p: refs for p, refs in bad.items() if refs} == {}
     assert unresolved_references(THEORY.read_text(encoding="utf-8"), SECTION_REF, known) == []
+
+
+def test_anchors_and_links_are_those_github_makes(tmp_path):
+    assert slug("Per-agent tubes (`tube.split: agents`)") == "per-agent-tubes-tubesplit-agents"
+    assert slug("13. The exact Gaussian tube (`tube.bound`)") == "13-the-exact-gaussian-tube-tubebound"
+    assert anchors("# A\n## A\n```\n# not a heading\n```\n### B b\n") == {"a", "a-1", "b-b"}
+    d = "docs"  # a folder of the example, not of the repository (the path check reads this file too)
+    (tmp_path / d).mkdir()
+    (tmp_path / d / "a.md").write_text("# Top\n## Part two\n")
+    (tmp_path / "README.md").write_text(
+        f"[ok]({d}/a.md#part-two) [ok](#intro) [ok](https://example.org/x#y) ![gone]({d}/b.png)\n"
+        f"[bad anchor]({d}/a.md#part-three) [bad file]({d}/c.md)\n```\n[in code](nowhere.md)\n```\n# Intro\n")
+    assert broken_links(Path("README.md"), tmp_path) == [f"{d}/b.png", f"{d}/a.md#part-three", f"{d}/c.md"]
+
+
+def test_every_relative_link_of_the_documents_resolves():
+    assert Path("docs/cli.md") in DOCUMENTS and Path("docs/theory.md") in DOCUMENTS
+    bad = {str(p): broken_links(p) for p in DOCUMENTS}
+    assert {p: links for p, links in bad.items() if links} == {}
+
+
+def test_the_readme_is_short_and_links_every_reference_document():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= README_LINES
+    assert {"Quick start", "Commands", "From Python"} <= {h for h in MARKDOWN_HEADING.findall(text)}
+    linked = {target.partition("#")[0] for target in LINK.findall(FENCE.sub("", text))}
+    for name, heading in REFERENCE.items():
+        assert f"docs/{name}" in linked, f"the README does not link docs/{name}"
+        assert slug(heading) in anchors((ROOT / "docs" / name).read_text(encoding="utf-8")), (name, heading)
+
+
+def test_every_command_has_its_section_of_the_cli_reference():
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    commands = set(re.findall(r"^\| `erosion (\w+)", readme, re.MULTILINE))
+    assert commands == {"check", "solve", "validate", "plot", "export", "mpc", "tube", "compare", "init", "schema"}
+    for command in commands:
+        assert re.search(rf"^erosion {command}\b", text, re.MULTILINE), f"docs/cli.md has no synopsis of {command}"
+
+
+def test_the_table_of_datasets_is_the_generated_one():
+    spec = importlib.util.spec_from_file_location("result_file_doc", ROOT / "scripts" / "result_file_doc.py")
+    generator = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generator)
+    from erosion_cli.io.file_format import DATASETS
+
+    text = generator.DOCUMENT.read_text(encoding="utf-8")
+    assert generator.replace_block(text, generator.dataset_table()) == text, "run `make docs`"
+    table = text[text.index(generator.START):text.index(generator.END)]
+    assert [f"/{path}" for path in DATASETS] == re.findall(r"^\| `([^`]+)` \|", table, re.MULTILINE)
+    assert "\\|\\|v\\|\\|_P" in table  # the norm's bars are escaped, so the rows keep their four cells
+    assert all(row.count(" | ") == 3 for row in table.splitlines()[1:] if row.startswith("| `"))

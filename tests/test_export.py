@@ -20,8 +20,8 @@ from .conftest import ROOT
 
 @pytest.fixture(scope="module")
 def result_file(tmp_path_factory):
-    """The README's minimal scenario at 40 intervals, solved and saved."""
-    text = (ROOT / "README.md").read_text()
+    """The minimal scenario of docs/scenario.md at 40 intervals, solved and saved."""
+    text = (ROOT / "docs" / "scenario.md").read_text()
     data = yaml.safe_load(re.search(r"```yaml\n(.*?)```", text[text.index("## Scenario files"):], re.S).group(1))
     data["horizon"]["intervals"] = 40
     path = tmp_path_factory.mktemp("export") / "plan.h5"
@@ -102,10 +102,11 @@ def test_the_tracking_law_of_a_nonlinear_loop_is_written_out(stored_paper, tmp_p
 
 
 def test_the_readme_x_ref_example_is_the_solved_one():
-    """Running the plan quotes x_ref_0 of the README's minimal scenario: it is what solve gives."""
-    text = (ROOT / "README.md").read_text()
+    """docs/cli.md quotes x_ref_0 of the minimal scenario of docs/scenario.md: it is what solve gives."""
+    text = (ROOT / "docs" / "cli.md").read_text()
     quoted = re.search(r"`x_ref_0 = \(([^)]*)\)`", text[text.index("## Running the plan"):]).group(1)
     numbers = [float(v.replace("−", "-")) for v in quoted.split(",")]
+    text = (ROOT / "docs" / "scenario.md").read_text()
     data = yaml.safe_load(re.search(r"```yaml\n(.*?)```", text[text.index("## Scenario files"):], re.S).group(1))
     result = er.solve(data)
     np.testing.assert_allclose(result.plan.x_ref[0], numbers, atol=0.006)

@@ -16,8 +16,8 @@ from .conftest import ROOT, SCENARIOS
 
 
 def _minimal() -> dict:
-    """The README's minimal scenario (a planar double integrator past a post), 40 intervals: solves in a second."""
-    text = (ROOT / "README.md").read_text()
+    """docs/scenario.md's minimal scenario (a planar double integrator past a post), 40 intervals: solves in a second."""
+    text = (ROOT / "docs" / "scenario.md").read_text()
     block = re.search(r"```yaml\n(.*?)```", text[text.index("## Scenario files"):], re.S).group(1)
     data = yaml.safe_load(block)
     data["horizon"]["intervals"] = 40
@@ -120,7 +120,7 @@ def test_to_xarray_labels_the_plan_and_survives_a_netcdf_file(validated, tmp_pat
                                np.interp(1.234, plan.t, validated.radius))  # linear interpolation by label
     assert ds["x"].attrs["units"] == "px m, py m, vx m/s, vy m/s" and ds["t"].attrs["units"] == "s"
     K = ds["K"].sel(input="ux", state_j="vx").item()
-    assert K == -5.0  # kd of the README's scenario
+    assert K == -5.0  # kd of the minimal scenario of docs/scenario.md
     assert ds.sizes["path"] == validated.validation.sample_paths.shape[0]
     assert ds.attrs["validation_kind"] == "Monte-Carlo estimate" and ds.attrs["guarantee"] == "certified"
     ds.to_netcdf(tmp_path / "plan.nc", engine="scipy")

@@ -72,11 +72,11 @@ def test_overrides_merge_into_sections_and_are_validated():
     assert "horizon.intervals" in str(caught.value) and caught.value.line is None  # no line of a text never seen
 
 
-def test_the_readme_minimal_scenario_solves_and_is_clear(tmp_path):
-    text = (ROOT / "README.md").read_text()
+def test_the_minimal_scenario_of_the_docs_solves_and_is_clear(tmp_path):
+    text = (ROOT / "docs" / "scenario.md").read_text()
     section = text[text.index("## Scenario files"):]
     block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
     result = erosion_cli.solve(yaml.safe_load(block))
     assert result.status == "solved" and result.guarantee == "certified"
     assert result.dense.min_clearance >= 0.0
-    assert result.loop.state_names == ("px", "py", "vx", "vy")  # the names the README's comment gives
+    assert result.loop.state_names == ("px", "py", "vx", "vy")  # the names the scenario's comment gives
