@@ -1,4 +1,4 @@
-"""Both tube bounds side by side on every linear scenario of ``scenarios/`` (issue 19, README).
+"""Both tube bounds side by side on every linear scenario of ``scenarios/`` (issue 19, docs/results.md).
 
 For each scenario this writes three copies with ``tube.bound`` set to ``theorem1``, ``gaussian``
 and ``auto`` (the default), solves each through the ``erosion`` command line, measures the

@@ -259,7 +259,7 @@ def export(
     force: bool = typer.Option(False, "--force", help="Export a plan whose status is not 'solved' (no guarantee)."),
     debug: Debug = False,
 ) -> None:
-    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (README: Running
+    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (docs/cli.md: Running
     the plan)."""
 
     def body() -> int:
@@ -479,7 +479,7 @@ def schema(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
     debug: Debug = False,
 ) -> None:
-    """The JSON Schema of the scenario format, for editors (see the README's editor set-up)."""
+    """The JSON Schema of the scenario format, for editors (see the editor set-up in docs/cli.md)."""
 
     def body() -> int:
         import json

@@ -1,6 +1,6 @@
 """The result file (HDF5, layout version 1): written and read in one place.
 
-The layout is documented in the README. Every write goes to a temporary file
+The layout is documented in docs/result-file.md. Every write goes to a temporary file
 in the destination folder that is renamed over the destination only when
 complete, so an interrupted write leaves nothing half-written and an existing
 file as it was.
@@ -522,7 +522,7 @@ def annotate(f: h5py.File) -> None:
 
 # ------------------------------------------------------------------------- write
 def write_result(group: h5py.File, r: Result) -> None:
-    """Write a result into an open, empty HDF5 file (layout version 1, see the README)."""
+    """Write a result into an open, empty HDF5 file (layout version 1, see docs/result-file.md)."""
     group.attrs["format"] = FORMAT
     group.attrs["format_version"] = FORMAT_VERSION
     for key, value in provenance(r.command_line).items():

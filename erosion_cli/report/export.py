@@ -6,7 +6,7 @@ The plan is executed by tracking: on ``[t_k, t_k+1)`` the controller applies
 written out in :func:`tracking_law`), with ``x(t)`` the measured state.
 ``x_ref`` is a decision variable of the optimiser, not the nominal state ``x``:
 the nominal ``x`` is where the deterministic closed loop goes under ``u`` and
-``x_ref`` (README, "Running the plan").
+``x_ref`` (docs/cli.md, "Running the plan").
 """
 
 from __future__ import annotations

@@ -145,7 +145,7 @@ def _unknown_key(key: str, field_names: set[str], missing_siblings: list[str], t
         owner = f"{tag[0]} {tag[1]!r}" if tag is not None else "this section"
         return f"unknown key {key!r}: {owner} has no such field (it is one elsewhere in the schema); remove it"
     hint = hint or _suggestion(key, field_names - {key})
-    return f"unknown key {key!r}{hint or ' (see the README for the fields)'}"
+    return f"unknown key {key!r}{hint or ' (see docs/scenario.md for the fields)'}"
 
 
 def _describe(error: dict, field_names: set[str], missing_siblings: list[str],
