@@ -12,21 +12,19 @@ import pytest
 from erosion_cli.report import bench_table
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCH = ROOT / "bench"
-sys.path.insert(0, str(BENCH))  # bench/run.py imports bench/validate_bench.py by its bare name
-
-import run  # noqa: E402
-import validate_bench  # noqa: E402
 
 
 def load_script(path: Path):
-    """The module of a script of ``scripts/``, loaded from its file (scripts are not a package)."""
+    """The module of a script of ``bench/`` or ``scripts/``, loaded from its file (neither is a package)."""
     spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module  # its dataclasses look their module up by name
     spec.loader.exec_module(module)
     return module
 
 
+run = load_script(ROOT / "bench" / "run.py")
+validate_bench = run.validate_bench  # the module run.py itself imported
 update_results = load_script(ROOT / "scripts" / "update_results.py")
 
 
