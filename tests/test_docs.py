@@ -301,6 +301,22 @@ def test_every_command_has_its_section_of_the_cli_reference():
         assert re.search(rf"^erosion {command}\b", text, re.MULTILINE), f"docs/cli.md has no synopsis of {command}"
 
 
+def test_every_option_of_every_command_is_in_the_cli_reference():
+    import typer
+
+    from erosion_cli.cli.app import app
+
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    root = typer.main.get_command(app)
+    options = {(name, opt) for name, command in root.commands.items() for param in command.params
+               for opt in param.opts if opt.startswith("--")}
+    options |= {("erosion", opt) for param in root.params for opt in param.opts}
+    assert ("solve", "--warm-start") in options and ("erosion", "--debug") in options
+    missing = sorted((name, opt) for name, opt in options
+                     if not re.search(rf"(?<![\w-]){re.escape(opt)}(?![\w-])", text))
+    assert missing == []
+
+
 def test_the_table_of_datasets_is_the_generated_one():
     spec = importlib.util.spec_from_file_location("result_file_doc", ROOT / "scripts" / "result_file_doc.py")
     generator = importlib.util.module_from_spec(spec)
