@@ -317,6 +317,16 @@ def test_every_option_of_every_command_is_in_the_cli_reference():
     assert missing == []
 
 
+def test_every_field_of_a_scenario_has_a_row_in_the_scenario_reference():
+    from erosion_cli.scenario.schema import Scenario
+
+    text = (ROOT / "docs" / "scenario.md").read_text(encoding="utf-8")
+    first_cells = re.findall(r"^\| ([^|]+) \|", text, re.MULTILINE)
+    named = {name.split(".")[0] for cell in first_cells for name in re.findall(r"`([\w.]+)`", cell)}
+    assert {"model", "tube", "description"} <= named
+    assert set(Scenario.model_fields) - named == set()
+
+
 def test_the_table_of_datasets_is_the_generated_one():
     spec = importlib.util.spec_from_file_location("result_file_doc", ROOT / "scripts" / "result_file_doc.py")
     generator = importlib.util.module_from_spec(spec)
