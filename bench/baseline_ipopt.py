@@ -74,19 +74,15 @@ def per_component(value, size: int) -> np.ndarray:
     return np.array(value if isinstance(value, list) else [value] * size)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", type=Path)
-    parser.add_argument("depths", type=Path, help="N + 1 numbers: the sphere inflation at the nodes (m)")
-    args = parser.parse_args()
-    s = yaml.safe_load(args.scenario.read_text())
-    names, p, f = closed_loop(s, str(args.scenario))
+def step_function(s: dict, f, names: list[str], p: int) -> tuple[ca.Function, dict]:
+    """One RK4 step of the closed loop over ``h = T/N`` with its Simpson running cost, and the problem's data.
+
+    Returns ``F(x, u, r, t) -> (x_next, q)`` and a dict of ``n``, ``N``, ``h``, the start and goal
+    states, the terminal weights and modes and the input bounds.
+    """
     n = len(names)
     T, N = float(s["horizon"]["T"]), int(s["horizon"]["intervals"])
     h = T / N
-    depth = np.loadtxt(args.depths, ndmin=1)
-    if depth.shape != (N + 1,):
-        fail(f"{args.depths}: expected {N + 1} depths (one per node), found the shape {depth.shape}")
     x0, xg = np.array(s["start"], float), np.array(s["goal"]["state"], float)
     w = {"guess": 1.0, "input": 0.5, "reference": 1.0, "terminal": 10.0, **s.get("cost", {})}
     wg, wu, wr, wT = (per_component(w[k], m) for k, m in (("guess", n), ("input", p), ("reference", n),
@@ -104,7 +100,13 @@ def main() -> None:
     k4 = f(x + h * k3, u, r)
     q = h / 6 * (ell(x, t) + 4 * ell(x + h / 2 * k1, t + h / 2) + ell(x + h * k3, t + h))
     F = ca.Function("F", [x, u, r, t], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), q])
+    data = {"n": n, "N": N, "h": h, "x0": x0, "xg": xg, "wT": wT, "modes": modes, "lower": lower, "upper": upper}
+    return F, data
 
+
+def build(s: dict, F: ca.Function, d: dict, p: int, names: list[str], depth: np.ndarray) -> tuple[ca.Opti, object]:
+    """The stage-wise Opti problem: shooting, input bounds, inflated spheres, terminal mode; and its cost J."""
+    n, N, h, x0, xg = d["n"], d["N"], d["h"], d["x0"], d["xg"]
     index = {name: i for i, name in enumerate(names)}
     spheres = [([index[a] for a in o["axes"]], np.array(o["center"], float), o["radius"])
                for o in s.get("obstacles", []) if o["shape"] == "sphere"]
@@ -120,20 +122,37 @@ def main() -> None:
         opti.subject_to(X[k + 1] == xn)
         J += qk
         for i in range(p):
-            if lower[i] is not None:
-                opti.subject_to(U[k][i] >= lower[i])
-            if upper[i] is not None:
-                opti.subject_to(U[k][i] <= upper[i])
+            if d["lower"][i] is not None:
+                opti.subject_to(U[k][i] >= d["lower"][i])
+            if d["upper"][i] is not None:
+                opti.subject_to(U[k][i] <= d["upper"][i])
         for axes, centre, radius in spheres:
             opti.subject_to(ca.sumsqr(X[k + 1][axes] - centre) >= (radius + depth[k + 1]) ** 2)
         opti.set_initial(X[k + 1], x0 + (k + 1) / N * (xg - x0))
         opti.set_initial(R[k], x0 + k / N * (xg - x0))
-    for i, mode in enumerate(modes):
+    for i, mode in enumerate(d["modes"]):
         if mode == "equality":
             opti.subject_to(X[N][i] == xg[i])
         elif mode == "cost":
-            J += wT[i] * (X[N][i] - xg[i]) ** 2
+            J += d["wT"][i] * (X[N][i] - xg[i]) ** 2
     opti.minimize(J)
+    return opti, J
+
+
+def main() -> None:
+    """Read the scenario and the node depths, build the problem, time IPOPT and print one JSON line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", type=Path)
+    parser.add_argument("depths", type=Path, help="N + 1 numbers: the sphere inflation at the nodes (m)")
+    args = parser.parse_args()
+    s = yaml.safe_load(args.scenario.read_text())
+    names, p, f = closed_loop(s, str(args.scenario))
+    N = int(s["horizon"]["intervals"])
+    depth = np.loadtxt(args.depths, ndmin=1)
+    if depth.shape != (N + 1,):
+        fail(f"{args.depths}: expected {N + 1} depths (one per node), found the shape {depth.shape}")
+    F, data = step_function(s, f, names, p)
+    opti, J = build(s, F, data, p, names, depth)
     settings = s.get("solver", {})
     options = {"print_level": 0, "sb": "yes", "tol": settings.get("tol", 1e-8), "max_iter": settings.get("max_iter", 3000)}
     opti.solver("ipopt", {"print_time": False}, options)
@@ -146,7 +165,6 @@ def main() -> None:
     print(json.dumps({"status": stats["return_status"], "success": bool(stats["success"]),
                       "iterations": int(stats["iter_count"]), "objective": float(opti.debug.value(J)),
                       "ipopt_s": time.perf_counter() - start}))
-
 
 if __name__ == "__main__":
     main()
