@@ -292,11 +292,16 @@ def test_the_readme_is_short_and_links_every_reference_document():
         assert slug(heading) in anchors((ROOT / "docs" / name).read_text(encoding="utf-8")), (name, heading)
 
 
-def test_every_command_has_its_section_of_the_cli_reference():
+def test_every_command_is_in_the_readme_table_and_the_cli_synopsis():
+    import typer
+
+    from erosion_cli.cli.app import app
+
     text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    commands = set(re.findall(r"^\| `erosion (\w+)", readme, re.MULTILINE))
-    assert commands == {"check", "solve", "validate", "plot", "export", "mpc", "tube", "compare", "init", "schema"}
+    commands = set(typer.main.get_command(app).commands)
+    assert {"check", "solve", "validate", "plot", "mpc"} <= commands
+    assert set(re.findall(r"^\| `erosion (\w+)", readme, re.MULTILINE)) == commands
     for command in commands:
         assert re.search(rf"^erosion {command}\b", text, re.MULTILINE), f"docs/cli.md has no synopsis of {command}"
 
