@@ -332,6 +332,17 @@ def test_every_field_of_a_scenario_has_a_row_in_the_scenario_reference():
     assert set(Scenario.model_fields) - named == set()
 
 
+def test_every_group_the_writer_creates_has_a_row_in_the_result_file_reference():
+    source = (ROOT / "erosion_cli" / "io" / "results.py").read_text(encoding="utf-8")
+    groups = set(re.findall(r"create_group\(\"(\w+)\"", source))
+    assert {"nominal", "tube", "validation", "receding"} <= groups
+    text = (ROOT / "docs" / "result-file.md").read_text(encoding="utf-8")
+    rows = text[text.index("## Groups and their attributes"):text.index("## Datasets")]
+    # A group without a row of its own is named in its parent's (the per-agent details of /tube).
+    missing = [g for g in sorted(groups) if not re.search(rf"^\| `/{g}[`/]", rows, re.MULTILINE) and f"`{g}`" not in rows]
+    assert missing == []
+
+
 def test_the_table_of_datasets_is_the_generated_one():
     spec = importlib.util.spec_from_file_location("result_file_doc", ROOT / "scripts" / "result_file_doc.py")
     generator = importlib.util.module_from_spec(spec)
