@@ -259,7 +259,7 @@ def export(
     force: bool = typer.Option(False, "--force", help="Export a plan whose status is not 'solved' (no guarantee)."),
     debug: Debug = False,
 ) -> None:
-    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (README: Running
+    """The plan for a tracking controller: t, u, x_ref, K, the nominal x and the tube radius (docs/cli.md: Running
     the plan)."""
 
     def body() -> int:
@@ -326,6 +326,9 @@ def mpc(
     substeps: int = typer.Option(10, "--substeps", min=1, help="Fine simulation steps per control interval."),
     cold_runs: int = typer.Option(1, "--cold-runs", min=0, help="Runs whose replans are also solved cold, for the "
                                   "warm-start gain."),
+    window: int = typer.Option(None, "--window", help="Intervals each replan re-solves (default 2K); after them "
+                               "the plan follows the plan it replaces (docs/theory.md §15.4). 0: the whole "
+                               "remaining horizon."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
     quiet: Quiet = False,
     debug: Debug = False,
@@ -343,7 +346,7 @@ def mpc(
         if output is not None and output.exists() and not overwrite:
             raise OutputExists(f"{output}: exists; pass --overwrite to replace it")
         first, data = api.mpc(api.load_scenario(scenario), replan_every, runs, seed, substeps, cold_runs,
-                              progress=out.progress)
+                              progress=out.progress, window=window)
         first.command_line = command_line()
         if output is not None:  # written before the report, so that the runs are kept whatever happens next
             save_receding(output, first, data, overwrite)
@@ -480,7 +483,7 @@ def schema(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing file."),
     debug: Debug = False,
 ) -> None:
-    """The JSON Schema of the scenario format, for editors (see the README's editor set-up)."""
+    """The JSON Schema of the scenario format, for editors (see the editor set-up in docs/cli.md)."""
 
     def body() -> int:
         import json

@@ -1,6 +1,6 @@
 """The result file (HDF5, layout version 1): written and read in one place.
 
-The layout is documented in the README. Every write goes to a temporary file
+The layout is documented in docs/result-file.md. Every write goes to a temporary file
 in the destination folder that is renamed over the destination only when
 complete, so an interrupted write leaves nothing half-written and an existing
 file as it was.
@@ -440,6 +440,7 @@ def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite
             c = runs.collisions
             warm = runs.warm_s
             _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "window": runs.window,
                            "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
                            "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
                            "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,
@@ -522,7 +523,7 @@ def annotate(f: h5py.File) -> None:
 
 # ------------------------------------------------------------------------- write
 def write_result(group: h5py.File, r: Result) -> None:
-    """Write a result into an open, empty HDF5 file (layout version 1, see the README)."""
+    """Write a result into an open, empty HDF5 file (layout version 1, see docs/result-file.md)."""
     group.attrs["format"] = FORMAT
     group.attrs["format_version"] = FORMAT_VERSION
     for key, value in provenance(r.command_line).items():
