@@ -49,9 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
-from erosion_cli.validate import montecarlo as mc
-from erosion_cli.validate import chunks as ch
-from erosion_cli.validate.pool import single_threaded_children
+from erosion_cli.simulate import montecarlo as mc
+from erosion_cli.simulate import chunks as ch
+from erosion_cli.simulate.pool import single_threaded_children
 
 # Spawned workers import this module again: the heavier modules (CasADi and SciPy's
 # optimisers through erosion_cli.io.results) are imported inside the functions that need them.

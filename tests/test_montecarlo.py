@@ -12,9 +12,9 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from erosion_cli.validate import bridge
-from erosion_cli.validate import montecarlo as mc
-from erosion_cli.validate import chunks as ch, pool, screen
+from erosion_cli.simulate import bridge
+from erosion_cli.simulate import montecarlo as mc
+from erosion_cli.simulate import chunks as ch, pool, screen
 from erosion_cli.model.cost import CostModel
 from erosion_cli.geometry.sets import Box, Sphere, Workspace
 from erosion_cli.model.integrate import replay
@@ -433,11 +433,11 @@ def test_a_worker_loads_the_chunk_numerics_without_scipy_the_ocp_or_the_schema()
 
     from .conftest import ROOT
 
-    code = ("import sys, erosion_cli.validate.pool, erosion_cli.validate.chunks; "
+    code = ("import sys, erosion_cli.simulate.pool, erosion_cli.simulate.chunks; "
             "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'erosion_cli'))))")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     loaded = set(run.stdout.split())
-    assert {"erosion_cli.validate.pool", "erosion_cli.validate.chunks", "erosion_cli.validate.montecarlo"} <= loaded
+    assert {"erosion_cli.simulate.pool", "erosion_cli.simulate.chunks", "erosion_cli.simulate.montecarlo"} <= loaded
     assert not {m for m in loaded if m == "scipy" or m.startswith(("scipy.", "erosion_cli.ocp", "erosion_cli.scenario",
                                                                    "erosion_cli.tube"))}, sorted(loaded)

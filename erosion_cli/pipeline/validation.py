@@ -1,7 +1,7 @@
 """``erosion validate``: Monte-Carlo check of a stored plan (docs/theory.md §8).
 
 Reads a result file, re-simulates the stochastic closed loop from the stored
-plan (see :mod:`erosion_cli.validate.montecarlo`), counts collisions with the original
+plan (see :mod:`erosion_cli.simulate.montecarlo`), counts collisions with the original
 obstacles and exits from the tube, estimates the expected cost, compares them
 with δ and with the deterministic cost, and appends a ``/validation`` group to
 the file (atomically).
@@ -21,13 +21,13 @@ from typing import Callable
 import h5py
 import numpy as np
 
-from ..validate import cluster
+from ..simulate import cluster
 from ..io import file_lock
-from ..validate import montecarlo as mc
-from ..validate.chunks import ChunkResult, plan_chunks
-from ..validate.pool import run_chunks, usable_workers
-from ..validate.screen import APPLIED_NONE
-from ..validate import stats
+from ..simulate import montecarlo as mc
+from ..simulate.chunks import ChunkResult, plan_chunks
+from ..simulate.pool import run_chunks, usable_workers
+from ..simulate.screen import APPLIED_NONE
+from ..simulate import stats
 from ..tube.contraction import metric_measure
 from ..model.cost import CostModel
 from ..errors import InputError, OutputExists
@@ -35,7 +35,7 @@ from ..model.models import ClosedLoop
 from .progress import Progress, reporter
 from ..io.results import Result, load_result, update_file, write_validation_group
 from ..tube.radius import sigma_in_metric
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 
 #: Paths per chunk: the unit of seeding and of work handed to a worker.
 CHUNK_SIZE = 2000
@@ -79,7 +79,7 @@ class ValidationOptions:
     scheduler : str or None
         Run the chunks as tasks of a Dask cluster: a scheduler address
         (``tcp://host:port``) or ``local:N`` for a local cluster of N worker
-        processes (see :mod:`erosion_cli.validate.cluster`). None for local worker
+        processes (see :mod:`erosion_cli.simulate.cluster`). None for local worker
         processes (``workers``).
     overwrite : bool
         Replace a ``/validation`` group the file already holds (without it,
@@ -119,16 +119,16 @@ def choose_paths(delta: float, requested: int | None, max_paths: int) -> tuple[i
     95 % (``1 − 0.05^{1/N} < δ``, about 3/δ), rounded up to two significant
     digits and capped at ``max_paths``.
     """
-    needed = stats.paths_to_confirm(delta)
+    needed, level = stats.paths_to_confirm(delta), stats.percent(stats.CONFIDENCE)
     if requested is not None:
         if requested < needed:
-            return requested, f"requested; at least {needed} paths are needed to confirm delta = {delta:g} at 95 %"
+            return requested, f"requested; at least {needed} paths are needed to confirm delta = {delta:g} at {level}"
         return requested, "requested"
     default = stats.round_up(needed)
     if default > max_paths:
-        return max_paths, (f"capped by --max-paths; {needed} paths are needed to confirm delta = {delta:g} at 95 %, "
-                           f"so the verdict cannot be 'confirmed'")
-    return default, f"default: zero collisions in {default} paths confirm delta = {delta:g} at 95 %"
+        return max_paths, (f"capped by --max-paths; {needed} paths are needed to confirm delta = {delta:g} at "
+                           f"{level}, so the verdict cannot be 'confirmed'")
+    return default, f"default: zero collisions in {default} paths confirm delta = {delta:g} at {level}"
 
 
 def cost_gap_bound(loop: ClosedLoop, cost: CostModel, metric: np.ndarray, sigma_P: float,

@@ -2,7 +2,7 @@
 
 A path whose deviation stays below the threshold on ``‖e‖_P²`` (or each agent's) in a block of
 steps is inside the tube and reaches no set there, so only the others are checked with the sets'
-own distances (see :mod:`erosion_cli.validate.montecarlo`). The thresholds keep a margin of
+own distances (see :mod:`erosion_cli.simulate.montecarlo`). The thresholds keep a margin of
 :data:`BRIDGE_SIGMAS` one-step standard deviations for the crossing estimate between grid times.
 """
 
@@ -40,7 +40,7 @@ def path_checks(loop: ClosedLoop, plan: Plan, x_fine: np.ndarray, t: np.ndarray,
                 T_inv: np.ndarray, metric: np.ndarray, radius: Callable[[np.ndarray], np.ndarray] | None,
                 sets: list[ConstraintSet], applied_limits: tuple[np.ndarray, np.ndarray] | None,
                 agents: AgentTubes | None) -> dict:
-    """The check fields of a :class:`~erosion_cli.validate.montecarlo.Simulation`: tube, sets, applied input.
+    """The check fields of a :class:`~erosion_cli.simulate.montecarlo.Simulation`: tube, sets, applied input.
 
     Parameters
     ----------
@@ -182,7 +182,7 @@ def applied_jacobian(loop: ClosedLoop) -> np.ndarray | None:
 
 def applied_checks(loop: ClosedLoop, x_fine: np.ndarray, plan: Plan, K: int, T_inv: np.ndarray,
                     limits: tuple[np.ndarray, np.ndarray] | None) -> dict:
-    """The ``applied_*`` fields of :class:`~erosion_cli.validate.montecarlo.Simulation`.
+    """The ``applied_*`` fields of :class:`~erosion_cli.simulate.montecarlo.Simulation`.
 
     With an affine law, the deviation of the applied input from its nominal
     value is ``K_e e = (K_e T⁻¹) y``; at grid time j it must stay in

@@ -1,11 +1,11 @@
 """Monte-Carlo chunks as tasks on a Dask distributed cluster (``erosion validate --scheduler``).
 
-The chunks are those of :func:`erosion_cli.validate.chunks.plan_chunks`: fixed
+The chunks are those of :func:`erosion_cli.simulate.chunks.plan_chunks`: fixed
 sizes, one ``SeedSequence`` child each. Each chunk is one task, a pure
 function of (simulation, size, seed, recorded columns) computed by
-:func:`~erosion_cli.validate.chunks.simulate_chunk`; the simulation is scattered
+:func:`~erosion_cli.simulate.chunks.simulate_chunk`; the simulation is scattered
 to every worker once. The results are merged in chunk order, as
-:func:`~erosion_cli.validate.pool.run_chunks` merges them, so the counts and
+:func:`~erosion_cli.simulate.pool.run_chunks` merges them, so the counts and
 floating-point sums are those of a local run with the same seed and paths.
 
 A chunk's task has a key of its own, and its result is taken once per key.
@@ -149,7 +149,7 @@ def run_on_cluster(
     Returns
     -------
     ChunkResult
-        Equal, counts and sums, to :func:`erosion_cli.validate.pool.run_chunks`
+        Equal, counts and sums, to :func:`erosion_cli.simulate.pool.run_chunks`
         of the same chunks.
 
     Notes

@@ -1,6 +1,6 @@
 """The worker processes of Monte Carlo: chunks in this process or in a pool, start-up, Ctrl-C, BLAS threads.
 
-The numerics of a chunk are in :mod:`erosion_cli.validate.chunks`; this module only decides where
+The numerics of a chunk are in :mod:`erosion_cli.simulate.chunks`; this module only decides where
 chunks run and merges their results in chunk order, so the counts and sums do not depend on the
 number of workers.
 """
@@ -70,7 +70,7 @@ def usable_workers(workers: int) -> int:
     ------
     InputError
         When the calling script's top-level code is not under the ``__main__``
-        guard, so that every worker would re-run it (:func:`erosion_cli.validate.workers.check_guard`).
+        guard, so that every worker would re-run it (:func:`erosion_cli.simulate.workers.check_guard`).
     """
     if workers <= 1 or start_mode() == IN_PROCESS:
         return 1
@@ -160,7 +160,7 @@ def run_chunks(
     (:func:`usable_workers`) the chunks run in this process. Each worker
     reports when it has started; one that dies, or does not start within
     :data:`STARTUP_TIMEOUT_S`, stops the run with a
-    :class:`~erosion_cli.validate.workers.WorkerStartError` that says why. Results are
+    :class:`~erosion_cli.simulate.workers.WorkerStartError` that says why. Results are
     merged in chunk order, each chunk from its own seed, so the counts and sums
     do not depend on ``workers``.
 

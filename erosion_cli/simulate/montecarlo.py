@@ -30,12 +30,12 @@ Collisions, tube exits and applied-input limits are checked at the grid
 times. Between grid times, the paths that came near a set (the screen keeps
 a margin of ``BRIDGE_SIGMAS`` standard deviations of one step for this) get a
 Brownian-bridge estimate of the crossings the grid missed
-(:mod:`erosion_cli.validate.bridge`), summed per path and reported apart.
+(:mod:`erosion_cli.simulate.bridge`), summed per path and reported apart.
 
 The simulation is prepared here (:func:`prepare_simulation`, a picklable :class:`Simulation`); the
-screening thresholds and applied-input checks are in :mod:`erosion_cli.validate.screen`, the
-stepping and the sums of a chunk of paths in :mod:`erosion_cli.validate.chunks`, and the worker
-processes in :mod:`erosion_cli.validate.pool`.
+screening thresholds and applied-input checks are in :mod:`erosion_cli.simulate.screen`, the
+stepping and the sums of a chunk of paths in :mod:`erosion_cli.simulate.chunks`, and the worker
+processes in :mod:`erosion_cli.simulate.pool`.
 """
 
 from __future__ import annotations
