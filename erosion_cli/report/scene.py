@@ -21,7 +21,7 @@ from scipy.spatial import ConvexHull
 from ..geometry.sets import moves
 from .wording import rate_short, rate_text
 from .figure_data import ClearanceSeries
-from ..geometry.outlines import extent, polytope_vertices, projected_outline, rounded_box
+from ..geometry.outlines import rounded_box
 from ..io.results import Result
 from ..simulate.validation_data import Validation
 
@@ -105,7 +105,7 @@ def _drawing_axes(r: Result) -> tuple[int, ...]:
     Without such obstacles, the workspace's coordinates or the first two states;
     empty for a single state (no space plots then).
     """
-    sets = [o.axes for o in r.obstacles if len(o.axes) in (2, 3) and o.shape != "separation"]
+    sets = [o.axes for o in r.obstacles if len(o.axes) in (2, 3) and o.solid]
     if sets:
         return Counter(sets).most_common(1)[0][0]
     if r.workspace is not None and len(r.workspace.axes) in (2, 3):
@@ -116,7 +116,7 @@ def _drawing_axes(r: Result) -> tuple[int, ...]:
 def build_scene(result: Result, validation: Validation | None) -> Scene:
     """Choose the drawing coordinates and the obstacles' largest erosion depths."""
     axes = _drawing_axes(result)
-    drawn = [o for o in result.obstacles if o.axes == axes and o.shape != "separation"]
+    drawn = [o for o in result.obstacles if o.axes == axes and o.solid]
     if result.agents is not None:  # per-agent tubes: each set's own depth
         return Scene(result, validation, axes, drawn,
                      {st.name: float(np.max(result.depth(st.name, result.plan.t))) for st in result.sets})
@@ -152,10 +152,10 @@ def draw_solid_obstacles(ax, scene: Scene, clip: bool = False, t: float | dict |
         when = t.get(o.name, 0.0) if isinstance(t, dict) else (0.0 if t is None else t)
         o = where_at(o, when)
         if len(scene.axes) == 2:
-            ax.add_patch(Polygon(projected_outline(o, (0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
+            ax.add_patch(Polygon(o.outline((0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none"))
         elif o.shape == "polytope":
-            points = polytope_vertices(o.G, o.h)
+            points = o.vertices()
             ax.plot_trisurf(*points.T, triangles=ConvexHull(points).simplices, color=OBSTACLE, alpha=0.85,
                             linewidth=0, antialiased=False, shade=True, rasterized=True)
         else:
@@ -195,7 +195,7 @@ def closest_approaches(series: ClearanceSeries) -> np.ndarray:
 
 def _section_grid(o, dims: list[int], depth: float, resolution: int) -> tuple[np.ndarray, np.ndarray]:
     """A square grid (resolution², 2 arrays) over the obstacle grown by ``depth`` (and a little more) in ``dims``."""
-    lo, hi = (b[dims] for b in extent(o, depth))
+    lo, hi = (b[dims] for b in o.bounding_box(depth))
     pad = 0.08 * float(np.max(hi - lo))
     return np.meshgrid(np.linspace(lo[0] - pad, hi[0] + pad, resolution),
                        np.linspace(lo[1] - pad, hi[1] + pad, resolution))
@@ -241,13 +241,13 @@ def plane_panel(ax, scene: Scene, dims: tuple[int, int], series: ClearanceSeries
         o = where_at(o, t)  # a moving obstacle where it is at the closest approach
         colour = TIME_CMAP(norm(t))
         if three_d:
-            ax.add_patch(Polygon(projected_outline(o, dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.18,
+            ax.add_patch(Polygon(o.outline(dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.18,
                                  edgecolor="none", zorder=2))
             draw_section(ax, o, point, dims, depth, colour, thin)
         else:
-            ax.add_patch(Polygon(projected_outline(o, dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
+            ax.add_patch(Polygon(o.outline(dims, 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none", zorder=2))
-            ax.add_patch(Polygon(projected_outline(o, dims, depth), closed=True, fill=False, edgecolor=colour,
+            ax.add_patch(Polygon(o.outline(dims, depth), closed=True, fill=False, edgecolor=colour,
                                  linewidth=thin, zorder=3))
             ax.plot(*np.column_stack([point, nearest_point(o, point)]), color=colour, linewidth=thin * 0.7,
                     linestyle=":", zorder=3)
@@ -307,7 +307,7 @@ def set_limits(ax, scene: Scene, dims, points: np.ndarray) -> None:
     5 % padded."""
     dims = list(dims)
     T = float(scene.result.plan.t[-1])
-    boxes = [tuple(b[dims] for b in extent(where_at(o, t), scene.depth[o.name])) for o in scene.obstacles
+    boxes = [tuple(b[dims] for b in where_at(o, t).bounding_box(scene.depth[o.name])) for o in scene.obstacles
              for t in ((0.0, T) if moves(o) else (0.0,))]
     if (box := workspace_box(scene)) is not None:
         boxes.append((box[0][dims], box[1][dims]))
@@ -354,7 +354,7 @@ def nearest_point(o, z: np.ndarray) -> np.ndarray:
         away = z - o.center
         return o.center + o.radius * away / max(float(np.linalg.norm(away)), 1e-12)
     if o.shape == "polytope":
-        v = polytope_vertices(o.G, o.h)
+        v = o.vertices()
         w = np.random.default_rng(0).dirichlet(np.ones(len(v)), size=4000) @ v
         samples = np.vstack([v, w])
         return samples[np.argmin(np.linalg.norm(samples - z, axis=1))]
