@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from erosion_cli.tube.auto_region import GROWTH, ROOM, size_error_box
-from erosion_cli.tube.certify import MetricMeasure, branch_and_bound, sampled_supremum
+from erosion_cli.tube.certify import branch_and_bound, sampled_supremum
+from erosion_cli.tube.measure import MetricMeasure
 from erosion_cli.tube.contraction import Contraction
 from erosion_cli.errors import InputError
 from erosion_cli.model.integrate import replay_closed_loop

@@ -9,17 +9,9 @@ import pytest
 import yaml
 from scipy.optimize import minimize
 
-from erosion_cli.tube.certify import (
-    ROUNDING,
-    MetricMeasure,
-    allowed_gap,
-    branch_and_bound,
-    certified_rate,
-    interval_lambda_max,
-    metric_sdp,
-    rewritten_jacobian,
-    sampled_supremum,
-)
+from erosion_cli.tube.certify import allowed_gap, branch_and_bound, certified_rate, metric_sdp, sampled_supremum
+from erosion_cli.tube.measure import ROUNDING, MetricMeasure, interval_lambda_max
+from erosion_cli.tube.rewrite import rewritten_jacobian
 from erosion_cli.tube.contraction import metric_measure, sampled_contraction
 from erosion_cli.model.models import make_closed_loop
 from erosion_cli.scenario.build import build_closed_loop, build_region

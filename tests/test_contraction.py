@@ -155,7 +155,7 @@ def lmi_holds_exactly(A: np.ndarray, P: np.ndarray, c: float) -> bool:
 
 def test_the_lmi_rate_is_a_bound_in_exact_arithmetic_and_the_raw_measure_is_not():
     """lmi_bound's rate satisfies the LMI exactly for the stored P; plain floating-point μ_P(A) sometimes does not."""
-    from erosion_cli.tube.certify import ROUNDING
+    from erosion_cli.tube.measure import ROUNDING
     from erosion_cli.tube.contraction import lmi_bound
 
     rng = np.random.default_rng(11)
@@ -174,7 +174,7 @@ def test_the_lmi_rate_is_a_bound_in_exact_arithmetic_and_the_raw_measure_is_not(
 
 
 def test_the_allowance_grows_with_the_metrics_condition():
-    from erosion_cli.tube.certify import ROUNDING
+    from erosion_cli.tube.measure import ROUNDING
     from erosion_cli.tube.contraction import lmi_bound
 
     A = np.array([[0.0, 1.0], [-10.0, -5.0]])

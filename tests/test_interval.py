@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.tube.certify import MetricMeasure
+from erosion_cli.tube.measure import MetricMeasure
 from erosion_cli.model.expressions import FUNCTIONS, parse, compile_program
-from erosion_cli.tube.interval import LIBM_RELATIVE, IntervalFunction, enclose, norm_bound
+from erosion_cli.tube.interval import IntervalFunction, enclose, norm_bound
+from erosion_cli.tube.interval_ops import LIBM_RELATIVE
 from erosion_cli.model.models import CasadiOps, NumpyOps
 from erosion_cli.scenario.build import build_closed_loop
 from erosion_cli.scenario.schema import Scenario

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from erosion_cli.tube.certify import (MetricMeasure, branch_and_bound, drift_discontinuity,
-                                 rewritten_jacobian, sampled_supremum)
+from erosion_cli.tube.certify import branch_and_bound, drift_discontinuity, sampled_supremum
+from erosion_cli.tube.measure import MetricMeasure
+from erosion_cli.tube.rewrite import rewritten_jacobian
 from erosion_cli.errors import InputError, InternalError
 from erosion_cli.tube.interval import IntervalFunction
 

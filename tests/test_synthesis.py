@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from erosion_cli.tube.certify import ROUNDING
+from erosion_cli.tube.measure import ROUNDING
 from erosion_cli.tube.synthesis import (
     SynthesisError,
     SynthesisProblem,

@@ -35,7 +35,8 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..tube.certify import drift_discontinuity, rewritten_drift
+from ..tube.certify import drift_discontinuity
+from ..tube.rewrite import rewritten_drift
 from ..geometry.sets import ConstraintSet
 from ..model.integrate import coupled_components, replay_closed_loop
 from ..model.models import ClosedLoop
@@ -245,7 +246,7 @@ def witness_clearance(times: np.ndarray, x: np.ndarray, sets: list[ConstraintSet
 def _flow(loop: ClosedLoop, C: np.ndarray | None) -> ca.Function:
     """SX function of ``(x, u, e)``: the drift f (C is None) or ``C ẍ = C J f`` with u and x_ref held.
 
-    The drift is the :func:`erosion_cli.tube.certify.rewritten_drift`, so that where
+    The drift is the :func:`erosion_cli.tube.rewrite.rewritten_drift`, so that where
     it has a kink (``fabs``, ``fmin``, ``fmax``) the enclosure of ``J`` contains
     the Clarke gradient and bounds ``ẍ`` almost everywhere, as the Lipschitz
     argument of docs/theory.md §5.4 needs.

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..tube.certify import MetricMeasure, allowed_gap, branch_and_bound
+from ..tube.certify import allowed_gap, branch_and_bound
+from ..tube.measure import MetricMeasure
 from ..model.models import ClosedLoop
 from .solver import Plan
 from ..tube.region import Region

@@ -25,7 +25,8 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .certify import ROUNDING, MetricMeasure, interval_lambda_max, metric_factor, point_details, sampled_supremum
+from .certify import point_details, sampled_supremum
+from .measure import ROUNDING, MetricMeasure, interval_lambda_max, metric_factor
 from ..model.models import ClosedLoop
 from .region import Region
 from .sdp import ConicProgram, bmat, trace
@@ -157,14 +158,14 @@ def lmi_bound(A: np.ndarray, P: np.ndarray) -> LmiBound:
     """The certified rate ``μ_P(A) + allowance`` of ``A`` (n, n) in the metric ``P`` (n, n): the one LMI rate.
 
     ``μ_P(A) = λmax(sym(Θ A Θ⁻¹))`` is evaluated as ``λmax(sym(Θ A W))`` with
-    :func:`erosion_cli.tube.certify.metric_factor`'s ``Θ`` and ``W ≈ Θ⁻¹``. Its error
+    :func:`erosion_cli.tube.measure.metric_factor`'s ``Θ`` and ``W ≈ Θ⁻¹``. Its error
     is estimated as in the interval path (docs/theory.md §4.1): the factor's and
-    the stored metric's, ``relative · ‖A‖_F`` (:func:`~erosion_cli.tube.certify.metric_factor`),
+    the stored metric's, ``relative · ‖A‖_F`` (:func:`~erosion_cli.tube.measure.metric_factor`),
     plus the rounding of the two products and the symmetrisation, entrywise
     ``E = γ_{2n} |Θ||A||W| + ε|S|`` (``γ_k = kε/(1 − kε)``), enclosed together with the
-    eigenvalue solver's backward error by :func:`~erosion_cli.tube.certify.interval_lambda_max`
+    eigenvalue solver's backward error by :func:`~erosion_cli.tube.measure.interval_lambda_max`
     over the matrix box ``S ± E``. The allowance is ``max(ROUNDING, 10 × estimate)``,
-    as in :meth:`~erosion_cli.tube.certify.MetricMeasure.rounding_allowance`.
+    as in :meth:`~erosion_cli.tube.measure.MetricMeasure.rounding_allowance`.
     """
     A = np.asarray(A, float)
     n = A.shape[0]

@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from .certify import rewritten_drift, rewritten_law
+from .rewrite import rewritten_drift, rewritten_law
 from .interval import IntervalFunction, norm_bound
 from ..model.models import ClosedLoop
 from .region import Region
@@ -58,7 +58,7 @@ def law_functions(loop: ClosedLoop, P: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX,
 
     The reference ``x_ref = x + e`` is held while differentiating in x (the segment
     and the flow between nodes move x with u and x_ref fixed). The law and the drift are
-    rebuilt for interval arithmetic (:func:`erosion_cli.tube.certify.rewritten_drift`): the same
+    rebuilt for interval arithmetic (:func:`erosion_cli.tube.rewrite.rewritten_drift`): the same
     functions, with derivative enclosures that contain the Clarke gradient at kinks.
     """
     n = loop.n
