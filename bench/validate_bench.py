@@ -52,7 +52,7 @@ import numpy as np
 from erosion_cli.validate import montecarlo as mc
 
 # Spawned workers import this module again: the heavier modules (CasADi and SciPy's
-# optimisers through erosion_cli.io.results) are imported inside the functions that need them.
+# optimisers through erosion_cli.io.hdf5_read) are imported inside the functions that need them.
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
@@ -143,7 +143,7 @@ def measure(case: Case, runs: int, workers: int, source: Path | None = None,
     ``source``: the result file to validate (copied first; default: :func:`ensure_result`'s);
     ``generators``: the floors to measure (``"default"`` and/or ``"same"``, see :func:`normal_floor`).
     """
-    from erosion_cli.io.results import load_result
+    from erosion_cli.io.hdf5_read import load_result
     from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
     source = ensure_result(case) if source is None else source

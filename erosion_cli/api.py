@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from .errors import InputError
-from .io.results import Result
+from .io.result import Result
 from .scenario.schema import Origin, Scenario, parse_scenario
 from .scenario.schema_errors import format_loc
 from .scenario.schema import load_scenario as _load_file
@@ -213,7 +213,7 @@ def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int 
     -------
     (Result, RecedingRuns)
         The first plan (its tube at δ/J) and the runs; save them with
-        :func:`erosion_cli.io.results.save_receding`.
+        :func:`erosion_cli.io.hdf5_write.save_receding`.
     """
     from .pipeline.receding import run_mpc
 

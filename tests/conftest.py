@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from erosion_cli.pipeline.solving import run_solve
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent

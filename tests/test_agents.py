@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli.app import app
 from erosion_cli.model.integrate import replay
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import run_solve, set_up
 from erosion_cli.tube.radius import TubeRadius, selector

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from erosion_cli.validate import cluster
 from erosion_cli.validate import montecarlo as mc
 from erosion_cli.cli.app import app
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 
 # A double integrator whose declared rate is far too fast: a thin tube, so that some paths collide
 # and most, not all, leave the tube; both counts then say something when compared.

@@ -12,7 +12,8 @@ import pytest
 from erosion_cli.report import wording as report
 from erosion_cli.tube.contraction import Contraction
 from erosion_cli.errors import InputError
-from erosion_cli.io.results import CONTRACTION_FIELDS, load_result
+from erosion_cli.io.hdf5_read import load_result
+from erosion_cli.io.hdf5_write import CONTRACTION_FIELDS
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import run_solve
 

@@ -18,7 +18,7 @@ from scipy.linalg import expm
 from typer.testing import CliRunner
 
 from erosion_cli.cli.app import app
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import load_scenario
 from erosion_cli.pipeline.solving import run_solve
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation

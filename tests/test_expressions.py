@@ -36,7 +36,7 @@ from erosion_cli.model.expressions import (
 from erosion_cli.model.models import CasadiOps, NumpyOps
 from erosion_cli.scenario.build import build_closed_loop
 from erosion_cli.pipeline.solving import run_solve
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 

@@ -17,7 +17,8 @@ from typer.testing import CliRunner
 from erosion_cli import api
 from erosion_cli.cli.app import app
 from erosion_cli.io.file_format import DATASETS
-from erosion_cli.io.results import RECORDED_PACKAGES, load_result
+from erosion_cli.io.hdf5_read import load_result
+from erosion_cli.io.hdf5_write import RECORDED_PACKAGES
 from erosion_cli.pipeline.validation import ValidationOptions, validate_file
 
 from .conftest import ROOT

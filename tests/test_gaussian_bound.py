@@ -15,7 +15,7 @@ from erosion_cli.report.wording import solve_summary, validation_lines
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import set_up
 from erosion_cli.tube.radius import TubeRadius, with_bound
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation, write_validation
 
 from .conftest import scenario_dict

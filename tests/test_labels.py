@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli.app import app
 from erosion_cli.ocp.solver import solve as ocp_solve
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import build_solver, initial_guesses, make_result, set_up
 

@@ -22,7 +22,7 @@ from erosion_cli.report.animation import write_animation
 from erosion_cli.geometry.gaps import gaps
 from erosion_cli.geometry.sets import Box, Polytope, Sphere
 from erosion_cli.geometry.motion import Motion
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.build import build_obstacles
 from erosion_cli.scenario.schema import load_scenario, model_dimensions, parse_scenario
 from erosion_cli.pipeline.solving import run_solve

@@ -22,7 +22,7 @@ from erosion_cli.geometry.sets import Box, Polytope, Sphere
 from erosion_cli.geometry.outlines import projected_outline, rounded_box
 from erosion_cli.report.plots import (PAPER_WIDTH, STYLES, _draw_section, build_scene, closest_approaches, parse_times,
                                scene_figure, snapshot_times, widest_plane)
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from .conftest import with_paper_box
 
 ROOT = Path(__file__).resolve().parents[1]

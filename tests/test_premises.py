@@ -20,7 +20,7 @@ from erosion_cli.ocp.initial_guess import from_plan
 from erosion_cli.model.integrate import replay
 from erosion_cli.ocp.solver import classify, solve as ocp_solve
 from erosion_cli.ocp.premises import TERMINAL_TOLERANCE, check_premises, reference_path
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import build_solver, initial_guesses, make_result, set_up
 

@@ -25,7 +25,7 @@ from erosion_cli.ocp.problem import Erosion
 from erosion_cli.ocp.transcription import parameter_vector
 from erosion_cli.pipeline.receding import _horizon, run_mpc
 from erosion_cli.validate.receding_data import RECEDING_GUARANTEE
-from erosion_cli.io.results import save_receding
+from erosion_cli.io.hdf5_write import save_receding
 from erosion_cli.pipeline.solving import length_scale, set_up
 
 from .conftest import radius_by_hand

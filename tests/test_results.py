@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from erosion_cli.errors import InputError, OutputExists
-from erosion_cli.io.results import FORMAT, FORMAT_VERSION, atomic_path, load_result
+from erosion_cli.io.file_lock import atomic_path
+from erosion_cli.io.hdf5_read import load_result
+from erosion_cli.io.hdf5_write import FORMAT, FORMAT_VERSION
 
 from .same import differences
 

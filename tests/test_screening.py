@@ -20,7 +20,7 @@ from erosion_cli.geometry.sets import PairSeparation
 from erosion_cli.ocp.initial_guess import straight
 from erosion_cli.model.integrate import replay
 from erosion_cli.pipeline.receding import _horizon, run_mpc
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import build_solver, run_solve, set_up
 

@@ -8,7 +8,7 @@ import yaml
 from erosion_cli.geometry.sets import PairSeparation
 from erosion_cli.model.integrate import replay
 from erosion_cli.pipeline.solving import run_solve
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.tube.radius import selector
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation

@@ -151,7 +151,7 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     import yaml
 
     from erosion_cli.tube.contraction import metric_measure
-    from erosion_cli.io.results import load_result
+    from erosion_cli.io.hdf5_read import load_result
     from erosion_cli.scenario.schema import parse_scenario
     from erosion_cli.pipeline.solving import run_solve
 

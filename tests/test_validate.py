@@ -17,7 +17,7 @@ from erosion_cli.pipeline import validation
 from erosion_cli.cli.app import app
 from erosion_cli.model.cost import CostModel
 from erosion_cli.model.models import make_closed_loop
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 
 DI = """
 name: {name}

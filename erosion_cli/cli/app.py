@@ -338,7 +338,7 @@ def mpc(
         from .. import api
         from ..errors import OutputExists
         from ..pipeline.receding import summary_lines
-        from ..io.results import save_receding
+        from ..io.hdf5_write import save_receding
 
         if output is not None and output.exists() and not overwrite:
             raise OutputExists(f"{output}: exists; pass --overwrite to replace it")

@@ -1,6 +1,6 @@
 """What every dataset of the result file holds: its description and units, in one table.
 
-:mod:`erosion_cli.io.results` writes these as the ``description`` and ``units``
+:mod:`erosion_cli.io.hdf5_write` writes these as the ``description`` and ``units``
 attributes of each dataset (and ``columns`` where a dataset's last axis is the
 states or the inputs), so that a file explains itself to h5py alone
 (``docs/list_datasets.py``).

@@ -1,7 +1,7 @@
 """One writer at a time per output file: an exclusive lock on a sidecar file ``PATH.lock``.
 
 Every write of a result file or a figure goes through
-:func:`erosion_cli.io.results.atomic_path`, which holds this lock from its check
+:func:`atomic_path`, which holds this lock from its check
 of the destination to the rename over it; a command that must look inside
 the file first (``validate``: is there a ``/validation`` already?) takes the
 lock around that check and the write together. A second writer waits (with a
@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import stat
+import tempfile
 import threading
 import time
 from pathlib import Path
 from typing import Callable, Iterator
 
-from ..errors import ErosionError
+from ..errors import ErosionError, OutputExists
 
 try:
     import fcntl
@@ -126,3 +129,58 @@ def exclusive(path: str | Path, notify: Callable[[str], None] | None = None) -> 
         with contextlib.suppress(FileNotFoundError):
             os.unlink(lock)  # before the lock is released: see the module's notes
         os.close(fd)
+
+
+def _plain_write_mode(path: Path) -> int:
+    """The permission bits ``open(path, "w")`` would leave: the existing file's, or 0666 minus the umask."""
+    if path.exists():
+        return stat.S_IMODE(path.stat().st_mode)
+    umask = os.umask(0)  # the only portable way to read the umask is to set it
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path, overwrite: bool, copy_existing: bool = False) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it over ``path`` on success.
+
+    The write lock of ``path`` (:func:`exclusive`) is
+    held from the check of ``overwrite`` to the rename, so of two writers
+    without ``overwrite`` exactly one writes; a copy of the destination is
+    taken under it too, so an update never loses another one.
+
+    The file gets the permissions a plain write would give it (an existing
+    file's, or ``0666`` minus the umask), not the ``0600`` of a temporary file.
+
+    Parameters
+    ----------
+    path : Path
+        Destination.
+    overwrite : bool
+        Whether an existing destination may be replaced.
+    copy_existing : bool
+        Start the temporary file as a copy of the destination (to append to it).
+
+    Raises
+    ------
+    OutputExists
+        If ``path`` exists and neither ``overwrite`` nor ``copy_existing`` is set.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with exclusive(path):  # from the check to the rename: a second writer sees the first one's file
+        if path.exists() and not (overwrite or copy_existing):
+            raise OutputExists(f"{path}: exists; pass --overwrite to replace it")
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+        try:
+            os.chmod(tmp, _plain_write_mode(path))
+            if copy_existing:
+                shutil.copyfile(path, tmp)
+            yield tmp
+            os.replace(tmp, path)
+        finally:
+            # On any exception (including KeyboardInterrupt) the destination is untouched.
+            if tmp.exists():
+                tmp.unlink()

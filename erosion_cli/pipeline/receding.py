@@ -34,7 +34,7 @@ from ..ocp.solver import solve as ocp_solve
 from ..ocp.problem import Erosion, OcpProblem, TubeBounds
 from ..ocp.premises import check_premises
 from ..validate.receding_data import RecedingRuns
-from ..io.results import Result
+from ..io.result import Result
 from ..scenario.schema import Scenario, error_at
 from .solving import Setup, initial_guesses, length_scale, make_result, set_up
 from ..tube.radius import Tube, TubeRadius, resolve_bound

@@ -33,7 +33,8 @@ from ..scenario.build import (build_closed_loop, build_cost, build_obstacles, bu
                       build_workspace, open_loop, solver_settings, synthesis_problem, terminal_modes,
                       waypoint_guess)
 from ..tube.region import Region
-from ..io.results import InputBounds, Result, load_result
+from ..io.hdf5_read import load_result
+from ..io.result import InputBounds, Result
 from ..scenario.schema import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFeedback, error_at, model_dimensions
 from ..scenario.schema_errors import format_loc
 from ..tube.synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
@@ -624,7 +625,7 @@ def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,
 
 def make_result(s: Scenario, setup: Setup, ocp: OcpSolution, timings: dict | None = None,
                 diagnosis: tuple[str, ...] = ()) -> Result:
-    """The :class:`~erosion_cli.io.results.Result` of a solve of a set-up problem (not yet saved)."""
+    """The :class:`~erosion_cli.io.result.Result` of a solve of a set-up problem (not yet saved)."""
     p = setup.problem
     return Result(name=s.name, scenario_text=s.text, status=ocp.status, status_reason=ocp.reason, loop=setup.loop,
                   plan=ocp.plan, contraction=setup.tube.contraction, tube=setup.tube.radius,

@@ -30,7 +30,9 @@ from ..model.cost import CostModel
 from ..errors import InputError, OutputExists
 from ..model.models import ClosedLoop
 from .progress import Progress, reporter
-from ..io.results import Result, load_result, update_file, write_validation_group
+from ..io.hdf5_read import load_result
+from ..io.hdf5_write import update_file, write_validation_group
+from ..io.result import Result
 from ..tube.radius import sigma_in_metric
 from ..validate.validation_data import Validation
 

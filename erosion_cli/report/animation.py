@@ -22,7 +22,7 @@ from .figure_data import clearance_series
 from ..geometry.sets import moves
 from .plots import MAX_CURVES, NOMINAL, SAMPLE, STYLES, Scene, _draw_solid_obstacles, _ends, _limits, _space_axes, \
     build_scene, figure_folder_lock, refuse_existing
-from ..io.results import load_result
+from ..io.hdf5_read import load_result
 
 #: Frames of an animation, and its frame rate (frames per second).
 FRAMES = 60

@@ -19,7 +19,9 @@ import numpy as np
 from ..io import file_format
 from ..errors import InputError
 from .json_report import plain
-from ..io.results import Result, atomic_path, load_result
+from ..io.file_lock import atomic_path
+from ..io.hdf5_read import load_result
+from ..io.result import Result
 
 #: The formats of :func:`export_plan`, by name.
 FORMATS = ("csv", "npz", "json")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.integrate import replay_closed_loop
-from ..io.results import Result
+from ..io.result import Result
 
 
 @dataclass(frozen=True)

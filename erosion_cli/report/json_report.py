@@ -20,7 +20,7 @@ import numpy as np
 
 from ..validate import stats
 from .wording import describe_method
-from ..io.results import Result, guarantee_text
+from ..io.result import Result, guarantee_text
 from ..validate.validation_data import CP_BOUNDS_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report

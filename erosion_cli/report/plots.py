@@ -76,7 +76,9 @@ from ..io.file_lock import exclusive  # noqa: E402
 from .figure_data import ClearanceSeries, applied_inputs, clearance_series  # noqa: E402
 from ..geometry.outlines import extent, polytope_vertices, projected_outline, rounded_box  # noqa: E402
 from ..validate.stats import verdict_words  # noqa: E402
-from ..io.results import Result, atomic_path, load_result  # noqa: E402
+from ..io.file_lock import atomic_path  # noqa: E402
+from ..io.hdf5_read import load_result  # noqa: E402
+from ..io.result import Result  # noqa: E402
 from ..validate.validation_data import Validation  # noqa: E402
 from ..tube.radius import selector  # noqa: E402
 

@@ -16,7 +16,7 @@ from ..validate import montecarlo as mc
 from ..validate import stats
 from ..tube.agents import AgentTubes
 from ..tube.contraction import Contraction
-from ..io.results import Result
+from ..io.result import Result
 from ..pipeline.validation import REPLAY_TOLERANCE
 from ..validate.validation_data import EULER_NOTE, Validation
 

@@ -1,6 +1,6 @@
 """What a receding-horizon simulation found (``erosion mpc``, docs/theory.md §15): runs, plans, counts.
 
-Schema-free; written by :func:`erosion_cli.io.results.save_receding`.
+Schema-free; written by :func:`erosion_cli.io.hdf5_write.save_receding`.
 """
 
 from __future__ import annotations

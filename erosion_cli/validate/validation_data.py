@@ -1,6 +1,6 @@
 """What a validation found (:class:`Validation`), and the notes stored with it.
 
-:mod:`erosion_cli.pipeline.validation` computes it; :mod:`erosion_cli.io.results` writes it
+:mod:`erosion_cli.pipeline.validation` computes it; :mod:`erosion_cli.io.hdf5_write` writes it
 as the ``/validation`` group and reads it back, so that a result loaded from a
 file carries its validation (``Result.validation``).
 """
