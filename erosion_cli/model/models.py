@@ -315,54 +315,150 @@ def _linear_part(drift: Drift, n: int, p: int) -> tuple[np.ndarray, np.ndarray, 
     return J0[:, :n], J0[:, n:n + p], J0[:, n + p:]
 
 
-def _expression_loop(
+def _expression_record(feedback: str, dynamics: tuple[str, ...], model_parameters: dict[str, float] | None,
+                       law: tuple[str, ...] | None, feedback_parameters: dict[str, float] | None) -> dict:
+    """The canonical ``parameters`` of an expression loop, without ``K``: formulas as tuples of ``str``, each set of
+    named constants as a tuple of names and one of floats (the law's only with ``feedback: expression``)."""
+    canonical: dict = {"dynamics": tuple(str(text) for text in dynamics)}
+    for key, named in (("model", model_parameters), ("feedback", feedback_parameters)):
+        if named and (key == "model" or feedback == "expression"):
+            canonical[f"{key}_parameter_names"] = tuple(str(name) for name in named)
+            canonical[f"{key}_parameter_values"] = tuple(float(v) for v in named.values())
+    if feedback == "expression":
+        canonical["law"] = tuple(str(text) for text in law)
+    return canonical
+
+
+def expression_loop(
     feedback: str,
     state_names: tuple[str, ...],
     input_names: tuple[str, ...],
     noise: np.ndarray,
-    params: dict,
+    dynamics: tuple[str, ...],
+    model_parameters: dict[str, float] | None = None,
+    law: tuple[str, ...] | None = None,
+    feedback_parameters: dict[str, float] | None = None,
+    K: np.ndarray | None = None,
 ) -> ClosedLoop:
-    """Closed loop of an expression model (see :func:`make_closed_loop` for ``params``).
+    """Closed loop of an expression model.
 
-    The loop's ``parameters`` are stored in one canonical form (tuples of
-    strings and of floats, ``K`` an array) whether they come from a scenario
-    or from a result file, so a rebuilt loop writes the same attributes.
+    Parameters
+    ----------
+    feedback : {'expression', 'linear', 'synthesized', 'none'}
+    dynamics, law : tuple of str
+        One formula per state, in state order; one per input, in input order (``feedback: expression``).
+    model_parameters, feedback_parameters : dict of str to float, optional
+        Named constants of the dynamics and of the law (the law's used with ``feedback: expression`` only).
+    K : ndarray, shape (p, n), optional
+        The gain of a linear law.
+
+    Raises
+    ------
+    ValueError
+        For another feedback, or a number of formulas that is not one per state and one per input.
+    ParseError
+        For a formula that does not parse.
+
+    Notes
+    -----
+    ``parameters`` has one canonical form (:func:`_expression_record`, ``K`` an array) from a scenario or a file.
+    The loop is linear (``A_cl`` set) exactly when its symbolic Jacobian is constant and its drift is 0 at 0.
     """
-    canonical: dict = {"dynamics": _texts(params["dynamics"])}
-    for key in ("model", "feedback"):
-        names = _texts(params.get(f"{key}_parameter_names", ()))
-        if names and (key == "model" or feedback == "expression"):
-            canonical[f"{key}_parameter_names"] = names
-            canonical[f"{key}_parameter_values"] = tuple(float(v) for v in params[f"{key}_parameter_values"])
-    model_parameters = dict(zip(canonical.get("model_parameter_names", ()), canonical.get("model_parameter_values", ())))
-    allowed = [*state_names, *input_names, *model_parameters]
-    dynamics = tuple(parse(text, allowed) for text in canonical["dynamics"])
-    law, K, feedback_parameters, uses_reference = None, None, {}, False
+    canonical = _expression_record(feedback, dynamics, model_parameters, law, feedback_parameters)
+    constants = dict(zip(canonical.get("model_parameter_names", ()), canonical.get("model_parameter_values", ())))
+    allowed = [*state_names, *input_names, *constants]
+    parsed = tuple(parse(text, allowed) for text in canonical["dynamics"])
+    parsed_law, gain, law_constants, uses_reference = None, None, {}, False
     if feedback == "expression":
-        canonical["law"] = _texts(params["law"])
-        feedback_parameters = dict(zip(canonical.get("feedback_parameter_names", ()),
-                                       canonical.get("feedback_parameter_values", ())))
+        law_constants = dict(zip(canonical.get("feedback_parameter_names", ()),
+                                 canonical.get("feedback_parameter_values", ())))
         references = [f"ref_{name}" for name in state_names]
-        law = tuple(parse(text, [*allowed, *references, *feedback_parameters]) for text in canonical["law"])
-        uses_reference = any(e.names & set(references) for e in law)
+        parsed_law = tuple(parse(text, [*allowed, *references, *law_constants]) for text in canonical["law"])
+        uses_reference = any(e.names & set(references) for e in parsed_law)
     elif feedback in LINEAR_LAWS:
-        K = canonical["K"] = np.asarray(params["K"], dtype=float)
+        gain = canonical["K"] = np.asarray(K, dtype=float)
         uses_reference = True
     elif feedback != "none":
         raise ValueError(f"an expression model does not support feedback {feedback!r}")
-    if len(dynamics) != len(state_names) or (law is not None and len(law) != len(input_names)):
+    if len(parsed) != len(state_names) or (parsed_law is not None and len(parsed_law) != len(input_names)):
         raise ValueError("an expression model needs one expression per state and one law per input")
-    drift, applied = _expression_drift(state_names, input_names, dynamics, law, K,
-                                       {**model_parameters, **feedback_parameters})
+    drift, applied = _expression_drift(state_names, input_names, parsed, parsed_law, gain,
+                                       {**constants, **law_constants})
     linear = _linear_part(drift, len(state_names), len(input_names))
     A_cl, B_u, B_r = linear if linear is not None else (None, None, None)
     return ClosedLoop("expression", feedback, state_names, input_names, uses_reference, noise, drift, applied,
                       A_cl=A_cl, B_u=B_u, B_r=B_r, parameters=canonical)
 
 
-def _texts(values: Any) -> tuple[str, ...]:
-    """Strings from a sequence of ``str`` or ``bytes`` (as read back from HDF5)."""
-    return tuple(v.decode() if isinstance(v, bytes) else str(v) for v in values)
+def unicycle_loop(
+    feedback: str,
+    state_names: tuple[str, ...],
+    input_names: tuple[str, ...],
+    noise: np.ndarray,
+    gains: tuple[float, float, float] | None = None,
+) -> ClosedLoop:
+    """The unicycle under its tracking law (gains ``(kx, ky, ktheta)``) or without feedback (``gains`` None).
+
+    Raises
+    ------
+    ValueError
+        For a feedback other than ``unicycle_tracking`` and ``none``, or tracking without gains.
+    """
+    if feedback not in ("unicycle_tracking", "none"):
+        raise ValueError(f"the unicycle does not support feedback {feedback!r}")
+    tracking = feedback == "unicycle_tracking"
+    if tracking and gains is None:
+        raise ValueError("the unicycle tracking law needs its gains kx, ky, ktheta")
+    gains = (float(gains[0]), float(gains[1]), float(gains[2])) if tracking else None
+    drift, law = _unicycle_drift(gains)
+    parameters = dict(zip(("kx", "ky", "ktheta"), gains)) if tracking else {}
+    return ClosedLoop("unicycle", feedback, state_names, input_names, tracking, noise, drift, law,
+                      parameters=parameters)
+
+
+def linear_loop(
+    model: str,
+    feedback: str,
+    state_names: tuple[str, ...],
+    input_names: tuple[str, ...],
+    noise: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    K: np.ndarray | None = None,
+    recorded: dict | None = None,
+) -> ClosedLoop:
+    """A linear model ``ẋ = A x + B w`` (n, n), (n, p) under the law ``w = u + K (x − x_ref)`` or without one.
+
+    Parameters
+    ----------
+    model : {'linear', 'double_integrator'}
+    feedback : {'linear', 'synthesized', 'none'}
+    K : ndarray, shape (p, n), optional
+        The gain of a linear law (required for ``linear`` and ``synthesized``).
+    recorded : dict, optional
+        Further facts of the model stored with the loop's parameters (a double integrator's ``axes`` and ``mass``).
+
+    Raises
+    ------
+    ValueError
+        For another feedback.
+    """
+    n = len(state_names)
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if feedback in LINEAR_LAWS:
+        if K is None:
+            raise ValueError(f"the feedback {feedback!r} needs its gain K")
+        K = np.asarray(K, dtype=float)
+        A_cl, B_u, B_r, uses_reference = A + B @ K, B, -B @ K, True
+    elif feedback == "none":
+        K, A_cl, B_u, B_r, uses_reference = None, A, B, np.zeros((n, n)), False
+    else:
+        raise ValueError(f"a linear model does not support feedback {feedback!r}")
+    parameters = {"A": A, "B": B, **(recorded or {}), **({"K": K} if K is not None else {})}
+    return ClosedLoop(model, feedback, state_names, input_names, uses_reference, noise,
+                      _linear_drift(A_cl, B_u, B_r), _linear_law(K), A_cl=A_cl, B_u=B_u, B_r=B_r,
+                      parameters=parameters)
 
 
 def make_closed_loop(
@@ -373,25 +469,22 @@ def make_closed_loop(
     noise: np.ndarray,
     parameters: dict,
 ) -> ClosedLoop:
-    """Assemble a closed loop from its names and parameters.
+    """A closed loop from its names and its stored ``parameters`` (:attr:`ClosedLoop.parameters`).
 
-    This is the one place where a model and a feedback law are combined; it is
-    used both for scenarios and for re-simulating from a result file.
+    The one place where a loop's parameters record is mapped onto the typed constructors
+    (:func:`linear_loop`, :func:`unicycle_loop`, :func:`expression_loop`): a scenario's build, a
+    result file's (strings already decoded by :mod:`erosion_cli.io.hdf5_read`) and a Monte-Carlo worker's.
 
     Parameters
     ----------
     model : {'double_integrator', 'linear', 'unicycle', 'expression'}
     feedback : {'linear', 'synthesized', 'unicycle_tracking', 'expression', 'none'}
         ``synthesized`` is the linear law with a gain designed by :mod:`erosion_cli.tube.synthesis`.
-    state_names, input_names : tuple of str
-    noise : ndarray, shape (n, m)
     parameters : dict
-        ``A`` (n, n) and ``B`` (n, p) for linear models, ``K`` (p, n) for linear
-        feedback, ``kx``, ``ky``, ``ktheta`` for the unicycle tracking law. For
-        an expression model: ``dynamics`` (n strings, in state order),
-        ``model_parameter_names`` and ``model_parameter_values`` (optional),
-        and for expression feedback ``law`` (p strings, in input order),
-        ``feedback_parameter_names`` and ``feedback_parameter_values`` (optional).
+        ``A`` (n, n) and ``B`` (n, p) for linear models (any other key is recorded as it is), ``K`` (p, n) for
+        linear feedback, ``kx``, ``ky``, ``ktheta`` for the unicycle tracking law. For an expression model:
+        ``dynamics``, ``model_parameter_names`` and ``model_parameter_values`` (optional), ``law``,
+        ``feedback_parameter_names`` and ``feedback_parameter_values`` (optional), or ``K``.
 
     Raises
     ------
@@ -399,32 +492,16 @@ def make_closed_loop(
         For an unsupported model/feedback pair.
     ParseError
         For an expression that does not parse (a scenario is checked before).
-
-    Notes
-    -----
-    An expression closed loop is linear (``A_cl`` set, LMI and the exact
-    Ornstein–Uhlenbeck sampler available) exactly when its symbolic Jacobian
-    is constant and its drift vanishes at zero; otherwise it is nonlinear.
     """
-    n = len(state_names)
-    params = dict(parameters)
+    p = dict(parameters)
+    K = p.pop("K") if feedback in LINEAR_LAWS else None
     if model == "expression":
-        return _expression_loop(feedback, state_names, input_names, noise, params)
+        named = {key: dict(zip(p.get(f"{key}_parameter_names", ()), p.get(f"{key}_parameter_values", ())))
+                 for key in ("model", "feedback")}
+        return expression_loop(feedback, state_names, input_names, noise, p["dynamics"], named["model"],
+                               p["law"] if feedback == "expression" else None, named["feedback"], K)
     if model == "unicycle":
-        if feedback not in ("unicycle_tracking", "none"):
-            raise ValueError(f"the unicycle does not support feedback {feedback!r}")
-        tracking = feedback == "unicycle_tracking"
-        gains = (float(params["kx"]), float(params["ky"]), float(params["ktheta"])) if tracking else None
-        drift, law = _unicycle_drift(gains)
-        return ClosedLoop(model, feedback, state_names, input_names, tracking, noise, drift, law, parameters=params)
-    A = np.asarray(params["A"], dtype=float)
-    B = np.asarray(params["B"], dtype=float)
-    if feedback in LINEAR_LAWS:
-        K = np.asarray(params["K"], dtype=float)
-        A_cl, B_u, B_r, uses_reference = A + B @ K, B, -B @ K, True
-    elif feedback == "none":
-        K, A_cl, B_u, B_r, uses_reference = None, A, B, np.zeros((n, n)), False
-    else:
-        raise ValueError(f"a linear model does not support feedback {feedback!r}")
-    return ClosedLoop(model, feedback, state_names, input_names, uses_reference, noise,
-                      _linear_drift(A_cl, B_u, B_r), _linear_law(K), A_cl=A_cl, B_u=B_u, B_r=B_r, parameters=params)
+        gains = (p["kx"], p["ky"], p["ktheta"]) if feedback == "unicycle_tracking" else None
+        return unicycle_loop(feedback, state_names, input_names, noise, gains)
+    A, B = p.pop("A"), p.pop("B")
+    return linear_loop(model, feedback, state_names, input_names, noise, A, B, K, p)
