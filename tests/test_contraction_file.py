@@ -96,6 +96,54 @@ def test_the_whole_result_reads_back_as_it_was_solved(solved_methods, label):
     assert report.solve_summary(back)[:4] == report.solve_summary(result)[:4]
 
 
+def _content(path) -> list[tuple]:
+    """Every group, dataset and attribute of a result file, in the file's order, with exact values and types.
+
+    Left out: what depends on when and how the file was written (``created``, the command line and the
+    versions), and the dimension-scale references (object references, equal only within one file).
+    """
+    out: list[tuple] = []
+
+    def attrs(name: str, obj) -> None:
+        for key, value in obj.attrs.items():
+            if key in ("created", "command_line", "DIMENSION_LIST", "REFERENCE_LIST") or key.endswith("_version"):
+                continue
+            array = np.asarray(value)
+            out.append((name, key, type(value).__name__, array.dtype.str, array.shape, array.tobytes()
+                        if array.dtype.kind != "O" else repr(array.tolist())))
+
+    def visit(name: str, obj) -> None:
+        if isinstance(obj, h5py.Dataset):
+            data = np.asarray(obj[()])
+            out.append((name, obj.dtype.str, obj.shape, obj.compression,
+                        data.tobytes() if data.dtype.kind != "O" else repr(data.tolist())))
+        attrs(name, obj)
+
+    with h5py.File(path, "r") as f:
+        attrs("/", f)
+        f.visititems(visit)
+    return out
+
+
+@pytest.mark.parametrize("label", ["lmi", "interval", "synthesized"])
+def test_a_result_read_back_is_the_solved_one_and_saves_the_same_file(solved_methods, tmp_path, label):
+    """Save, load, compare the whole objects; save what was loaded, compare the two files entry by entry.
+
+    A linear loop (LMI), a certified nonlinear one (interval branch and bound, rate along the plan) and a
+    synthesized gain: every field of the result, the closed loop's parameters and the contraction's details
+    with their types, every array exactly (no tolerance), and the file written from the loaded result is the
+    first file again, attribute order included.
+    """
+    solved, path = solved_methods[label]
+    back = load_result(path)
+    assert back.path == path
+    assert differences(dataclasses.replace(solved, path=path), back) == []
+    again = tmp_path / "again.h5"
+    back.save(again)
+    assert _content(again) == _content(path)
+    assert differences(back, dataclasses.replace(load_result(again), path=path)) == []
+
+
 def test_the_comparison_sees_a_changed_detail_type_and_a_changed_array(solved_methods):
     result, path = solved_methods["interval"]
     c = result.contraction

@@ -1,5 +1,6 @@
 """The HDF5 result file: documented layout, round trip, atomic writes, refusal of foreign files."""
 
+import copy
 import os
 import stat
 
@@ -97,7 +98,7 @@ def test_a_result_file_gets_the_permissions_of_the_umask(solved_paper, tmp_path,
 
 @pytest.mark.usefixtures("restore_umask")
 def test_a_replaced_or_extended_file_keeps_its_permissions(solved_paper, tmp_path):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     os.umask(0o022)
     target = tmp_path / "r.h5"
     result.save(target, overwrite=False)
