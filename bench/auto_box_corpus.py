@@ -103,7 +103,7 @@ def attempt(data: dict, name: str) -> dict:
            "cause": _short(r.diagnosis[0]) if r.diagnosis else ""}
     if r.status == "solved":
         out.update(erosion=float(r.erosion.max()), J=float(r.objective),
-                   box=r.contraction.details.get("error_box_half_width"))
+                   box=r.contraction.box.error_box_half_width if r.contraction.box is not None else None)
     out["needed"] = _needed(r.diagnosis)
     return out
 

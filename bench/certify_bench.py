@@ -13,6 +13,7 @@ import statistics
 import time
 from pathlib import Path
 
+from erosion_cli.io.hdf5_write import detail_attrs
 from erosion_cli.pipeline.solving import set_up
 from erosion_cli.scenario.schema import load_scenario
 
@@ -26,10 +27,10 @@ def _time_case(name: str, metric: str, runs: int) -> dict:
     s = load_scenario(path)
     s = s.model_copy(update={"tube": s.tube.model_copy(update={"rate": s.tube.rate.model_copy(
         update={"metric": metric})})})
-    stage, details = [], None
+    stage, details = [], {}
     for _ in range(runs):
         start = time.perf_counter()
-        details = set_up(s).tube.contraction.details
+        details = detail_attrs(set_up(s).tube.contraction)
         stage.append(time.perf_counter() - start)
     return {"scenario": name, "metric": metric, "stage_s": statistics.median(stage), **details}
 

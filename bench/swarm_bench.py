@@ -41,7 +41,7 @@ def _case(k: int, folder: Path, separation: bool) -> dict:
         "k": k, "states": result.loop.n, "variables": r.variables, "constraints": r.constraints,
         "contraction_s": result.timings["contraction_s"], "tube_s": result.timings["tube_s"],
         "transcription_s": r.transcription_s, "ipopt_s": r.solve_time_s, "iterations": r.iterations,
-        "success": r.success, "structure": result.contraction.details.get("structure", ""),
+        "success": r.success, "structure": result.contraction.structure or "",
         "erosion": float(result.erosion.max()),
         "solve_total_s": result.timings["setup_s"] + result.timings["ocp_s"],
     }

@@ -16,6 +16,7 @@ from erosion_cli.model.integrate import replay
 from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import run_solve, set_up
+from erosion_cli.tube.details import LmiDetails
 from erosion_cli.tube.radius import TubeRadius, selector
 from erosion_cli.pipeline.validation import ValidationOptions, run_validation
 
@@ -131,7 +132,8 @@ def test_per_agent_tubes_round_trip_through_the_result_file(split_solved):
     assert differences(result, back) == []
     for solved, stored in zip(result.agents.contractions, back.agents.contractions):
         assert {k: type(v) for k, v in stored.details.items()} == {k: type(v) for k, v in solved.details.items()}
-        assert stored.rate == stored.details["measure_raw"] + stored.details["rounding_allowance"]
+        assert type(stored.details) is type(solved.details) is LmiDetails
+        assert stored.rate == stored.details.measure_raw + stored.details.rounding_allowance
     with h5py.File(path, "r") as f:
         assert isinstance(f["contraction"].attrs["certified"], np.bool_) and f["contraction"].attrs["certified"]
 

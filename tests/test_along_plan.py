@@ -11,6 +11,7 @@ import pytest
 
 from erosion_cli.tube.auto_region import GROWTH, ROOM, size_error_box
 from erosion_cli.tube.certify import branch_and_bound, sampled_supremum
+from erosion_cli.tube.details import CertifiedDetails
 from erosion_cli.tube.measure import MetricMeasure
 from erosion_cli.tube.contraction import Contraction
 from erosion_cli.errors import InputError
@@ -111,7 +112,7 @@ def _certify(loop):
         measure = MetricMeasure(loop, np.eye(loop.n))
         found = sampled_supremum(measure, region, 500, 0)
         cert = branch_and_bound(measure, region, found.refined, found.point, 0.02, 0.5, 20_000)
-        return Contraction(cert.bound, "interval", np.eye(loop.n), True, {})
+        return Contraction(cert.bound, "interval", np.eye(loop.n), True, CertifiedDetails())
     return certify
 
 
@@ -149,7 +150,7 @@ def test_auto_box_falls_back_to_the_box_where_the_tube_alone_fits():
     # A made-up map b -> pad(b) = 0.23 + b^2: pad/b is at least 2 sqrt(0.23) = 0.959, so the room of 5 %
     # never fits (1.05 x 0.959 > 1), while the tube alone does for b^2 - b + 0.23 <= 0, b in [0.358, 0.642].
     def certify(region: Region) -> Contraction:
-        return Contraction(float(np.max(region.error_upper)), "interval", np.eye(3), True, {})
+        return Contraction(float(np.max(region.error_upper)), "interval", np.eye(3), True, CertifiedDetails())
 
     def radius_T(c: Contraction) -> float:
         return 0.23 + c.rate ** 2
@@ -161,7 +162,7 @@ def test_auto_box_falls_back_to_the_box_where_the_tube_alone_fits():
     assert sized.tube_ratios[sized.index] == min(sized.tube_ratios)
     assert np.allclose(sized.region.error_upper, b) and sized.contraction.rate == b.max()
     d = sized.details()
-    assert d["error_box_room"] is False and d["error_box_half_width"] == b.tolist()
+    assert d.error_box_room is False and d.error_box_half_width.tolist() == b.tolist()
 
 
 # ------------------------------------------------------------------ applied limits of nonlinear laws
@@ -247,12 +248,12 @@ def test_solve_with_auto_box_applied_limits_and_the_rate_along_the_plan():
     s = parse_scenario(yaml.safe_dump(_integrator_scenario(2.0, applied=1.6)))
     result = run_solve(s)
     assert result.status == "solved"
-    d = result.contraction.details
-    assert d["error_box"] == "auto" and d["error_box_ratios"][-1] <= 1
+    box, plan = result.contraction.box, result.contraction.plan
+    assert box.error_box == "auto" and box.error_box_ratios[-1] <= 1
     # the rate used was certified over the accepted plan's own tube, and never exceeds the region's
-    assert result.contraction.rate <= d["region_rate"]
-    accepted = list(d["plan_rates_solved"]).index(result.contraction.rate)
-    assert d["plan_rates_certified"][accepted] <= result.contraction.rate
+    assert result.contraction.rate <= plan.region_rate
+    accepted = list(plan.plan_rates_solved).index(result.contraction.rate)
+    assert plan.plan_rates_certified[accepted] <= result.contraction.rate
     assert result.tube.c == result.contraction.rate
     # applied limits: the nominal keeps L_i r_P(t) inside the limits at every node
     w = np.column_stack([result.loop.applied(result.plan.x[:-1].T, result.plan.u.T, result.plan.x_ref.T)]).T

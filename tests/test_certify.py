@@ -205,10 +205,11 @@ def test_sampled_rate_of_the_unicycle_is_refined_to_the_corner(unicycle_problem)
     # Issue 10 item 3: 2e5 samples give 0.32185; the supremum is at least 0.32693 (v = 1.5, e = (−0.6, 0.6)).
     s, loop, _ = unicycle_problem
     c = sampled_contraction(loop, build_region(s, loop), samples=200_000, seed=0)
-    assert c.details["sampled_raw"] == pytest.approx(0.32185, abs=5e-6)
-    assert c.rate == c.details["sampled_refined"] >= 0.32693
+    assert c.details.sampled_raw == pytest.approx(0.32185, abs=5e-6)
+    assert c.rate == c.details.sampled_refined >= 0.32693
     assert not c.certified and c.method == "sampled"
-    x, u, r = (np.asarray(c.details[k]) for k in ("worst_state", "worst_input", "worst_reference"))
+    worst = c.details.worst
+    x, u, r = (np.asarray(v) for v in (worst.worst_state, worst.worst_input, worst.worst_reference))
     e = r - x
     assert u[0] == pytest.approx(1.5) and abs(e[0]) == pytest.approx(0.6) and abs(e[1]) == pytest.approx(0.6)
 
@@ -223,9 +224,9 @@ def test_unicycle_rate_is_certified_within_the_issue_bounds(unicycle_problem):
     assert reference >= 0.3269  # the corner of issue 10
     assert c.rate >= reference
     assert c.rate <= 1.2 * reference + 0.02
-    assert c.details["converged"] and c.rate <= c.details["best"] + allowed_gap(c.details["best"], 0.02, 1 / 3) \
+    assert c.details.converged and c.rate <= c.details.best + allowed_gap(c.details.best, 0.02, 1 / 3) \
         + ROUNDING
-    assert c.details["sampled_raw"] <= c.details["sampled_refined"] <= c.details["best"] <= c.rate
+    assert c.details.sampled_raw <= c.details.sampled_refined <= c.details.best <= c.rate
 
 
 # ----------------------------------------------------------------- metrics
@@ -250,10 +251,10 @@ def test_certified_rate_keeps_the_metric_with_the_smaller_certified_erosion():
     region = Region.of_boxes((np.array([-0.5, -1.0]), np.array([0.5, 1.0])), (np.zeros(1), np.zeros(1)), None)
     found = certified_rate(loop, region, problem.max_erosion, problem.selectors, 5.0, samples=5000, seed=0,
                            tolerance=0.02, metric="search", max_boxes=200_000)
-    d = found.details
+    d, search = found.details, found.details.search
     # A damped pendulum: the Euclidean measure is positive, a metric makes it contract.
-    assert d["identity_sampled_refined"] > 2.0 and found.rate < 0
-    assert d["metric_chosen"] == "searched" and d["search_erosion"] < 0.5 * d["identity_erosion"]
-    assert found.rate == d["certified_bound"] == d["search_certified"] and d["converged"]
+    assert search.identity_sampled_refined > 2.0 and found.rate < 0
+    assert search.metric_chosen == "searched" and search.search_erosion < 0.5 * search.identity_erosion
+    assert found.rate == d.certified_bound == search.search_certified and d.converged
     assert found.rate >= independent_supremum(loop, found.metric, region, 3000, 8)
-    assert d["cond"] == pytest.approx(np.linalg.cond(found.metric))
+    assert d.cond == pytest.approx(np.linalg.cond(found.metric))

@@ -49,12 +49,12 @@ def test_double_integrator_erosion_optimal_metric():
     result = lmi_contraction(DI_3D, "erosion", problem)
     # docs/theory.md §3.6: the best trade-off is about 0.465, found near c = -1.5, better than the
     # fastest rate's 0.534.
-    assert result.details["max_erosion"] == pytest.approx(0.465, abs=3e-3)
+    assert result.details.max_erosion == pytest.approx(0.465, abs=3e-3)
     assert -1.8 < result.rate < -1.3
     assert result.certified and result.method == "lmi"
     assert lmi_residual(DI_3D, result.metric, result.rate) <= 1e-9
     # It must stay above the empirical 0.9999-quantile of the sup of the position deviation (about 0.27).
-    assert result.details["max_erosion"] > 0.27
+    assert result.details.max_erosion > 0.27
 
 
 def test_metric_measure_is_the_least_rate_for_a_metric():
@@ -115,10 +115,10 @@ def test_block_diagonal_metric_loses_nothing_against_the_full_sdp():
     C = selector([0, 1, 2], 6)
     problem = ErosionObjective(0.08 * np.eye(6), 6, 5.0, 1e-4, 0.9, 0.01, [C])
     result = lmi_contraction(DI_3D, "erosion", problem)
-    assert "3 decoupled blocks" in result.details["structure"]
+    assert "3 decoupled blocks" in result.details.structure
     full = _erosion_metric(DI_3D, result.rate, [C])
     full_erosion = problem.max_erosion(metric_measure(DI_3D, full), full)
-    assert result.details["max_erosion"] <= full_erosion + 1e-4
+    assert result.details.max_erosion <= full_erosion + 1e-4
 
 
 def test_many_identical_agents_solve_one_small_lmi():
@@ -128,7 +128,7 @@ def test_many_identical_agents_solve_one_small_lmi():
     selectors = [selector([6 * i, 6 * i + 1, 6 * i + 2], n) for i in range(k)]
     problem = ErosionObjective(0.08 * np.eye(n), n, 5.0, 1e-4, 0.9, 0.01, selectors)
     result = lmi_contraction(A, "erosion", problem)
-    assert "60 decoupled blocks of size 2, 1 distinct" in result.details["structure"]
+    assert "60 decoupled blocks of size 2, 1 distinct" in result.details.structure
     assert lmi_residual(A, result.metric, result.rate) <= 1e-9
     # Same rate as one agent; the radius grows with n only through the theorem's eps1*n term.
     assert result.rate == pytest.approx(-1.566, abs=2e-3)
@@ -194,6 +194,6 @@ def test_lmi_contraction_stores_the_raw_measure_and_its_allowance():
     for objective in ("rate", "erosion"):
         c = lmi_contraction(DI_3D, objective, problem)
         d = c.details
-        assert c.rate == d["measure_raw"] + d["rounding_allowance"]
-        assert d["measure_raw"] == pytest.approx(metric_measure(DI_3D, c.metric), abs=1e-13)
-        assert d["max_erosion"] == pytest.approx(problem.max_erosion(c.rate, c.metric), rel=1e-12)
+        assert c.rate == d.measure_raw + d.rounding_allowance
+        assert d.measure_raw == pytest.approx(metric_measure(DI_3D, c.metric), abs=1e-13)
+        assert d.max_erosion == pytest.approx(problem.max_erosion(c.rate, c.metric), rel=1e-12)

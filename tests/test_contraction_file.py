@@ -11,9 +11,12 @@ import pytest
 
 from erosion_cli.report import wording as report
 from erosion_cli.tube.contraction import Contraction
+from erosion_cli.tube.details import (AlongPlanDetails, BoxSearchDetails, CertifiedDetails, DeclaredDetails,
+                                      LawGainDetails, LmiDetails, RegionDetails, SampledDetails, SynthesisDetails,
+                                      WorstPoint)
 from erosion_cli.errors import InputError
 from erosion_cli.io.hdf5_read import load_result
-from erosion_cli.io.hdf5_write import CONTRACTION_FIELDS
+from erosion_cli.io.hdf5_write import CONTRACTION_FIELDS, detail_attrs
 from erosion_cli.scenario.schema import parse_scenario
 from erosion_cli.pipeline.solving import run_solve
 
@@ -88,8 +91,10 @@ def test_the_whole_result_reads_back_as_it_was_solved(solved_methods, label):
     result, path = solved_methods[label]
     back = load_result(path)
     assert differences(result, back) == []
-    # Every detail with its exact type (the comparison above counts numpy scalars as Python ones).
-    solved, stored = result.contraction.details, back.contraction.details
+    # Every record of its class, every detail with its exact type (the comparison above counts numpy scalars as
+    # Python ones), in the order written.
+    assert [type(r) for r in back.contraction.records] == [type(r) for r in result.contraction.records]
+    solved, stored = detail_attrs(result.contraction), detail_attrs(back.contraction)
     assert list(stored) == list(solved)
     assert {k: type(v) for k, v in stored.items()} == {k: type(v) for k, v in solved.items()}
     assert report.rate_detail_lines(back.contraction) == report.rate_detail_lines(result.contraction)
@@ -139,42 +144,53 @@ def test_a_result_read_back_is_the_solved_one_and_saves_the_same_file(solved_met
     assert back.path == path
     assert differences(dataclasses.replace(solved, path=path), back) == []
     again = tmp_path / "again.h5"
-    back.save(again)
+    assert back.save(again).path == again
     assert _content(again) == _content(path)
-    assert differences(back, dataclasses.replace(load_result(again), path=path)) == []
+    assert differences(back, load_result(again)) == []
 
 
 def test_the_comparison_sees_a_changed_detail_type_and_a_changed_array(solved_methods):
     result, path = solved_methods["interval"]
     c = result.contraction
-    boxes = c.details["boxes"]
-    changed = dataclasses.replace(c, details={**c.details, "boxes": float(boxes)})
-    assert differences(c, changed) == [f"result.details['boxes']: int {boxes!r} against float {float(boxes)!r}"]
+    boxes = c.details.boxes
+    changed = dataclasses.replace(c, details=dataclasses.replace(c.details, boxes=float(boxes)))
+    assert differences(c, changed) == [f"result.details.boxes: int {boxes!r} against float {float(boxes)!r}"]
     metric = c.metric.copy()
     metric[0, 0] = np.nextafter(metric[0, 0], 2.0)
     assert differences(c, dataclasses.replace(c, metric=metric)) == ["result.metric: values differ (largest "
                                                                      f"difference {metric[0, 0] - c.metric[0, 0]:.3g})"]
 
 
-@pytest.mark.parametrize("key", CONTRACTION_FIELDS)
-def test_a_detail_named_like_a_field_is_refused_when_written(solved_paper, tmp_path, key):
-    result, _ = solved_paper["unicycle"]
-    c = result.contraction
-    clashing = dataclasses.replace(result, contraction=dataclasses.replace(c, details={**c.details, key: 0.0}))
-    target = tmp_path / "clash.h5"
-    with pytest.raises(ValueError, match=f"contraction details \\['{key}'\\]"):
-        clashing.save(target)
-    assert not target.exists()
+@pytest.mark.parametrize("method", [LmiDetails, SynthesisDetails, SampledDetails, CertifiedDetails, DeclaredDetails])
+def test_no_two_records_of_one_contraction_write_the_same_attribute(method):
+    """A method's record and the later stages' never share a name, nor use one of the group's own fields."""
+    names = [name for record in (method, BoxSearchDetails, LawGainDetails, AlongPlanDetails) for name in record.names()]
+    assert len(names) == len(set(names))
+    assert not set(names) & set(CONTRACTION_FIELDS)
+
+
+def test_a_record_reads_back_from_the_attributes_it_writes():
+    region = RegionDetails([0.0, -1.0], [1.0, 1.0], [-2.0], [2.0])
+    record = SampledDetails(samples=np.int64(3), seed=0, sampled_raw=np.float64(0.5), sampled_refined=0.75,
+                            region=region, worst=WorstPoint([0.5, 0.0], [1.0], [0.5, 0.1]))
+    assert type(record.samples) is int and type(record.sampled_raw) is float
+    assert [name for name, _ in record.items()] == [
+        "samples", "seed", "sampled_raw", "sampled_refined", "region_state_lower", "region_state_upper",
+        "region_input_lower", "region_input_upper", "worst_state", "worst_input", "worst_reference"]
+    assert differences(SampledDetails.from_items(dict(record.items())), record) == []
+    assert LawGainDetails.from_items(dict(record.items())) is None
 
 
 def test_a_detail_without_a_stored_form_is_refused_at_once():
-    with pytest.raises(TypeError, match="'gain_bound'"):
-        Contraction(0.0, "lmi", np.eye(2), True, {"gain_bound": None})
-    with pytest.raises(TypeError, match="'mixed'"):
-        Contraction(0.0, "lmi", np.eye(2), True, {"mixed": [1.0, "a"]})
-    c = Contraction(0.0, "lmi", np.eye(2), np.True_, {"n": np.int64(3), "xs": [1.0, 2.0], "names": ["a", "b"]})
-    assert c.certified is True and type(c.details["n"]) is int and c.details["names"] == ("a", "b")
-    np.testing.assert_array_equal(c.details["xs"], np.array([1.0, 2.0]))
+    with pytest.raises(TypeError, match="'note'"):
+        DeclaredDetails(note={"a": 1})
+    with pytest.raises(TypeError, match="'synthesis_blocks'"):
+        SynthesisDetails(synthesis_blocks=[1.0, "a"])
+    d = LmiDetails(objective="rate", structure="one coupled block", fastest_rate=np.float32(-1.0))
+    c = Contraction(0.0, "lmi", np.eye(2), np.True_, d)
+    assert c.certified is True and type(c.details.fastest_rate) is float and type(c.details.structure) is str
+    plan = AlongPlanDetails(plan_rates_solved=[1.0, 2.0], plan_note="plan 1 accepted")
+    np.testing.assert_array_equal(plan.plan_rates_solved, np.array([1.0, 2.0]))
 
 
 def _write_like_before_the_fix(source, target) -> None:
@@ -203,14 +219,14 @@ def region_rate_unicycle(tmp_path_factory):
 
 def test_older_files_with_the_bound_in_certified_read_as_certified(region_rate_unicycle, tmp_path):
     result, path = region_rate_unicycle
-    assert result.contraction.rate == result.contraction.details["certified_bound"]  # older versions: the region's rate
+    assert result.contraction.rate == result.contraction.details.certified_bound  # older versions: the region's rate
     old = tmp_path / "old.h5"
     _write_like_before_the_fix(path, old)
     with h5py.File(old, "r") as f:
         assert isinstance(f["contraction"].attrs["certified"], np.float64)
     back = load_result(old)
     assert back.contraction.certified is True and back.guarantee == "certified"
-    assert back.contraction.details["certified_bound"] == result.contraction.rate
+    assert back.contraction.details.certified_bound == result.contraction.rate
     assert differences(result.contraction, back.contraction) == []  # the details' order aside, nothing is lost
     assert report.rate_detail_lines(back.contraction) == report.rate_detail_lines(result.contraction)
 

@@ -442,14 +442,14 @@ def test_kinematic_car_is_solved_and_validated(tmp_path):
     # The random samples miss the supremum (their maximum is 0 to rounding); the corners and the local
     # ascent find 0.1078 (steer and the errors at their bounds), and the branch and bound certifies
     # within its gap allowance 0.02 · max(rate, 1/T) of it.
-    assert abs(c.details["sampled_raw"]) < 1e-9 and c.details["sampled_refined"] == pytest.approx(0.1078, abs=1e-4)
-    region = c.details["certified_bound"]
-    assert c.details["best"] <= region <= c.details["best"] + 0.02 / 5.0 + 1e-8
+    assert abs(c.details.sampled_raw) < 1e-9 and c.details.sampled_refined == pytest.approx(0.1078, abs=1e-4)
+    region = c.details.certified_bound
+    assert c.details.best <= region <= c.details.best + 0.02 / 5.0 + 1e-8
     # The tube uses the rate certified along the accepted plan's own tube (docs/theory.md §4.7): below the
     # region's, and with it the erosion (0.4384 with the region's rate).
-    assert c.details["region_rate"] == region and c.details["rate_basis"] == "along the plan" and c.rate < region
-    accepted = list(c.details["plan_rates_solved"]).index(c.rate)
-    assert c.details["plan_rates_certified"][accepted] <= c.rate
+    assert c.plan.region_rate == region and c.plan.rate_basis == "along the plan" and c.rate < region
+    accepted = list(c.plan.plan_rates_solved).index(c.rate)
+    assert c.plan.plan_rates_certified[accepted] <= c.rate
     assert result.erosion.max() <= 0.38
     result.save(tmp_path / "car.h5", overwrite=False)
     v = run_validation(tmp_path / "car.h5", ValidationOptions(paths=1000, seed=0, workers=1))

@@ -113,7 +113,7 @@ def test_auto_scores_the_metric_by_the_bound_it_uses():
     assert auto.tube.radius.bound == "gaussian"
     assert float(auto.tube.erosion(t)[0]) <= float(in_theorem1_metric(5.0)) * max(old.scales.values()) * (1 + 1e-9)
     assert float(auto.tube.erosion(t)[0]) < 0.36 < float(old.erosion(t)[0])  # issue 19's target; 0.4647 before
-    assert auto.tube.contraction.details["metric_scored_by"] == "auto"
+    assert auto.tube.contraction.details.metric_scored_by == "auto"
     assert old.radius.bound == "theorem1" and old.radius.gaussian is None
 
 

@@ -57,8 +57,8 @@ def test_the_saturating_scenario_is_certified_at_plus_one(tmp_path):
     c = set_up(load_scenario(path)).tube.contraction
     assert c.method == "interval" and c.certified
     assert 1.0 <= c.rate <= 1.02 + 1e-6
-    assert c.details["certified_bound"] >= c.details["best"] >= c.details["sampled_refined"] - 1e-12
-    assert c.details["gap"] >= 0
+    assert c.details.certified_bound >= c.details.best >= c.details.sampled_refined - 1e-12
+    assert c.details.gap >= 0
 
 
 SCENARIO_DRIFTS = {  # the py dynamics of SATURATING_SCENARIO, other kinks of the same kind
@@ -82,7 +82,7 @@ def test_kinked_scenarios_are_certified_at_least_at_their_sampled_supremum(tmp_p
     region = build_region(s, loop)
     z = region.lower + (region.upper - region.lower) * np.random.default_rng(7).random((20_000, region.lower.size))
     sampled = measures_at(loop, np.eye(2), z).max()
-    assert c.certified and c.details["gap"] >= 0
+    assert c.certified and c.details.gap >= 0
     assert sampled - 1e-9 <= c.rate <= sampled + 0.02 * max(abs(sampled), 1.0) + 1e-6
 
 

@@ -136,14 +136,14 @@ def test_unicycle_rate_is_certified_along_the_plan_inside_its_auto_box(stored_pa
     c = res.contraction
     assert c.method == "interval" and c.certified
     assert c.kind == "certified along the plan (interval branch and bound over the plan's tube)"
-    d = c.details
+    d, box, plan = c.details, c.box, c.plan
     # The box was sized by auto; its rate is the last one the search certified, and bounds the sampled value.
-    assert d["error_box"] == "auto" and d["region_rate"] == pytest.approx(d["error_box_rates"][-1], rel=1e-12)
-    assert d["error_box_ratios"][-1] <= 1.0
-    np.testing.assert_allclose(d["region_error_upper"], d["error_box_half_width"], rtol=1e-12)
-    assert d["sampled_refined"] <= d["region_rate"]
+    assert box.error_box == "auto" and plan.region_rate == pytest.approx(box.error_box_rates[-1], rel=1e-12)
+    assert box.error_box_ratios[-1] <= 1.0
+    np.testing.assert_allclose(d.region.region_error_upper, box.error_box_half_width, rtol=1e-12)
+    assert d.sampled_refined <= plan.region_rate
     # The rate used is one the plans were solved with, and no larger than the region's (docs/theory.md §4.7).
-    assert c.rate in list(d["plan_rates_solved"]) and c.rate <= d["region_rate"] and c.rate == res.tube.c
+    assert c.rate in list(plan.plan_rates_solved) and c.rate <= plan.region_rate and c.rate == res.tube.c
     assert res.tube.c > 0  # the c >= 0 branch applies (docs/theory.md §4.2)
     # Euclidean metric and g = 0.04 I: sigma = 0.04.
     expected = radius_by_hand(res.plan.t, res.tube.c, 0.04, 3, 3.0, 1e-3, 0.9, 0.01)
@@ -156,7 +156,7 @@ def test_unicycle_tube_stays_in_the_certified_region(solved_paper):
     plan = result.plan
     r = result.tube(plan.t)
     assert region.reference_error == "auto"  # the box the search settled on is stored with the rate
-    err_hi = np.asarray(result.contraction.details["region_error_upper"])
+    err_hi = np.asarray(result.contraction.details.region.region_error_upper)
     assert np.all(np.abs(plan.x_ref - plan.x[:-1]) + r[:-1, None] <= err_hi + 1e-6)
     assert np.all(plan.u >= np.asarray(region.input.lower) - 1e-6)
     assert np.all(plan.u <= np.asarray(region.input.upper) + 1e-6)

@@ -211,7 +211,7 @@ def test_titles_say_how_the_rate_was_obtained(validated, planar, solved_paper, s
     unicycle = load_result(solved_paper["unicycle"][1])
     interval = build_scene(unicycle, None).title("x", STYLES[style])
     # The paper's unicycle re-solves with the rate certified along its plan's tube (docs/theory.md §4.7).
-    assert unicycle.contraction.details["rate_basis"] == "along the plan"
+    assert unicycle.contraction.plan.rate_basis == "along the plan"
     assert "certified along the plan" in interval and "ESTIMATE" not in interval
 
 

@@ -141,10 +141,10 @@ def test_expression_model_is_synthesized_like_the_built_in_one():
     expression = set_up(parse_scenario(yaml.safe_dump(data)))
     assert expression.loop.feedback == built_in.loop.feedback == "synthesized"
     np.testing.assert_allclose(expression.loop.parameters["K"], built_in.loop.parameters["K"], rtol=1e-9)
-    assert expression.tube.contraction.details["max_erosion"] == pytest.approx(
-        built_in.tube.contraction.details["max_erosion"], rel=1e-12)
+    assert expression.tube.contraction.details.max_erosion == pytest.approx(
+        built_in.tube.contraction.details.max_erosion, rel=1e-12)
     details = built_in.tube.contraction.details
-    assert details["synthesized"] and details["compare_with_erosion"] == pytest.approx(0.4647, abs=2e-4)
+    assert details.synthesized and details.compare.compare_with_erosion == pytest.approx(0.4647, abs=2e-4)
 
 
 def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
@@ -168,18 +168,18 @@ def test_result_file_keeps_the_synthesized_law_and_its_certificate(tmp_path):
     np.testing.assert_allclose(stored.loop.A_cl, A_DI + B_DI @ K)
     # The tube uses the synthesized (c, P) itself, re-checkable from the file alone.
     c, P = stored.contraction, stored.contraction.metric
-    assert c.certified and c.details["synthesized"]
-    assert stored.tube.c == c.rate == c.details["measure_raw"] + c.details["rounding_allowance"]
-    assert c.details["measure_raw"] == pytest.approx(metric_measure(stored.loop.A_cl, P), abs=1e-12)
-    assert c.details["rounding_allowance"] >= ROUNDING
-    assert c.rate <= c.details["synthesis_rate_searched"]
+    assert c.certified and c.details.synthesized
+    assert stored.tube.c == c.rate == c.details.measure_raw + c.details.rounding_allowance
+    assert c.details.measure_raw == pytest.approx(metric_measure(stored.loop.A_cl, P), abs=1e-12)
+    assert c.details.rounding_allowance >= ROUNDING
+    assert c.rate <= c.details.synthesis_rate_searched
     shares = independent_shares(K, P, c.rate)
-    np.testing.assert_allclose(c.details["synthesis_input_share_achieved"], shares, rtol=1e-9)
+    np.testing.assert_allclose(c.details.synthesis_input_share_achieved, shares, rtol=1e-9)
     # The synthesis scores gains by Theorem 1's erosion in their metric (docs/theory.md §6); the tube in use
     # is the exact Gaussian one, smaller at T under tube.bound: auto (§13.2).
     extent = metric_gains(P, stored.loop.noise, np.hstack([np.eye(3), np.zeros((3, 3))]))[1]
-    assert c.details["max_erosion"] == pytest.approx(float(stored.tube.theorem1(stored.tube.T)) * extent, rel=1e-9)
-    assert stored.tube.bound == "gaussian" and stored.erosion.max() < c.details["max_erosion"]
+    assert c.details.max_erosion == pytest.approx(float(stored.tube.theorem1(stored.tube.T)) * extent, rel=1e-9)
+    assert stored.tube.bound == "gaussian" and stored.erosion.max() < c.details.max_erosion
 
 
 def test_tradeoff_figure_draws_the_synthesized_curve_and_the_given_gain(tmp_path):

@@ -13,6 +13,8 @@ import numpy as np
 
 from ..validate import stats
 from ..tube.contraction import Contraction
+from ..tube.details import (METHOD_DETAILS, AlongPlanDetails, BoxSearchDetails, DeclaredDetails, LawGainDetails,
+                            SynthesisDetails)
 from ..model.cost import CostModel
 from ..errors import InputError
 from ..model.expressions import ParseError
@@ -192,18 +194,33 @@ def _read_contraction(path: Path, con: h5py.Group) -> Contraction:
         For a ``certified`` that is neither a boolean nor such an old interval bound.
     """
     rate, method = float(con.attrs["rate"]), scalar(con.attrs["method"])
-    details = {k: strings(v) if _is_text_array(v) else scalar(v) for k, v in con.attrs.items()
-               if k not in CONTRACTION_FIELDS}
+    stored = {k: strings(v) if _is_text_array(v) else scalar(v) for k, v in con.attrs.items()
+              if k not in CONTRACTION_FIELDS}
     flag = con.attrs["certified"]
     if isinstance(flag, (bool, np.bool_)):
         certified = bool(flag)
     elif (method == "interval" and isinstance(flag, (float, np.floating)) and float(flag) == rate
-          and "certified_bound" not in details):
-        certified, details["certified_bound"] = True, float(flag)
+          and "certified_bound" not in stored):
+        certified, stored["certified_bound"] = True, float(flag)
     else:
         raise InputError(str(path), f"must be a boolean, got {flag!r} (method {method!r}, rate {rate!r})",
                          field="/contraction.certified")
-    return Contraction(rate, method, con["metric"][()], certified, details)
+    return contraction_of(rate, method, con["metric"][()], certified, stored)
+
+
+def contraction_of(rate: float, method: str, metric: np.ndarray, certified: bool, stored: dict) -> Contraction:
+    """A contraction from its fields and its other attributes ``stored`` (name → value as read), split into records.
+
+    The method's record (:data:`erosion_cli.tube.details.METHOD_DETAILS`; an LMI rate with ``synthesized`` a
+    :class:`~erosion_cli.tube.details.SynthesisDetails`) takes the attributes named like its fields, and so do
+    the later stages' records, each set only when one of its attributes is stored. A field a file does not hold
+    (files of layout 1 written before it) is None; an attribute that no record names is not read.
+    """
+    kind = SynthesisDetails if method == "lmi" and "synthesized" in stored else METHOD_DETAILS.get(method,
+                                                                                                    DeclaredDetails)
+    return Contraction(rate, method, metric, certified, kind.from_items(stored) or kind(),
+                       box=BoxSearchDetails.from_items(stored), law=LawGainDetails.from_items(stored),
+                       plan=AlongPlanDetails.from_items(stored))
 
 
 def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.ndarray]) -> AgentTubes:
@@ -223,10 +240,10 @@ def _read_agent_tubes(tb: h5py.Group, joint: Contraction, scales: dict[str, np.n
                              requested=scalar(tb.attrs.get("bound_requested", "theorem1")))
                   for a in range(k))
     stored = tb["agent_details"].attrs if "agent_details" in tb else {}
-    details = [{key: scalar(value[a]) if np.ndim(value[a]) == 0 else np.asarray(value[a])
-                for key, value in stored.items()} for a in range(k)]
-    contractions = tuple(Contraction(float(arrays["rate"][a]), joint.method, joint.metric[np.ix_(m, m)],
-                                     joint.certified, details[a]) for a, m in enumerate(states))
+    per_agent = [{key: scalar(value[a]) if np.ndim(value[a]) == 0 else np.asarray(value[a])
+                  for key, value in stored.items()} for a in range(k)]
+    contractions = tuple(contraction_of(float(arrays["rate"][a]), joint.method, joint.metric[np.ix_(m, m)],
+                                        joint.certified, per_agent[a]) for a, m in enumerate(states))
     positions = tuple(tuple(int(i) for i in row) for row in tb["agent_positions"][()])
     return AgentTubes(states, contractions, radii, {name: np.asarray(v, float).reshape(k) for name, v in scales.items()},
                       float(tb.attrs["delta"]), positions)

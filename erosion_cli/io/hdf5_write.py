@@ -28,6 +28,7 @@ from ..validate.receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 from .file_lock import atomic_path
 
 if TYPE_CHECKING:
+    from ..tube.contraction import Contraction
     from .result import Result
 
 
@@ -250,19 +251,13 @@ def _write_plan(group: h5py.File, r: Result) -> None:
                             "+-inf where unbounded"})
 
 
-def _detail_attrs(details: dict, reserved: tuple[str, ...], where: str) -> dict:
-    """Contraction details as attributes; a detail named like a field of the group is a programming error.
+def detail_attrs(c: Contraction) -> dict:
+    """A contraction's records as ``/contraction`` attributes, in their order (:attr:`Contraction.records`).
 
-    Raises
-    ------
-    ValueError
-        For a detail key in ``reserved`` (it would overwrite that field in the file).
+    No record has a field named like one of :data:`CONTRACTION_FIELDS`, and no two records share a name
+    (tests/test_contraction_file.py), so no attribute overwrites another.
     """
-    clash = sorted(set(details) & set(reserved))
-    if clash:
-        raise ValueError(f"{where}: the contraction details {clash} have the names of its fields {list(reserved)}; "
-                         "a detail must not overwrite them")
-    return details
+    return {name: value for record in c.records for name, value in record.items()}
 
 
 def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
@@ -270,7 +265,7 @@ def _write_contraction_and_tube(group: h5py.File, r: Result) -> None:
     c, radius = r.contraction, r.tube
     con = group.create_group("contraction", track_order=True)  # the details read back in their order
     _set_attrs(con, {"rate": c.rate, "method": c.method, "certified": bool(c.certified), "kind": c.kind,
-                     **_detail_attrs(c.details, CONTRACTION_FIELDS, "/contraction")})
+                     **detail_attrs(c)})
     con.create_dataset("metric", data=c.metric)
     tb = group.create_group("tube")
     if r.agents is not None:
@@ -316,8 +311,9 @@ def _write_agent_tube(tb: h5py.Group, r: Result) -> None:
         tb.create_dataset("input_erosion", data=r.input_erosion)
     radii = a.radii
     per_agent = tb.create_group("agent_details")
-    for key in sorted({k for c in a.contractions for k in c.details}):
-        values = [c.details.get(key) for c in a.contractions]
+    stored = [detail_attrs(c) for c in a.contractions]
+    for key in sorted({k for d in stored for k in d}):
+        values = [d.get(key) for d in stored]
         if any(v is None for v in values):
             raise ValueError(f"/tube/agent_details: the detail {key!r} is not given for every agent")
         per_agent.attrs[key] = (np.array(values, dtype=h5py.string_dtype()) if isinstance(values[0], str)

@@ -204,8 +204,8 @@ class Result:
         (``/contraction.law_gains``, §6.3; 0 for inputs without limits).
         """
         if not self.loop.is_linear:
-            gains = self.contraction.details.get("law_gains")
-            return None if gains is None else np.outer(self.radius, np.asarray(gains, float))
+            law = self.contraction.law
+            return None if law is None else np.outer(self.radius, np.asarray(law.law_gains, float))
         K = self.loop.parameters.get("K")
         gain = np.asarray(K, float) if K is not None else np.zeros((self.loop.p, self.loop.n))
         if self.agents is not None:

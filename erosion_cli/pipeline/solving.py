@@ -18,6 +18,7 @@ from ..tube.auto_region import size_error_box, with_box_details
 from ..ocp.clearance import region_acceleration, region_bounds
 from ..tube.certify import allowed_gap, certified_rate, drift_discontinuity
 from ..tube.contraction import Contraction, lmi_contraction, sampled_contraction
+from ..tube.details import AlongPlanDetails, DeclaredDetails, LawGainDetails, PlanWindowDetails
 from ..model.cost import CostModel
 from ..ocp.diagnose import REGION_CAUSE, applied_problems, region_problems, relaxed_causes, violations
 from ..errors import InputError, combine
@@ -88,10 +89,10 @@ def rate_from_spec(s: Scenario, loop: ClosedLoop, region: Region | None, objecti
                                samples=spec.samples, seed=spec.seed, tolerance=spec.tolerance, metric=spec.metric,
                                max_boxes=spec.max_boxes)
         return Contraction(rate=found.rate, method="interval", metric=found.metric, certified=True,
-                           details={**found.details, "along_plan": spec.along_plan})
+                           details=replace(found.details, along_plan=spec.along_plan))
     P = np.asarray(spec.metric, float) if spec.metric is not None else np.eye(loop.n)
     return Contraction(rate=float(spec.value), method="declared", metric=P, certified=False,
-                       details={"note": "rate declared by the user, not checked"})
+                       details=DeclaredDetails(note="rate declared by the user, not checked"))
 
 
 def auto_error_region(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], workspace: Workspace | None,
@@ -429,9 +430,9 @@ def _law_limits(s: Scenario, loop: ClosedLoop, problem: OcpProblem, tube: Tube) 
     except ValueError as exc:
         raise error_at(s, ("inputs", "applied"), str(exc)) from None
     c = tube.contraction
-    details = {**c.details, "law_gains": law.gains.tolist(), "law_gains_found": law.gains_found.tolist(),
-               "law_accelerations": law.accelerations.tolist(), "law_boxes": law.boxes}
-    return replace(tube, contraction=replace(c, details=details)), law
+    found = LawGainDetails(law_gains=law.gains.tolist(), law_gains_found=law.gains_found.tolist(),
+                           law_accelerations=law.accelerations.tolist(), law_boxes=law.boxes)
+    return replace(tube, contraction=replace(c, law=found)), law
 
 
 def length_scale(problem: OcpProblem) -> float:
@@ -611,14 +612,14 @@ def along_plan(s: Scenario, setup: Setup, solver: OcpSolver, ocp: OcpSolution,
         current_setup, current = candidate, solution
     final_setup, final = accepted
     used = final_setup.tube.contraction.rate
-    details = {**region_c.details, "rate_basis": "region" if used == region_c.rate else "along the plan",
-               "region_rate": region_c.rate, "plan_rates_solved": solved_with, "plan_rates_certified": checks,
-               "plan_note": note, "plan_iterations": len(checks)}
-    if windows is not None:
-        details.update({"plan_window_edges": windows.edges.tolist(), "plan_window_rates": windows.window_rates.tolist(),
-                        "plan_certified": windows.rate, "plan_best": windows.best, "plan_boxes": windows.boxes,
-                        "plan_converged": windows.converged})
-    contraction = replace(final_setup.tube.contraction, details=details)
+    window = None if windows is None else PlanWindowDetails(
+        plan_window_edges=windows.edges.tolist(), plan_window_rates=windows.window_rates.tolist(),
+        plan_certified=windows.rate, plan_best=windows.best, plan_boxes=windows.boxes, plan_converged=windows.converged)
+    along = AlongPlanDetails(rate_basis="region" if used == region_c.rate else "along the plan",
+                             region_rate=region_c.rate, plan_rates_solved=solved_with, plan_rates_certified=checks,
+                             plan_note=note, plan_iterations=len(checks), windows=window)
+    contraction = replace(final_setup.tube.contraction, details=region_c.details, box=region_c.box,
+                          law=region_c.law, plan=along)
     tube = replace(final_setup.tube, contraction=contraction)
     return replace(final_setup, tube=tube), final
 

@@ -150,7 +150,8 @@ def bound_rule(bound: str, s: Scenario, loop: ClosedLoop, design: Tube, obstacle
 
 def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
     """The fastest metric rate in the Euclidean formula with the Euclidean σ (unsound unless P = I, §3.5)."""
-    c = float(design.contraction.details.get("fastest_rate", design.contraction.rate))
+    fastest = design.contraction.fastest_rate
+    c = float(fastest if fastest is not None else design.contraction.rate)
     sigma = float(np.sqrt(np.linalg.eigvalsh(loop.noise @ loop.noise.T).max()))
     b = design.radius
 
@@ -158,7 +159,7 @@ def euclidean_shortcut(loop: ClosedLoop, design: Tube) -> Tightening:
         return tube_radius(tt, c, sigma, loop.n, b.T, b.delta, b.epsilon, b.window)
 
     P = design.contraction.metric
-    if "fastest_rate" not in design.contraction.details and np.allclose(P, np.eye(P.shape[0]), rtol=0, atol=1e-12):
+    if fastest is None and np.allclose(P, np.eye(P.shape[0]), rtol=0, atol=1e-12):
         guarantee = ("as erosion's: the metric is the identity, so the Euclidean formula with this rate is the "
                      "sound tube itself")
     else:

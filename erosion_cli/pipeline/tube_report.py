@@ -106,7 +106,7 @@ class TubeReport:
             "rate": d.contraction.rate,
             "method": d.contraction.method,
             "certified": d.contraction.certified,
-            "structure": d.contraction.details.get("structure"),
+            "structure": d.contraction.structure,
             "metric_condition": float(np.linalg.cond(d.contraction.metric)),
         }
         if d.agents is None:

@@ -69,13 +69,15 @@ def contraction_object(c: "Contraction") -> dict:
     out = {"rate": c.rate, "units": "1/s", "method": c.method, "certified": c.certified, "kind": c.kind,
            "label": describe_method(c), "metric_condition": float(np.linalg.cond(c.metric))}
     if c.method == "interval":
-        d = c.details
-        out["basis"] = d.get("rate_basis", "region")
-        out["region_rate"] = d.get("region_rate", d.get("certified_bound"))
-        if "plan_iterations" in d:
-            out["along_plan"] = {"rates_solved": d["plan_rates_solved"], "rates_certified": d["plan_rates_certified"],
-                                 "note": d["plan_note"], "window_edges": d.get("plan_window_edges"),
-                                 "window_rates": d.get("plan_window_rates")}
+        plan = c.plan
+        out["basis"] = "region" if plan is None or plan.rate_basis is None else plan.rate_basis
+        out["region_rate"] = c.details.certified_bound if plan is None or plan.region_rate is None else plan.region_rate
+        if plan is not None and plan.plan_iterations is not None:
+            windows = plan.windows
+            out["along_plan"] = {"rates_solved": plan.plan_rates_solved, "rates_certified": plan.plan_rates_certified,
+                                 "note": plan.plan_note,
+                                 "window_edges": None if windows is None else windows.plan_window_edges,
+                                 "window_rates": None if windows is None else windows.plan_window_rates}
     return out
 
 

@@ -351,7 +351,7 @@ def _delta_text(delta: float) -> str:
 
 def _rate_text(r: Result) -> str:
     c = r.contraction
-    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+    if c.method == "interval" and c.plan is not None and c.plan.rate_basis == "along the plan":
         how = "certified along the plan's tube (interval branch and bound)"
     elif c.method == "interval":
         how = "certified over the region (interval branch and bound)"
@@ -366,7 +366,7 @@ def _rate_text(r: Result) -> str:
 
 def _rate_short(r: Result) -> str:
     c = r.contraction
-    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+    if c.method == "interval" and c.plan is not None and c.plan.rate_basis == "along the plan":
         return "c certified along the plan"
     if c.method == "interval":
         return "c certified over the region"
@@ -1020,11 +1020,12 @@ def _plan_rates(ax, r: Result, style: Style) -> None:
 
     Drawn only when the windows' rates vary (docs/theory.md §4.7); the radius uses their largest.
     """
-    d = r.contraction.details
-    rates = np.asarray(d.get("plan_window_rates", []), float)
+    plan = r.contraction.plan
+    windows = plan.windows if plan is not None else None
+    rates = np.asarray(windows.plan_window_rates if windows is not None else [], float)
     if rates.size < 2 or np.ptp(rates) <= 1e-9 * max(1.0, float(np.abs(rates).max())):
         return
-    edges = np.asarray(d["plan_window_edges"], float)
+    edges = np.asarray(windows.plan_window_edges, float)
     twin = ax.twinx()
     twin.step(edges, np.append(rates, rates[-1]), where="post", color="tab:green", linewidth=style.line * 0.6,
               label="rate certified per window of the plan's tube")

@@ -16,6 +16,7 @@ from ..validate import montecarlo as mc
 from ..validate import stats
 from ..tube.agents import AgentTubes
 from ..tube.contraction import Contraction
+from ..tube.details import SynthesisDetails
 from ..io.result import Result
 from ..pipeline.validation import REPLAY_TOLERANCE
 from ..validate.validation_data import EULER_NOTE, Validation
@@ -30,61 +31,63 @@ def describe_method(c: Contraction) -> str:
     """How the rate was obtained, in words that cannot be mistaken for a certificate when it is not one."""
     if c.method == "lmi":
         return "certified by LMI"
-    if c.method == "interval" and c.details.get("rate_basis") == "along the plan":
+    if c.method == "interval" and c.plan is not None and c.plan.rate_basis == "along the plan":
         return (f"certified along the plan (interval branch and bound over the plan's tube, "
-                f"{c.details.get('plan_boxes')} boxes; {c.details.get('plan_iterations')} check(s))")
+                f"{c.plan.windows.plan_boxes if c.plan.windows else None} boxes; {c.plan.plan_iterations} check(s))")
     if c.method == "interval":
-        return f"certified over the region (interval branch and bound, {c.details.get('boxes')} boxes)"
+        return f"certified over the region (interval branch and bound, {c.details.boxes} boxes)"
     if c.method == "sampled":
-        return (f"ESTIMATE: sampled bound over the declared region ({c.details.get('samples')} samples, refined "
+        return (f"ESTIMATE: sampled bound over the declared region ({c.details.samples} samples, refined "
                 "by local ascent and the corners), not a certificate")
     return "declared by the user, not checked"
 
 
 def rate_detail_lines(c: Contraction) -> list[str]:
     """Indented report lines with the sampled and certified figures of a nonlinear rate (none otherwise)."""
-    d = c.details
+    d, plan, law = c.details, c.plan, c.law
     if c.method == "sampled":
-        return [f"                sampled max {d['sampled_raw']:+.5f} over {d['samples']} points, refined "
-                f"{d['sampled_refined']:+.5f} by local ascent and the corners (both ESTIMATES)", *_error_box_lines(d)]
+        return [f"                sampled max {d.sampled_raw:+.5f} over {d.samples} points, refined "
+                f"{d.sampled_refined:+.5f} by local ascent and the corners (both ESTIMATES)", *_error_box_lines(c)]
     if c.method != "interval":
         return []
-    share = f" = {100 * d['gap'] / abs(d['best']):.1f} %" if abs(d["best"]) > 1e-12 else ""
-    lines = [f"                sampled {d['sampled_raw']:+.5f}, refined {d['sampled_refined']:+.5f}, best point "
-             f"{d['best']:+.5f}; certified {d['certified_bound']:+.5f} (gap {d['gap']:.2g}{share}"
-             f"{'' if d['converged'] else ', box budget reached'}) after {d['boxes']} boxes in {d['seconds']:.2f} s; "
-             f"cond(P) = {d['cond']:.3g}", *_error_box_lines(d)]
-    if "plan_iterations" in d:
-        lines.append(f"                along the plan: solved with {', '.join(f'{v:+.5f}' for v in d['plan_rates_solved'])}; "
-                     f"certified over each plan's tube {', '.join(f'{v:+.5f}' for v in d['plan_rates_certified'])}; "
-                     f"{d['plan_note']}; the region's rate is {d['region_rate']:+.5f}")
-    elif d.get("along_plan"):
+    share = f" = {100 * d.gap / abs(d.best):.1f} %" if abs(d.best) > 1e-12 else ""
+    lines = [f"                sampled {d.sampled_raw:+.5f}, refined {d.sampled_refined:+.5f}, best point "
+             f"{d.best:+.5f}; certified {d.certified_bound:+.5f} (gap {d.gap:.2g}{share}"
+             f"{'' if d.converged else ', box budget reached'}) after {d.boxes} boxes in {d.seconds:.2f} s; "
+             f"cond(P) = {d.cond:.3g}", *_error_box_lines(c)]
+    if plan is not None and plan.plan_iterations is not None:
+        lines.append(f"                along the plan: solved with {', '.join(f'{v:+.5f}' for v in plan.plan_rates_solved)}; "
+                     f"certified over each plan's tube {', '.join(f'{v:+.5f}' for v in plan.plan_rates_certified)}; "
+                     f"{plan.plan_note}; the region's rate is {plan.region_rate:+.5f}")
+    elif d.along_plan:
         lines.append(f"                this is the region's rate; solve certifies the rate along the plan's tube and "
-                     f"re-solves with it (at most {d['along_plan']} times, tube.rate.along_plan)")
-    if "law_gains" in d:
+                     f"re-solves with it (at most {d.along_plan} times, tube.rate.along_plan)")
+    if law is not None:
         lines.append(f"                applied inputs of the nonlinear law: gains in the metric "
-                     f"{', '.join(f'{v:.4g}' for v in d['law_gains'])} (best points "
-                     f"{', '.join(f'{v:.4g}' for v in d['law_gains_found'])}), accelerations "
-                     f"{', '.join(f'{v:.4g}' for v in d['law_accelerations'])} over the region")
-    if "identity_erosion" in d:
-        lines.append(f"                metric search: searched metric certified {d['search_certified']:+.5f}, "
-                     f"erosion {d['search_erosion']:.4f} (cond {d['search_cond']:.3g}); identity certified "
-                     f"{d['identity_certified']:+.5f}, erosion {d['identity_erosion']:.4f}; kept {d['metric_chosen']}")
+                     f"{', '.join(f'{v:.4g}' for v in law.law_gains)} (best points "
+                     f"{', '.join(f'{v:.4g}' for v in law.law_gains_found)}), accelerations "
+                     f"{', '.join(f'{v:.4g}' for v in law.law_accelerations)} over the region")
+    if d.search is not None:
+        s = d.search
+        lines.append(f"                metric search: searched metric certified {s.search_certified:+.5f}, "
+                     f"erosion {s.search_erosion:.4f} (cond {s.search_cond:.3g}); identity certified "
+                     f"{s.identity_certified:+.5f}, erosion {s.identity_erosion:.4f}; kept {s.metric_chosen}")
     return lines
 
 
-def _error_box_lines(d: dict) -> list[str]:
+def _error_box_lines(c: Contraction) -> list[str]:
     """The search of ``reference_error: auto`` (docs/theory.md §4.8), one line; none for a hand-set box."""
-    if d.get("error_box") != "auto":
+    box = c.box
+    if box is None or box.error_box != "auto":
         return []
-    lines = [f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in d['region_error_upper'])}] "
-             f"after {d['error_box_iterations']} rates ({', '.join(f'{c:+.4f}' for c in d['error_box_rates'])}; "
-             f"tube/box ratios {', '.join(f'{r:.3g}' for r in d['error_box_ratios'])}) in {d['error_box_seconds']:.2f} s"]
-    if not d.get("error_box_room", True):  # files written before the fallback have no such key: they had the room
-        j = d["error_box_index"]
+    lines = [f"                reference_error: auto settled on +-[{', '.join(f'{v:.4g}' for v in c.details.region.region_error_upper)}] "
+             f"after {box.error_box_iterations} rates ({', '.join(f'{r:+.4f}' for r in box.error_box_rates)}; "
+             f"tube/box ratios {', '.join(f'{r:.3g}' for r in box.error_box_ratios)}) in {box.error_box_seconds:.2f} s"]
+    if box.error_box_room is False:  # files written before the fallback have no such key: they had the room
+        j = box.error_box_index
         lines.append(f"                no box left room for the plan's own tracking error at the box's top speed: "
                      f"box {j + 1} is used, where the tube alone fits best (tube + bow at "
-                     f"{d['error_box_tube_ratios'][j]:.3g} of the box); the plan must keep x_ref - x "
+                     f"{box.error_box_tube_ratios[j]:.3g} of the box); the plan must keep x_ref - x "
                      f"within the rest")
     return lines
 
@@ -92,19 +95,20 @@ def _error_box_lines(d: dict) -> list[str]:
 def synthesis_lines(c: Contraction, K: np.ndarray, input_names: tuple[str, ...]) -> list[str]:
     """Report lines of a synthesized design (and of the ``compare_with`` gain); empty for any other contraction."""
     d = c.details
-    if not d.get("synthesized"):
+    if not isinstance(d, SynthesisDetails):
         return []
-    shares = ", ".join(f"{name} {x:.3f}" for name, x in zip(input_names, d["synthesis_input_share_achieved"]))
+    shares = ", ".join(f"{name} {x:.3f}" for name, x in zip(input_names, d.synthesis_input_share_achieved))
     lines = [f"feedback        synthesized with the metric (docs/theory.md §6.2): input share {shares} "
-             f"(at most {d['synthesis_input_share']:g} of each applied half-range), ||K|| = "
-             f"{d['synthesis_gain_norm']:.4g}, rate searched c = {d['synthesis_rate_searched']:+.6f} 1/s "
-             f"({d['synthesis_candidates']} rates, {d['synthesis_blocks']})"]
+             f"(at most {d.synthesis_input_share:g} of each applied half-range), ||K|| = "
+             f"{d.synthesis_gain_norm:.4g}, rate searched c = {d.synthesis_rate_searched:+.6f} 1/s "
+             f"({d.synthesis_candidates} rates, {d.synthesis_blocks})"]
     lines += [f"                K[{name}] = " + " ".join(f"{v:+.4g}" for v in row) for name, row in zip(input_names, K)]
-    if "compare_with_erosion" in d:
-        given = ", ".join(f"{name} {x:.3f}" for name, x in zip(input_names, d["compare_with_input_share"]))
-        lines.append(f"compare_with    the given K: erosion {d['compare_with_erosion']:.4f} (synthesized "
-                     f"{d['max_erosion']:.4f}), input share {given}, with its own erosion-optimal metric "
-                     f"(c = {d['compare_with_rate']:+.4f} 1/s, cond(P) = {d['compare_with_metric_condition']:.3g})")
+    if d.compare is not None:
+        given = ", ".join(f"{name} {x:.3f}" for name, x in zip(input_names, d.compare.compare_with_input_share))
+        lines.append(f"compare_with    the given K: erosion {d.compare.compare_with_erosion:.4f} (synthesized "
+                     f"{d.max_erosion:.4f}), input share {given}, with its own erosion-optimal metric "
+                     f"(c = {d.compare.compare_with_rate:+.4f} 1/s, cond(P) = "
+                     f"{d.compare.compare_with_metric_condition:.3g})")
     return lines
 
 
@@ -191,9 +195,9 @@ def solve_summary(result: Result) -> list[str]:
         f"contraction     c = {c.rate:+.6f} 1/s ({how})",
     ]
     if c.method == "lmi":
-        lines.append(f"                fastest rate {c.details['fastest_rate']:+.4f}, Euclidean measure "
-                     f"{c.details['euclidean_measure']:+.4f}, cond(P) = {np.linalg.cond(c.metric):.3g}; "
-                     f"{c.details['structure']}")
+        lines.append(f"                fastest rate {c.details.fastest_rate:+.4f}, Euclidean measure "
+                     f"{c.details.euclidean_measure:+.4f}, cond(P) = {np.linalg.cond(c.metric):.3g}; "
+                     f"{c.details.structure}")
     lines += rate_detail_lines(c)
     if "K" in result.loop.parameters:
         lines += synthesis_lines(c, result.loop.parameters["K"], result.loop.input_names)
@@ -261,8 +265,8 @@ def tube_lines(e: "TubeReport") -> list[str]:
     d = e.design
     c = d.contraction
     lines = [f"contraction     c = {c.rate:+.6f} 1/s ({describe_method(c)})", *rate_detail_lines(c)]
-    if "structure" in c.details:
-        lines.append(f"structure       {c.details['structure']}")
+    if c.structure is not None:
+        lines.append(f"structure       {c.structure}")
     if d.agents is not None:
         lines += agent_tube_lines(d.agents, float(e.t[-1]))
         lines.append(f"bound           agent 0's best epsilon for its window {e.best_epsilon:.4f}")

@@ -30,6 +30,7 @@ import numpy as np
 
 from .contraction import Contraction, decoupled_blocks, euclidean_measure, lmi_bound, lmi_contraction, \
     spectral_abscissa
+from .details import LmiDetails
 from .radius import ErosionObjective, TubeRadius, erosion_scale, resolve_bound, sigma_in_metric, with_bound
 
 
@@ -319,18 +320,14 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     tubes = AgentTubes(states, tuple(contractions), tuple(radii), scales, delta, tuple(positions))
     P = tubes.metric()
     sizes = "/".join(map(str, sorted({len(b) for b in blocks})))
-    inner = sorted({c.details["structure"] for c in contractions})
-    details = {
-        "fastest_rate": max(float(c.details["fastest_rate"]) for c in contractions),
-        "spectral_abscissa": spectral_abscissa(A),
-        "euclidean_measure": float(euclidean_measure(A)),
-        "objective": objective,
-        "structure": (f"split into {k} agent tubes of {sizes} states ({len(designed)} distinct LMI design(s)); "
-                      f"within an agent: {' or '.join(inner)}"),
-        "max_erosion": max((float(np.max(tubes.depth(name, T))) for name in selectors), default=0.0),
-        "split": "agents",
-    }
+    inner = sorted({c.details.structure for c in contractions})
     bound = lmi_bound(A, P)
-    details.update(bound.details())
+    details = LmiDetails(
+        fastest_rate=max(float(c.details.fastest_rate) for c in contractions), spectral_abscissa=spectral_abscissa(A),
+        euclidean_measure=float(euclidean_measure(A)), objective=objective,
+        structure=(f"split into {k} agent tubes of {sizes} states ({len(designed)} distinct LMI design(s)); "
+                   f"within an agent: {' or '.join(inner)}"),
+        max_erosion=max((float(np.max(tubes.depth(name, T))) for name in selectors), default=0.0), split="agents",
+        measure_raw=bound.raw, rounding_allowance=bound.allowance)
     joint = Contraction(rate=bound.rate, method="lmi", metric=P, certified=True, details=details)
     return joint, tubes, time.perf_counter() - start

@@ -26,6 +26,7 @@ from typing import Callable
 import numpy as np
 
 from .contraction import Contraction
+from .details import BoxSearchDetails
 from .region import Region
 
 #: Share of the tube's extent at T added for the plan's own tracking error ``x_ref − x`` inside the
@@ -83,12 +84,12 @@ class SizedBox:
     def best_ratio(self) -> float:
         return float(min(self.ratios)) if self.ratios else float("inf")
 
-    def details(self) -> dict:
-        """The search as result-file attributes (``/contraction``)."""
-        return {"error_box": "auto", "error_box_iterations": len(self.rates), "error_box_rates": self.rates,
-                "error_box_ratios": self.ratios, "error_box_half_width": self.half_widths[self.index],
-                "error_box_seconds": self.seconds, "error_box_tube_ratios": self.tube_ratios,
-                "error_box_index": self.index, "error_box_room": self.room}
+    def details(self) -> BoxSearchDetails:
+        """The search, as it is stored with the rate (``Contraction.box``)."""
+        return BoxSearchDetails(error_box="auto", error_box_iterations=len(self.rates), error_box_rates=self.rates,
+                                error_box_ratios=self.ratios, error_box_half_width=self.half_widths[self.index],
+                                error_box_seconds=self.seconds, error_box_tube_ratios=self.tube_ratios,
+                                error_box_index=self.index, error_box_room=self.room)
 
 
 def size_error_box(base: Region, h: float, certify: Callable[[Region], Contraction],
@@ -159,5 +160,5 @@ def _ratio(need: np.ndarray, b: np.ndarray) -> float:
 
 
 def with_box_details(contraction: Contraction, sized: SizedBox) -> Contraction:
-    """The contraction with the search's record in its details."""
-    return replace(contraction, details={**contraction.details, **sized.details()})
+    """The contraction with the search's record (``Contraction.box``)."""
+    return replace(contraction, box=sized.details())

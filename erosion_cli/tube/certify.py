@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InternalError
+from .details import CertifiedDetails, MetricSearchDetails, WorstPoint
 from .interval import IntervalFunction
 from ..model.models import ClosedLoop
 from .measure import MetricMeasure, top_eigenvalue
@@ -414,23 +415,20 @@ class CertifiedRate:
     rate : float
         ``sup μ_P(J) ≤ rate`` over the region (1/s).
     metric : ndarray, shape (n, n)
-    details : dict
-        HDF5-storable facts: samples, seed, tolerance, the region, ``sampled_raw``,
-        ``sampled_refined`` and ``best`` (estimates in the stored metric),
-        ``certified_bound``, ``gap`` (certified − best) and ``relative_gap``, ``boxes``,
-        ``seconds``, ``converged``, ``enclosure``, ``cond``, the best point, and
+    details : CertifiedDetails
+        The estimates, the certified bound and its gap, the branch and bound's figures, the best point, and
         for ``metric: search`` the identity metric's figures next to the searched one's.
     """
 
     rate: float
     metric: np.ndarray
-    details: dict
+    details: CertifiedDetails
 
 
-def point_details(region: Region, z: np.ndarray) -> dict:
-    """A point of the region as ``worst_state``, ``worst_input``, ``worst_reference`` attributes."""
+def point_details(region: Region, z: np.ndarray) -> WorstPoint:
+    """A point ``z`` (2n + p,) of the region as its state, input and reference."""
     x, u, r = region.split(np.atleast_2d(z))
-    return {"worst_state": x[:, 0].tolist(), "worst_input": u[:, 0].tolist(), "worst_reference": r[:, 0].tolist()}
+    return WorstPoint(x[:, 0].tolist(), u[:, 0].tolist(), r[:, 0].tolist())
 
 
 def _certify_metric(loop: ClosedLoop, region: Region, P: np.ndarray, samples: int, seed: int, tolerance: float,
@@ -468,27 +466,25 @@ def certified_rate(loop: ClosedLoop, region: Region, erosion: Callable[[float, n
     identity = np.eye(loop.n)
     found, cert = _certify_metric(loop, region, identity, samples, seed, tolerance, scale,
                                   max_boxes)
-    P, extra = identity, {}
+    P, extra = identity, None
     if metric == "search":
         search = search_metric(loop, region, found, erosion, selectors, min(samples, 20_000), seed)
         found_s, cert_s = _certify_metric(loop, region, search.metric, samples, seed, tolerance,
                                           scale, max_boxes)
         e_identity, e_search = erosion(cert.bound, identity), erosion(cert_s.bound, search.metric)
-        extra = {"identity_sampled_refined": found.refined, "identity_certified": cert.bound,
-                 "identity_erosion": e_identity, "search_certified": cert_s.bound, "search_erosion": e_search,
-                 "search_cond": float(np.linalg.cond(search.metric)), "search_points": search.points,
-                 "search_rounds": search.rounds,
-                 "metric_chosen": "searched" if e_search < e_identity else "identity (the searched metric's "
-                                                                          "certified erosion is not smaller)"}
+        extra = MetricSearchDetails(
+            identity_sampled_refined=found.refined, identity_certified=cert.bound, identity_erosion=e_identity,
+            search_certified=cert_s.bound, search_erosion=e_search, search_cond=float(np.linalg.cond(search.metric)),
+            search_points=search.points, search_rounds=search.rounds,
+            metric_chosen="searched" if e_search < e_identity else "identity (the searched metric's certified "
+                                                                   "erosion is not smaller)")
         if e_search < e_identity:
             P, found, cert = search.metric, found_s, cert_s
-    details = {
-        "samples": samples, "seed": seed, "tolerance": tolerance, "metric_option": metric,
-        **region.details(),
-        "sampled_raw": found.raw, "sampled_refined": found.refined, "best": cert.best, "certified_bound": cert.bound,
-        "gap": cert.bound - cert.best, "relative_gap": (cert.bound - cert.best) / max(abs(cert.best), scale),
-        "boxes": cert.boxes, "seconds": cert.seconds, "converged": cert.converged, "enclosure": cert.enclosure,
-        "cond": float(np.linalg.cond(P)), "total_seconds": time.perf_counter() - start,
-        **point_details(region, cert.best_point), **extra,
-    }
+    details = CertifiedDetails(
+        samples=samples, seed=seed, tolerance=tolerance, metric_option=metric, region=region.details(),
+        sampled_raw=found.raw, sampled_refined=found.refined, best=cert.best, certified_bound=cert.bound,
+        gap=cert.bound - cert.best, relative_gap=(cert.bound - cert.best) / max(abs(cert.best), scale),
+        boxes=cert.boxes, seconds=cert.seconds, converged=cert.converged, enclosure=cert.enclosure,
+        cond=float(np.linalg.cond(P)), total_seconds=time.perf_counter() - start,
+        worst=point_details(region, cert.best_point), search=extra)
     return CertifiedRate(cert.bound, P, details)

@@ -26,6 +26,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from .certify import point_details, sampled_supremum
+from .details import (AlongPlanDetails, BoxSearchDetails, DeclaredDetails, Details, LawGainDetails, LmiDetails,
+                      SampledDetails, SynthesisDetails)
 from .measure import ROUNDING, MetricMeasure, interval_lambda_max, metric_factor
 from ..model.models import ClosedLoop
 from .region import Region
@@ -50,67 +52,52 @@ class Contraction:
     certified : bool
         True when ``rate`` is a proven bound (LMI on a linear closed loop, or
         interval branch and bound over the declared region).
-    details : dict
-        Method-specific facts stored as HDF5 attributes (fastest rate,
-        Euclidean measure, number of samples, region, ...), each value in the one
-        form the result file gives back (:func:`detail_value`): ``bool``, ``int``,
-        ``float``, ``str``, a tuple of ``str``, or a numeric ndarray.
-
-    Raises
-    ------
-    TypeError
-        For a detail that has no such form (None, a dict, a mixed sequence).
+    details : LmiDetails, SynthesisDetails, SampledDetails, CertifiedDetails or DeclaredDetails
+        What the method found (:mod:`erosion_cli.tube.details`).
+    box : BoxSearchDetails or None
+        The search of ``reference_error: auto``, when the region's error box was searched.
+    law : LawGainDetails or None
+        A nonlinear law's gains and accelerations over the region, for applied limits.
+    plan : AlongPlanDetails or None
+        The rate along the plan, once a solve checked it.
     """
 
     rate: float
     method: str
     metric: np.ndarray
     certified: bool
-    details: dict = field(default_factory=dict)
+    details: Details = field(default_factory=DeclaredDetails)
+    box: BoxSearchDetails | None = None
+    law: LawGainDetails | None = None
+    plan: AlongPlanDetails | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "certified", bool(self.certified))
-        object.__setattr__(self, "details", {str(k): detail_value(k, v) for k, v in self.details.items()})
+
+    @property
+    def records(self) -> tuple[Details, ...]:
+        """The details, then the later stages' records that are set, in the result file's order."""
+        return tuple(r for r in (self.details, self.box, self.law, self.plan) if r is not None)
+
+    @property
+    def structure(self) -> str | None:
+        """The LMI metric's block structure in words (None for the other methods)."""
+        return self.details.structure if isinstance(self.details, (LmiDetails, SynthesisDetails)) else None
+
+    @property
+    def fastest_rate(self) -> float | None:
+        """The fastest LMI rate of the loop (1/s; None for the other methods)."""
+        return self.details.fastest_rate if isinstance(self.details, (LmiDetails, SynthesisDetails)) else None
 
     @property
     def kind(self) -> str:
         """What the rate is, in the words stored in the result file (``/contraction.kind``)."""
-        if self.method == "interval" and self.details.get("rate_basis") == "along the plan":
+        if self.method == "interval" and self.plan is not None and self.plan.rate_basis == "along the plan":
             return "certified along the plan (interval branch and bound over the plan's tube)"
         return {"lmi": "certificate (LMI)",
                 "interval": "certified over the region (interval branch and bound)",
                 "sampled": "estimate: sampled bound over a region, not a certificate"}.get(
                     self.method, "declared by the user, not checked")
-
-
-def detail_value(key: str, value: object) -> bool | int | float | str | tuple[str, ...] | np.ndarray:
-    """A contraction detail in the form an HDF5 attribute reads back as (see :class:`Contraction`).
-
-    Numpy scalars become Python scalars, sequences of strings a tuple of ``str``, other sequences
-    an ndarray; an empty sequence a float ndarray of shape (0,).
-
-    Raises
-    ------
-    TypeError
-        For None, a mapping, or a sequence mixing strings and other values (``key`` names the detail).
-    """
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value)
-    if isinstance(value, (str, bytes)):
-        return value.decode() if isinstance(value, bytes) else value
-    if isinstance(value, (list, tuple, np.ndarray)):
-        items = list(np.asarray(value, dtype=object).reshape(-1)) if isinstance(value, np.ndarray) else list(value)
-        if items and all(isinstance(v, (str, bytes)) for v in items):
-            return tuple(v.decode() if isinstance(v, bytes) else v for v in items)
-        array = np.asarray(value) if items else np.zeros(0)
-        if array.dtype.kind in "biuf":
-            return array
-    raise TypeError(f"contraction detail {key!r}: {value!r} cannot be stored as an HDF5 attribute "
-                    "(expected a bool, number, string, or a sequence of numbers or of strings)")
 
 
 def spectral_abscissa(A: np.ndarray) -> float:
@@ -149,9 +136,6 @@ class LmiBound:
     raw: float
     allowance: float
 
-    def details(self) -> dict:
-        """The figures stored with the contraction: ``measure_raw`` and ``rounding_allowance``."""
-        return {"measure_raw": self.raw, "rounding_allowance": self.allowance}
 
 
 def lmi_bound(A: np.ndarray, P: np.ndarray) -> LmiBound:
@@ -421,15 +405,6 @@ def fastest_block_metric(A: np.ndarray, problem: ErosionObjective) -> tuple[Bloc
     return structure, lmi_bound(A, P_fast).rate, P_fast
 
 
-def lmi_details(A: np.ndarray, structure: BlockStructure, c_fast: float, objective: str) -> dict:
-    """Facts about a linear closed loop ``A`` (n, n) stored with its LMI contraction."""
-    return {
-        "fastest_rate": c_fast,
-        "spectral_abscissa": spectral_abscissa(A),
-        "euclidean_measure": float(euclidean_measure(A)),
-        "objective": objective,
-        "structure": structure.describe(),
-    }
 
 
 def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) -> Contraction:
@@ -443,7 +418,6 @@ def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) ->
     details hold its ``measure_raw`` and ``rounding_allowance``.
     """
     structure, c_fast, P_fast = fastest_block_metric(A, problem)
-    details = lmi_details(A, structure, c_fast, objective)
     if objective == "rate":
         value, c, P = problem.max_erosion(c_fast, P_fast), c_fast, P_fast
     else:
@@ -453,8 +427,12 @@ def lmi_contraction(A: np.ndarray, objective: str, problem: ErosionObjective) ->
             # way: whichever certifies the smaller erosion (docs/theory.md §13.4).
             _, c1, P1 = _search_erosion_metric(A, structure, c_fast, P_fast, replace(problem, bound="theorem1"))
             value, c, P = min((value, c, P), (problem.max_erosion(c1, P1), c1, P1), key=lambda item: item[0])
-    details.update(max_erosion=value, metric_scored_by=problem.bound if problem.scores_gaussian else "theorem1",
-                   **lmi_bound(A, P).details())
+    bound = lmi_bound(A, P)
+    details = LmiDetails(fastest_rate=c_fast, spectral_abscissa=spectral_abscissa(A),
+                         euclidean_measure=float(euclidean_measure(A)), objective=objective,
+                         structure=structure.describe(), max_erosion=value,
+                         metric_scored_by=problem.bound if problem.scores_gaussian else "theorem1",
+                         measure_raw=bound.raw, rounding_allowance=bound.allowance)
     return Contraction(rate=c, method="lmi", metric=P, certified=True, details=details)
 
 
@@ -467,6 +445,6 @@ def sampled_contraction(loop: ClosedLoop, region: Region, samples: int, seed: in
     certificate: the true supremum over the region may be larger.
     """
     found = sampled_supremum(MetricMeasure(loop, np.eye(loop.n)), region, samples, seed)
-    details = {"samples": samples, "seed": seed, "sampled_raw": found.raw,
-               "sampled_refined": found.refined, **region.details(), **point_details(region, found.point)}
+    details = SampledDetails(samples=samples, seed=seed, sampled_raw=found.raw, sampled_refined=found.refined,
+                             region=region.details(), worst=point_details(region, found.point))
     return Contraction(rate=found.refined, method="sampled", metric=np.eye(loop.n), certified=False, details=details)

@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .details import RegionDetails
+
 
 @dataclass(frozen=True)
 class Region:
@@ -93,11 +95,8 @@ class Region:
         x = z[:, :n].T
         return x, z[:, n:n + p].T, x + z[:, n + p:].T
 
-    def details(self) -> dict:
-        """The boxes as result-file attributes."""
-        out = {"region_state_lower": list(self.state_lower), "region_state_upper": list(self.state_upper),
-               "region_input_lower": list(self.input_lower), "region_input_upper": list(self.input_upper)}
-        if self.has_error:
-            out["region_error_lower"] = list(self.error_lower)
-            out["region_error_upper"] = list(self.error_upper)
-        return out
+    def details(self) -> RegionDetails:
+        """The boxes as they are stored with a rate (the error box only when there is one)."""
+        return RegionDetails(list(self.state_lower), list(self.state_upper), list(self.input_lower),
+                             list(self.input_upper), list(self.error_lower) if self.has_error else None,
+                             list(self.error_upper) if self.has_error else None)

@@ -34,11 +34,13 @@ from .contraction import (
     MAX_CONDITION,
     Contraction,
     decoupled_blocks,
+    euclidean_measure,
     fastest_block_metric,
     lmi_contraction,
     lmi_bound,
-    lmi_details,
+    spectral_abscissa,
 )
+from .details import CompareDetails, SynthesisDetails
 from .sdp import ConicProgram, bmat
 from .radius import ErosionObjective, applied_input_scales, sigma_in_metric
 
@@ -137,7 +139,7 @@ def assess_gain(problem: SynthesisProblem, K: np.ndarray) -> GainAssessment:
     """A given gain with its own erosion-optimal metric (the ``lmi`` method on ``A + BK``)."""
     K = np.asarray(K, float)
     c = lmi_contraction(problem.A + problem.B @ K, "erosion", problem.objective)
-    return GainAssessment(K, c.metric, c.rate, float(c.details["max_erosion"]),
+    return GainAssessment(K, c.metric, c.rate, float(c.details.max_erosion),
                           input_shares(problem, K, c.metric, c.rate))
 
 
@@ -316,26 +318,16 @@ def synthesized_contraction(problem: SynthesisProblem, synthesis: Synthesis,
     d = synthesis.design
     A_cl = problem.A + problem.B @ d.K
     structure, c_fast, _ = fastest_block_metric(A_cl, problem.objective)
-    details = lmi_details(A_cl, structure, c_fast, "erosion")
-    details.update(lmi_bound(A_cl, d.P).details())
-    details.update({
-        "max_erosion": d.erosion,
-        "synthesized": True,
-        "synthesis_input_share": problem.share,
-        "synthesis_input_share_achieved": [float(x) for x in d.input_shares],
-        "synthesis_half_ranges": [float(x) for x in problem.half_ranges],
-        "synthesis_rate_searched": synthesis.rate_searched,
-        "synthesis_candidates": synthesis.candidates,
-        "synthesis_blocks": synthesis.blocks,
-        "synthesis_gain_norm": float(np.linalg.norm(d.K, 2)),
-    })
-    if problem.gain_bound is not None:
-        details["synthesis_gain_bound"] = problem.gain_bound
-    if compare is not None:
-        details.update({
-            "compare_with_erosion": compare.erosion,
-            "compare_with_input_share": [float(x) for x in compare.input_shares],
-            "compare_with_rate": compare.rate,
-            "compare_with_metric_condition": float(np.linalg.cond(compare.P)),
-        })
+    bound = lmi_bound(A_cl, d.P)
+    given = None if compare is None else CompareDetails(
+        compare_with_erosion=compare.erosion, compare_with_input_share=[float(x) for x in compare.input_shares],
+        compare_with_rate=compare.rate, compare_with_metric_condition=float(np.linalg.cond(compare.P)))
+    details = SynthesisDetails(
+        fastest_rate=c_fast, spectral_abscissa=spectral_abscissa(A_cl), euclidean_measure=float(euclidean_measure(A_cl)),
+        objective="erosion", structure=structure.describe(), measure_raw=bound.raw, rounding_allowance=bound.allowance,
+        max_erosion=d.erosion, synthesized=True, synthesis_input_share=problem.share,
+        synthesis_input_share_achieved=[float(x) for x in d.input_shares],
+        synthesis_half_ranges=[float(x) for x in problem.half_ranges], synthesis_rate_searched=synthesis.rate_searched,
+        synthesis_candidates=synthesis.candidates, synthesis_blocks=synthesis.blocks,
+        synthesis_gain_norm=float(np.linalg.norm(d.K, 2)), synthesis_gain_bound=problem.gain_bound, compare=given)
     return Contraction(rate=d.rate, method="lmi", metric=d.P, certified=True, details=details)
