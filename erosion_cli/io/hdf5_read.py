@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..validate import stats
+from ..simulate import stats
 from ..tube.contraction import Contraction
 from ..tube.details import (METHOD_DETAILS, AlongPlanDetails, BoxSearchDetails, DeclaredDetails, LawGainDetails,
                             SynthesisDetails)
@@ -27,7 +27,7 @@ from ..ocp.premises import PremiseCheck, Premises
 from ..tube.agents import AgentTubes
 from ..tube.gaussian import GaussianRadius
 from ..tube.radius import TubeRadius
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 from .hdf5_write import CONTRACTION_FIELDS, FORMAT, FORMAT_VERSION, scalar, strings
 from .result import InputBounds, Result
 
@@ -181,7 +181,7 @@ def _read(path: Path, f: h5py.File) -> Result:
 
 def _read_contraction(path: Path, con: h5py.Group) -> Contraction:
     """``/contraction``: the fields of :data:`CONTRACTION_FIELDS` (``kind`` follows from the method), every other
-    attribute a detail in the form :func:`erosion_cli.tube.contraction.detail_value` gives.
+    attribute a detail in the form :func:`erosion_cli.tube.details.detail_value` gives.
 
     Files written before ``certified_bound`` existed (interval rates of earlier versions) hold the certified
     bound in ``certified`` itself, over the boolean: that writer set the boolean True for every interval rate

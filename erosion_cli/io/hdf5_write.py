@@ -1,6 +1,6 @@
 """The result file (HDF5, layout version 1), written: :func:`write_result`, ``/validation``, ``/receding``.
 
-The layout is described dataset by dataset in :mod:`erosion_cli.io.file_format`; what is written here
+The layout is documented in docs/result-file.md, dataset by dataset in :mod:`erosion_cli.io.file_format`; what is written here
 :mod:`erosion_cli.io.hdf5_read` reads back. Every write goes to a temporary file in the destination
 folder that is renamed over the destination only when complete (:func:`erosion_cli.io.file_lock.atomic_path`),
 so an interrupted write leaves nothing half-written and an existing file as it was.
@@ -22,9 +22,9 @@ from .. import __version__
 from . import file_format
 from ..ocp.premises import Premises
 from ..tube.radius import TubeRadius
-from ..validate.montecarlo import EULER_MARUYAMA
-from ..validate.validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
-from ..validate.receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
+from ..simulate.montecarlo import EULER_MARUYAMA
+from ..simulate.validation_data import CP_BOUNDS_NOTE, EULER_NOTE, Validation
+from ..simulate.receding_data import RECEDING_ESTIMATE_NOTE, RecedingRuns
 from .file_lock import atomic_path
 
 if TYPE_CHECKING:
@@ -86,6 +86,7 @@ def save_receding(path: str | Path, first: Result, runs: RecedingRuns, overwrite
             c = runs.collisions
             warm = runs.warm_s
             _set_attrs(g, {"replan_every": runs.replan_every, "runs": runs.runs, "plans_per_run": runs.plan_start.size,
+                           "window": runs.window,
                            "delta": runs.delta, "delta_per_plan": runs.delta_plan, "substeps": runs.substeps,
                            "seed": runs.seed, "collisions": c.count, "collisions_cp_upper": c.cp_upper,
                            "collisions_cp_lower": c.cp_low, "collisions_verdict": c.verdict,
@@ -168,7 +169,7 @@ def annotate(f: h5py.File) -> None:
 
 # ------------------------------------------------------------------------- write
 def write_result(group: h5py.File, r: Result) -> None:
-    """Write a result into an open, empty HDF5 file (layout version 1, see the README)."""
+    """Write a result into an open, empty HDF5 file (layout version 1, see docs/result-file.md)."""
     group.attrs["format"] = FORMAT
     group.attrs["format_version"] = FORMAT_VERSION
     for key, value in provenance(r.command_line).items():

@@ -22,7 +22,7 @@ from ..ocp.solver import Plan, SolverReport
 from ..ocp.premises import Premises
 from ..tube.agents import AgentTubes
 from ..tube.radius import TubeRadius, applied_input_scales
-from ..validate.validation_data import Validation
+from ..simulate.validation_data import Validation
 from .hdf5_write import save_result
 
 
