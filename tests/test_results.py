@@ -53,7 +53,7 @@ def test_round_trip_preserves_the_result(solved_paper, stored_paper):
 
 
 def test_existing_file_is_not_overwritten(solved_paper, tmp_path):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     target = tmp_path / "r.h5"
     target.write_bytes(b"precious")
     with pytest.raises(OutputExists):
@@ -90,7 +90,7 @@ def mode(path) -> int:
 @pytest.mark.usefixtures("restore_umask")
 @pytest.mark.parametrize("mask,expected", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
 def test_a_result_file_gets_the_permissions_of_the_umask(solved_paper, tmp_path, mask, expected):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     os.umask(mask)
     result.save(tmp_path / "r.h5", overwrite=False)
     assert mode(tmp_path / "r.h5") == expected
