@@ -333,7 +333,7 @@ def test_every_field_of_a_scenario_has_a_row_in_the_scenario_reference():
 
 
 def test_every_group_the_writer_creates_has_a_row_in_the_result_file_reference():
-    source = (ROOT / "erosion_cli" / "io" / "results.py").read_text(encoding="utf-8")
+    source = (ROOT / "erosion_cli" / "io" / "hdf5_write.py").read_text(encoding="utf-8")
     groups = set(re.findall(r"create_group\(\"(\w+)\"", source))
     assert {"nominal", "tube", "validation", "receding"} <= groups
     text = (ROOT / "docs" / "result-file.md").read_text(encoding="utf-8")

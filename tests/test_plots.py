@@ -24,7 +24,7 @@ from erosion_cli.report.figures import parse_times, snapshot_times
 from erosion_cli.report.scene import build_scene, closest_approaches, draw_section, widest_plane
 from erosion_cli.report.scene_figures import scene_figure
 from erosion_cli.report.style import PAPER_WIDTH, STYLES
-from erosion_cli.io.results import load_result
+from erosion_cli.io.hdf5_read import load_result
 from .conftest import with_paper_box
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -213,7 +213,7 @@ def test_titles_say_how_the_rate_was_obtained(validated, planar, solved_paper, s
     unicycle = load_result(solved_paper["unicycle"][1])
     interval = build_scene(unicycle, None).title("x", STYLES[style])
     # The paper's unicycle re-solves with the rate certified along its plan's tube (docs/theory.md §4.7).
-    assert unicycle.contraction.details["rate_basis"] == "along the plan"
+    assert unicycle.contraction.plan.rate_basis == "along the plan"
     assert "certified along the plan" in interval and "ESTIMATE" not in interval
 
 

@@ -1,5 +1,6 @@
 """The HDF5 result file: documented layout, round trip, atomic writes, refusal of foreign files."""
 
+import copy
 import os
 import stat
 
@@ -8,7 +9,9 @@ import numpy as np
 import pytest
 
 from erosion_cli.errors import InputError, OutputExists
-from erosion_cli.io.results import FORMAT, FORMAT_VERSION, atomic_path, load_result
+from erosion_cli.io.file_lock import atomic_path
+from erosion_cli.io.hdf5_read import load_result
+from erosion_cli.io.hdf5_write import FORMAT, FORMAT_VERSION
 
 from .same import differences
 
@@ -50,7 +53,7 @@ def test_round_trip_preserves_the_result(solved_paper, stored_paper):
 
 
 def test_existing_file_is_not_overwritten(solved_paper, tmp_path):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     target = tmp_path / "r.h5"
     target.write_bytes(b"precious")
     with pytest.raises(OutputExists):
@@ -87,7 +90,7 @@ def mode(path) -> int:
 @pytest.mark.usefixtures("restore_umask")
 @pytest.mark.parametrize("mask,expected", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
 def test_a_result_file_gets_the_permissions_of_the_umask(solved_paper, tmp_path, mask, expected):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     os.umask(mask)
     result.save(tmp_path / "r.h5", overwrite=False)
     assert mode(tmp_path / "r.h5") == expected
@@ -95,7 +98,7 @@ def test_a_result_file_gets_the_permissions_of_the_umask(solved_paper, tmp_path,
 
 @pytest.mark.usefixtures("restore_umask")
 def test_a_replaced_or_extended_file_keeps_its_permissions(solved_paper, tmp_path):
-    result, _ = solved_paper["unicycle"]
+    result = copy.copy(solved_paper["unicycle"][0])  # save sets the path: not on the session's shared result
     os.umask(0o022)
     target = tmp_path / "r.h5"
     result.save(target, overwrite=False)

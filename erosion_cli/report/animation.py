@@ -24,7 +24,7 @@ from .figure_data import clearance_series
 from ..geometry.sets import moves
 from .scene import Scene, build_scene, draw_ends, draw_solid_obstacles, set_limits, space_axes
 from .figures import figure_folder_lock, refuse_existing
-from ..io.results import load_result
+from ..io.hdf5_read import load_result
 
 #: Frames of an animation, and its frame rate (frames per second).
 FRAMES = 60

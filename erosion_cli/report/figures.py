@@ -58,7 +58,9 @@ from matplotlib.figure import Figure
 from ..errors import InputError, OutputExists
 from ..io.file_lock import exclusive
 from .figure_data import clearance_series
-from ..io.results import Result, atomic_path, load_result
+from ..io.file_lock import atomic_path
+from ..io.hdf5_read import load_result
+from ..io.result import Result
 
 from .scene import Scene, build_scene, plane_panel
 from .scene_figures import scene_figure, snapshots_figure

@@ -22,7 +22,7 @@ from ..geometry.sets import moves
 from .wording import rate_short, rate_text
 from .figure_data import ClearanceSeries
 from ..geometry.outlines import rounded_box
-from ..io.results import Result
+from ..io.result import Result
 from ..simulate.validation_data import Validation
 
 

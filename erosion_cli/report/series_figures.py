@@ -15,7 +15,7 @@ from matplotlib.ticker import MaxNLocator
 
 from .figure_data import applied_inputs, clearance_series
 from .wording import applied_exits_text, exits_text, mean_interval_text, normal_band_text
-from ..io.results import Result
+from ..io.result import Result
 from ..simulate.validation_data import Validation
 from ..tube.radius import selector
 
@@ -63,11 +63,12 @@ def _plan_rates(ax, r: Result, style: Style) -> None:
 
     Drawn only when the windows' rates vary (docs/theory.md §4.7); the radius uses their largest.
     """
-    d = r.contraction.details
-    rates = np.asarray(d.get("plan_window_rates", []), float)
+    plan = r.contraction.plan
+    windows = plan.windows if plan is not None else None
+    rates = np.asarray(windows.plan_window_rates if windows is not None else [], float)
     if rates.size < 2 or np.ptp(rates) <= 1e-9 * max(1.0, float(np.abs(rates).max())):
         return
-    edges = np.asarray(d["plan_window_edges"], float)
+    edges = np.asarray(windows.plan_window_edges, float)
     twin = ax.twinx()
     twin.step(edges, np.append(rates, rates[-1]), where="post", color="tab:green", linewidth=style.line * 0.6,
               label="rate certified per window of the plan's tube")
