@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from erosion_cli.geometry.sets import Sphere
-from erosion_cli.ocp.planner import Keepout, plan_path
+from erosion_cli.ocp.planner import plan_path
+from erosion_cli.ocp.planner_records import Keepout
 from erosion_cli.scenario.schema import load_scenario
 from erosion_cli.pipeline.solving import set_up
 

@@ -25,7 +25,10 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from erosion_cli.geometry.sets import Box, Polytope, Sphere
-from erosion_cli.ocp.planner import DEFAULT_RESOLUTION, Keepout, _Scene, _touching, certify_segments, plan_path
+from erosion_cli.ocp.planner import DEFAULT_RESOLUTION, plan_path
+from erosion_cli.ocp.planner_cells import touching
+from erosion_cli.ocp.planner_records import Keepout
+from erosion_cli.ocp.planner_space import FreeSpace, certify_segments
 from erosion_cli.scenario.build import build_obstacles
 from erosion_cli.scenario.schema import load_scenario
 
@@ -139,7 +142,7 @@ def test_certified_segments_keep_their_margin_and_failures_come_close():
     rng = np.random.default_rng(1)
     keepouts = [sphere("a", [1.0, 1.0], 0.4, 0.1), box("b", [2.0, 0.0], [2.5, 1.5], 0.2),
                 polytope("c", [[1, 1], [-1, 0], [0, -1]], [3.5, -1.0, -2.0], 0.05)]
-    scene = _Scene(tuple(keepouts), np.array([-10.0, -10.0]), np.array([10.0, 10.0]))
+    scene = FreeSpace(tuple(keepouts), np.array([-10.0, -10.0]), np.array([10.0, 10.0]))
     a, b = rng.uniform(-0.5, 3.5, (2, 200)), rng.uniform(-0.5, 3.5, (2, 200))
     tau = rng.uniform(-0.3, 0.3, 200)
     min_length = 1e-3
@@ -171,7 +174,7 @@ def test_touching_cells_match_a_brute_force_box_intersection():
             children = (unit[parents][:, None, :] + step[:, None, None] * signs[None]).reshape(-1, d)
             unit = np.concatenate([unit[~pick], children])
             level = np.concatenate([level[~pick], np.repeat(level[parents] + 1, signs.shape[0])])
-        i, j = _touching(unit, level)
+        i, j = touching(unit, level)
         half = 2.0 ** -level.astype(float)
         gap = np.max(np.abs(unit[:, None] - unit[None]), axis=2) - (half[:, None] + half[None])
         expected = {(p, q) for p, q in zip(*np.nonzero(gap <= 1e-12)) if p < q}

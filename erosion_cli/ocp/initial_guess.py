@@ -12,7 +12,8 @@ import numpy as np
 from scipy.optimize import linprog
 
 from ..geometry.sets import moves
-from .planner import Keepout, plan_path
+from .planner import plan_path
+from .planner_records import Keepout
 
 
 @dataclass(frozen=True)
