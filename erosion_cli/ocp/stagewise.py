@@ -266,6 +266,68 @@ class _FamilyTerms:
         return out
 
 
+def _stage_blocks(ns: int, nl: int, N: int, nlink: int) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """The NLP's variable and what each stage and the last stage read of it.
+
+    Returns
+    -------
+    V : MX, shape (ns·N + nl,)
+        The variable: N stage blocks of ns entries, then the last block of nl.
+    W : MX, shape (ns + nlink, N)
+        Stage k's input: its block, then the first ``nlink`` entries of the next block
+        (the last block's after stage N − 1).
+    tail : MX, shape (nl,)
+        The last block.
+    """
+    V = ca.MX.sym("V", ns * N + nl)
+    stages = ca.reshape(V[:ns * N], ns, N)
+    tail = V[ns * N:]
+    nxt = ca.horzcat(stages[:nlink, 1:], tail[:nlink]) if N > 1 else tail[:nlink]
+    return V, ca.vertcat(stages, nxt), tail
+
+
+def _first_jacobian(first: ca.Function, nlink: int) -> tuple[ca.Sparsity, ca.Function]:
+    """The pattern of the first-node rows' Jacobian in ``v_0[:nlink]`` and ``jac_first(w0) ->`` its nonzeros."""
+    w0 = ca.SX.sym("w0", nlink)
+    Jf = ca.jacobian(first(w0, ca.SX.zeros(first.size1_in(1), 1)), w0)
+    return Jf.sparsity(), ca.Function("jac_first", [w0], [_nonzeros(Jf)])
+
+
+def _lagrangian_hessian(layout: _Layout, fam: _FamilyTerms, stages: tuple, last: tuple) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """The multipliers and the upper triangle of the Lagrangian's Hessian in V.
+
+    Parameters
+    ----------
+    layout : _Layout
+    fam : _FamilyTerms
+        The node families' terms (rows after ``layout.ng``).
+    stages : tuple
+        ``(hess_s, spH, W, stage_data)``: the stage Hessian function and its pattern (from
+        :func:`_derivatives`), the stages' inputs (ns + nlink, N) and data.
+    last : tuple
+        ``(hess_l, spHl, tail, last_data)``: the same for the last stage.
+
+    Returns
+    -------
+    lam_f : MX, shape (1,)
+        The objective's multiplier (a symbol).
+    lam_g : MX, shape (ng + family rows,)
+        The constraints' multipliers (a symbol).
+    H : MX, shape (nv, nv)
+        ``triu(∇²(lam_f·f + lam_gᵀ g))``, upper-triangular sparse.
+    """
+    (hess_s, spH, W, stage_data), (hess_l, spHl, tail, last_data) = stages, last
+    N, m, mf = layout.N, layout.m, layout.mf
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", layout.ng + fam.rows)
+    lam_stages = ca.horzcat(lam_g[:m], ca.reshape(lam_g[m + mf:m + mf + m * (N - 1)], m, N - 1)) if N > 1 \
+        else lam_g[:m]
+    hess_sp, S_hess = layout.hessian_sum(spH, spHl, fam.hessian_pattern)
+    Hvals = ca.vertcat(ca.vec(hess_s.map(N)(W, stage_data, ca.repmat(lam_f, 1, N), lam_stages)),
+                       hess_l(tail, last_data, lam_f, lam_g[m * N + mf:layout.ng]), *fam.hessian_values(lam_g))
+    return lam_f, lam_g, ca.sparsity_cast(ca.mtimes(S_hess, Hvals), hess_sp)
+
+
 def assemble(stage: ca.Function, first: ca.Function, last: ca.Function, N: int, nlink: int,
              stage_data: ca.MX, last_data: ca.MX, p: ca.MX, ns: int, nl: int,
              families: tuple[NodeFamily, ...] = (), cache: dict | None = None) -> StagewiseNlp:
@@ -298,11 +360,7 @@ def assemble(stage: ca.Function, first: ca.Function, last: ca.Function, N: int, 
         other families differentiates nothing again).
     """
     cache = {} if cache is None else cache
-    V = ca.MX.sym("V", ns * N + nl)
-    stages = ca.reshape(V[:ns * N], ns, N)
-    tail = V[ns * N:]
-    nxt = ca.horzcat(stages[:nlink, 1:], tail[:nlink]) if N > 1 else tail[:nlink]
-    W = ca.vertcat(stages, nxt)
+    V, W, tail = _stage_blocks(ns, nl, N, nlink)
     G, Q = stage.map(N)(W, stage_data)
     g_first = first(V[:nlink], ca.MX.zeros(first.size1_in(1), 1))
     g_last, q_last = last(tail, last_data)
@@ -312,25 +370,15 @@ def assemble(stage: ca.Function, first: ca.Function, last: ca.Function, N: int, 
     f = ca.sum2(Q) + q_last
     jac_s, grad_s, hess_s, spJ, spG, spH = _cached(cache, stage, _derivatives)
     jac_l, grad_l, hess_l, spJl, spGl, spHl = _cached(cache, last, _derivatives)
-    w0 = ca.SX.sym("w0", nlink)
-    Jf = ca.jacobian(first(w0, ca.SX.zeros(first.size1_in(1), 1)), w0)
-    jac_f = ca.Function("jac_first", [w0], [_nonzeros(Jf)])
+    spJf, jac_f = _first_jacobian(first, nlink)
 
-    jac_sp, order = layout.jacobian_pattern(spJ, Jf.sparsity(), spJl, fam.jacobian_pattern, fam.rows)
+    jac_sp, order = layout.jacobian_pattern(spJ, spJf, spJl, fam.jacobian_pattern, fam.rows)
     Jvals = ca.vertcat(ca.vec(jac_s.map(N)(W, stage_data)), jac_f(V[:nlink]), jac_l(tail, last_data),
                        *fam.jacobian_values)
     J = ca.sparsity_cast(Jvals[order.tolist()], jac_sp)
     grad = ca.mtimes(layout.gradient_sum(spG, spGl),
                      ca.vertcat(ca.vec(grad_s.map(N)(W, stage_data)), grad_l(tail, last_data)))
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", layout.ng + fam.rows)
-    m, mf = layout.m, layout.mf
-    lam_stages = ca.horzcat(lam_g[:m], ca.reshape(lam_g[m + mf:m + mf + m * (N - 1)], m, N - 1)) if N > 1 \
-        else lam_g[:m]
-    hess_sp, S_hess = layout.hessian_sum(spH, spHl, fam.hessian_pattern)
-    Hvals = ca.vertcat(ca.vec(hess_s.map(N)(W, stage_data, ca.repmat(lam_f, 1, N), lam_stages)),
-                       hess_l(tail, last_data, lam_f, lam_g[m * N + mf:layout.ng]), *fam.hessian_values(lam_g))
-    H = ca.sparsity_cast(ca.mtimes(S_hess, Hvals), hess_sp)
+    lam_f, lam_g, H = _lagrangian_hessian(layout, fam, (hess_s, spH, W, stage_data), (hess_l, spHl, tail, last_data))
     return StagewiseNlp(
         V, p, f, g,
         ca.Function("grad_f", [V, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
