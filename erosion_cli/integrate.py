@@ -312,9 +312,33 @@ def linear_interval_cost(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_
     return IntervalCost(0.5 * (H + H.T), G0, G1, np.asarray(guess_w, float), np.asarray(slope, float), h)
 
 
+#: Components' cost terms already computed, by their inputs: a swarm's agents (and its sub-problems) share them.
+_COST_TERMS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+#: At most this many components' terms are kept.
+_COST_TERMS_KEPT = 256
+
+
 def _interval_cost_terms(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_w: np.ndarray,
                          reference_w: np.ndarray, uses_reference: bool, refs: np.ndarray, states: np.ndarray,
                          h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_cost_terms` of one component, computed once for equal inputs (copies of the kept arrays).
+
+    The terms depend on the states' indices only through where each reference sits among them.
+    """
+    arrays = [np.asarray(a, float) for a in (A, B_u, B_r, guess_w, reference_w)]
+    key = (tuple(a.shape for a in arrays), tuple(a.tobytes() for a in arrays), bool(uses_reference),
+           np.searchsorted(states, refs).tobytes(), float(h))
+    if key not in _COST_TERMS:
+        if len(_COST_TERMS) >= _COST_TERMS_KEPT:
+            _COST_TERMS.clear()
+        _COST_TERMS[key] = _cost_terms(*arrays, uses_reference, refs, states, h)
+    return tuple(a.copy() for a in _COST_TERMS[key])
+
+
+def _cost_terms(A: np.ndarray, B_u: np.ndarray, B_r: np.ndarray, guess_w: np.ndarray, reference_w: np.ndarray,
+                uses_reference: bool, refs: np.ndarray, states: np.ndarray,
+                h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The guess and reference terms of H, G0, G1 for one component, by Gauss–Legendre quadrature.
 
     Parameters

@@ -158,7 +158,7 @@ def solve_object(result: Result, source: str, output: Path, exit_code: int) -> d
         "solver": {"name": report.solver, "return_status": report.return_status, "success": report.success,
                    "iterations": report.iterations, "solve_time_s": report.solve_time_s, "solves": report.solves,
                    "variables": report.variables, "constraints": report.constraints,
-                   "attempts": list(report.attempts)},
+                   "attempts": list(report.attempts), "decomposition": report.decomposition},
         "timings_s": dict(result.timings),
         "dense_check": {"min_clearance": dense.min_clearance, "worst": dense.worst,
                         "worst_time_s": dense.worst_time, "substeps": dense.substeps},

@@ -22,19 +22,19 @@ import contextlib
 import signal
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Iterator
 
 import casadi as ca
 import numpy as np
 
-from .clearance import (DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups,
-                        witness_clearance, witness_path)
+from .acceptance import plan_checks
+from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
 from .initial_guess import InitialGuess
 from .models import ClosedLoop
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
 from .geometry import moves, relative
-from .premises import PremiseCheck, Premises, check_premises
+from .premises import Premises
 from . import screening
 from .transcription import SMOOTHING, Nlp, Transcription, node_offsets, parameter_vector
 
@@ -84,6 +84,9 @@ class SolverSettings:
     warm_start : bool
         IPOPT starts from the given primal and dual point with a small barrier parameter
         (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
+    decomposition : {'auto', 'joint'}
+        ``auto``: a swarm whose agents are coupled only by their separations is solved agent by
+        agent first (:mod:`erosion_cli.decomposition`); ``joint``: one NLP.
     """
 
     name: str = "ipopt"
@@ -95,6 +98,7 @@ class SolverSettings:
     initial_guess: str = "auto"
     mumps_pivot_order: int | None = None
     warm_start: bool = False
+    decomposition: str = "auto"
 
 
 #: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
@@ -157,6 +161,11 @@ class SolverReport:
     pair_min_slack : float
         Least node slack of every screened pair on the returned plan, rows or not
         (:attr:`erosion_cli.screening.PairCheck.min_slack`); ``inf`` without screened pairs.
+    decomposition : {'joint', 'sequential'}
+        How the plan was found: one NLP of the whole problem, or agent by agent
+        (:mod:`erosion_cli.decomposition`; then ``attempts`` holds one line per agent, and
+        ``variables``, ``constraints`` and ``transcription_s`` are summed over the agents' NLPs).
+        Either way the plan passed the same joint checks.
     """
 
     return_status: str
@@ -173,6 +182,7 @@ class SolverReport:
     pair_items: int = 0
     pair_rows: int = 0
     pair_min_slack: float = float("inf")
+    decomposition: str = "joint"
 
 
 @dataclass(frozen=True)
@@ -325,12 +335,9 @@ class OcpSolver:
                  screen: bool = True) -> None:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
-        axes_groups = state_groups(list(problem.sets))
-        self.group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()]
-                             for st in problem.sets]
-        self.groups = groups
-        self.eta = SMOOTHING * length_scale
-        self.screened = screening.screened_sets(list(problem.sets)) if screen and settings.name == "ipopt" else ()
+        self.checks = plan_checks(problem, loop, groups, SMOOTHING * length_scale, settings.dense_substeps,
+                                  settings.rk4_steps, screen and settings.name == "ipopt")
+        self.groups, self.group_of_set, self.screened = groups, self.checks.group_of_set, self.checks.screened
         self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
                                            settings.rk4_steps, length_scale, self.screened)
         self.items = np.zeros((0, 2), np.int64)
@@ -363,36 +370,13 @@ class OcpSolver:
         return int(self.items.shape[0]), len(self.screened) * (self.problem.N + 1)
 
     def pair_check(self, erosion: Erosion, v: np.ndarray) -> screening.PairCheck:
-        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan.
-
-        The margins are the motion bounds of the plan itself (:func:`~erosion_cli.screening.node_margins`),
-        not the NLP's margin variables, so the check holds whatever rows the solver had.
-        """
-        if not self.screened:
-            return screening.pair_check([], (), np.zeros((0, 0)), 0)
-        slack, _ = self.screen(erosion, v)
-        return screening.pair_check(list(self.problem.sets), self.screened, slack, self.pair_count[0])
-
-    def with_pair_premise(self, premises: Premises, erosion: Erosion, v: np.ndarray) -> Premises:
-        """``premises`` and, with screened pairs, the premise ``screened_pairs`` of :meth:`pair_check` on ``v``.
-
-        Its margin is the least node slack (the pair's coordinates) at the worst pair and node's time.
-        """
-        if not self.screened:
-            return premises
-        pairs = self.pair_check(erosion, v)
-        pair = PremiseCheck("screened_pairs", pairs.min_slack, pairs.worst, float(self.problem.t[pairs.worst_node]))
-        return replace(premises, checks=premises.checks + (pair,))
+        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan
+        (:meth:`erosion_cli.acceptance.PlanChecks.pair_check`), whatever rows the solver had."""
+        return self.checks.pair_check(erosion, self.plan(v), self.pair_count[0])
 
     def screen(self, erosion: Erosion, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Node slack of every screened set (len screened, N+1) at a variable vector, and the items near activity."""
-        plan = self.plan(v)
-        margins = screening.node_margins(self.loop, self.groups, self.problem.h, self.eta, plan.x, plan.u,
-                                         plan.x_ref)
-        sets = list(self.problem.sets)
-        slack = screening.node_slack(sets, self.screened, self.group_of_set, plan.x, erosion.sets, margins)
-        required = screening.required_clearance(sets, self.screened, self.group_of_set, erosion.sets, margins)
-        return slack, screening.near_items(self.screened, slack, required)
+        return self.checks.screen(erosion, self.plan(v))
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
         """The NLP variables for an initial guess of states, inputs and references."""
@@ -646,19 +630,12 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
     attempts: list[Attempt] = []
     accepted: tuple[Attempt, DenseCheck, Premises] | None = None
     converged: list[tuple[Attempt, DenseCheck, Premises]] = []
-    s = solver.settings
 
     def witness(a: Attempt) -> DenseCheck:
-        plan = solver.plan(a.v)
-        return dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets),
-                           bounds.depth, s.dense_substeps, s.rk4_steps)
+        return solver.checks.witness(solver.plan(a.v), bounds)
 
     def check(a: Attempt) -> tuple[DenseCheck, Premises]:
-        plan = solver.plan(a.v)
-        times, x = witness_path(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, s.dense_substeps, s.rk4_steps)
-        dense = witness_clearance(times, x, list(solver.problem.sets), bounds.depth, s.dense_substeps)
-        premises = check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds, times, x)
-        return dense, solver.with_pair_premise(premises, erosion, a.v)
+        return solver.checks.check(solver.plan(a.v), erosion, bounds, solver.pair_count[0])
 
     def consider(a: Attempt) -> bool:
         nonlocal accepted

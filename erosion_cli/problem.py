@@ -271,7 +271,8 @@ def solver_settings(s: Scenario) -> SolverSettings:
     o = s.solver
     return SolverSettings(name=o.name, rk4_steps=o.rk4_steps, dense_substeps=o.dense_substeps, max_iter=o.max_iter,
                           tol=o.tol, print_level=o.print_level, initial_guess=o.initial_guess,
-                          mumps_pivot_order=None if o.mumps_pivot_order == "auto" else int(o.mumps_pivot_order))
+                          mumps_pivot_order=None if o.mumps_pivot_order == "auto" else int(o.mumps_pivot_order),
+                          decomposition=o.decomposition)
 
 
 def waypoint_guess(s: Scenario, problem: OcpProblem, loop: ClosedLoop) -> InitialGuess | None:

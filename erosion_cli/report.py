@@ -22,6 +22,7 @@ from .validation_data import EULER_NOTE, Validation
 
 if TYPE_CHECKING:  # only for annotations: importing them would load the solver for every report
     from .compare import RuleResult
+    from .ocp import SolverReport
     from .tube import TubeRadius
     from .tube_report import TubeReport
 
@@ -208,6 +209,7 @@ def solve_summary(result: Result) -> list[str]:
         f"erosion         {erosion[0]:.4f} at t = 0, max {erosion.max():.4f} (obstacle coordinates)",
         f"solver          {report.solver}: {report.return_status} after {report.iterations} iterations in "
         f"{report.solve_time_s:.2f} s ({report.solves} solve(s), {report.variables} variables)",
+        *decomposition_lines(report),
         *applied_input_lines(result),
         f"objective       J_d = {report.objective:.6g}",
         f"dense check     min clearance {dense.min_clearance:+.3g} ({dense.worst} at t = {dense.worst_time:.3f} s, "
@@ -215,9 +217,18 @@ def solve_summary(result: Result) -> list[str]:
         *premise_lines(result),
         f"status          {result.status}" + (f": {result.status_reason}" if result.status_reason else ""),
     ]
-    if report.solves > 1:
+    if report.solves > 1 and report.decomposition == "joint":
         lines += [f"attempt         {a}" for a in report.attempts]
     return lines
+
+
+def decomposition_lines(report: SolverReport) -> list[str]:
+    """How a plan found agent by agent was found: one line, then one per agent's solve (none for a joint solve)."""
+    if report.decomposition == "joint":
+        return []
+    return [f"decomposition   {report.decomposition}: each agent's OCP solved against the agents planned before it "
+            f"(their plans fixed); the joint plan passed the joint checks below (dense replay, every premise, "
+            f"every pair at every node)", *(f"agent solve     {line}" for line in report.attempts)]
 
 
 def between_nodes_text(status: str, clear: bool) -> str:

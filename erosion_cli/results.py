@@ -548,7 +548,7 @@ def write_result(group: h5py.File, r: Result) -> None:
                     "transcription_s": report.transcription_s, "solver": report.solver,
                     "attempts": list(report.attempts) or None, "rk4_steps": r.rk4_steps,
                     "pair_items": report.pair_items, "pair_rows": report.pair_rows,
-                    "pair_min_slack": report.pair_min_slack,
+                    "pair_min_slack": report.pair_min_slack, "decomposition": report.decomposition,
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
                     "diagnosis": list(r.diagnosis) or None,
@@ -977,7 +977,9 @@ def _read(path: Path, f: h5py.File) -> Result:
                           _strings(sv.attrs["attempts"]) if "attempts" in sv.attrs else (),
                           # The screened pairs' counts were added within layout 1: optional.
                           int(sv.attrs.get("pair_items", 0)), int(sv.attrs.get("pair_rows", 0)),
-                          float(sv.attrs.get("pair_min_slack", np.inf)))
+                          float(sv.attrs.get("pair_min_slack", np.inf)),
+                          # How the plan was found was added within layout 1: optional.
+                          _scalar(sv.attrs.get("decomposition", "joint")))
     dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
                        _scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
     return Result(

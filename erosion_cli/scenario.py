@@ -415,7 +415,10 @@ class SolverSpec(Strict):
     the eroded free space when the straight line is blocked), ``straight``, or
     ``waypoints`` (through the scenario's ``waypoints``). ``mumps_pivot_order``
     is IPOPT's MUMPS ordering, ``auto`` by problem size (7 = MUMPS's choice,
-    5 = METIS, 4 = PORD, 3 = SCOTCH).
+    5 = METIS, 4 = PORD, 3 = SCOTCH). ``decomposition``: ``auto`` solves a swarm
+    whose agents are coupled only by their separations agent by agent first
+    (falling back to the joint NLP when that finds no plan), ``joint`` always
+    solves one NLP; either way the plan must pass the same joint checks.
     """
 
     name: Literal["ipopt", "fatrop"] = "ipopt"
@@ -426,6 +429,7 @@ class SolverSpec(Strict):
     print_level: Annotated[int, Field(ge=0, le=12)] = 0
     initial_guess: Literal["auto", "straight", "waypoints"] = "auto"
     mumps_pivot_order: Literal["auto", 0, 2, 3, 4, 5, 6, 7] = "auto"
+    decomposition: Literal["auto", "joint"] = "auto"
 
 
 class WaypointsSpec(Strict):

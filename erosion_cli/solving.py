@@ -15,7 +15,7 @@ import numpy as np
 
 from .agents import AgentSplitError, design_agent_tubes
 from .auto_region import size_error_box, with_box_details
-from .clearance import region_acceleration, region_bounds
+from .clearance import MotionGroup, region_acceleration, region_bounds
 from .certify import allowed_gap, certified_rate, drift_discontinuity
 from .contraction import Contraction, lmi_contraction, sampled_contraction
 from .cost import CostModel
@@ -24,6 +24,8 @@ from .errors import InputError, combine
 from .geometry import Obstacle, Workspace, every_set
 from .initial_guess import InitialGuess, PlannedGuess, from_plan, held, planned, straight
 from .models import ClosedLoop, noise_matrix
+from .acceptance import plan_checks
+from .decomposition import NotDecomposable, Sequential, agent_split, sequential_solve
 from .ocp import OcpSolution, OcpSolver, SolverSettings, motion_groups, node_erosion, not_solved
 from .ocp import solve as ocp_solve
 from .gaps import blocked_gaps, gap_times, gaps
@@ -38,6 +40,7 @@ from .scenario import IntervalRate, LmiRate, SampledRate, Scenario, SynthesizeFe
 from .schema_errors import format_loc
 from .synthesis import SynthesisError, SynthesisProblem, assess_gain, synthesize, synthesized_contraction
 from .ocp_problem import Erosion, OcpProblem, TubeBounds
+from .transcription import SMOOTHING
 from .tube import (ErosionObjective, Tube, TubeRadius, applied_input_scales, erosion_scale, resolve_bound,
                    sigma_in_metric, with_bound)
 
@@ -465,8 +468,8 @@ def initial_guesses(setup: Setup, warm: InitialGuess | None = None) -> tuple[lis
     return first + ([plan.guess, line] if plan.complete else [line, plan.guess]) + last, plan
 
 
-def build_solver(setup: Setup) -> OcpSolver:
-    """The OCP solver of a set-up problem (built once, solved for any erosion).
+def solver_groups(setup: Setup) -> tuple[list[MotionGroup], list[MotionGroup]]:
+    """The motion groups of a set-up problem's sets and bounded applied inputs (:func:`erosion_cli.ocp.motion_groups`).
 
     Raises
     ------
@@ -478,13 +481,46 @@ def build_solver(setup: Setup) -> OcpSolver:
     if problem.region is not None:
         acceleration = lambda C: region_acceleration(loop, problem.region, C)  # noqa: E731
     law = setup.law.accelerations if setup.law is not None else None
-    groups, applied_groups = motion_groups(problem, loop, acceleration, law)
-    return OcpSolver(problem, loop, groups, applied_groups, setup.settings, length_scale(problem))
+    return motion_groups(problem, loop, acceleration, law)
+
+
+def build_solver(setup: Setup) -> OcpSolver:
+    """The OCP solver of a set-up problem (built once, solved for any erosion).
+
+    Raises
+    ------
+    ValueError
+        When the closed loop gives no bound on the motion between nodes.
+    """
+    groups, applied_groups = solver_groups(setup)
+    return OcpSolver(setup.problem, setup.loop, groups, applied_groups, setup.settings, length_scale(setup.problem))
+
+
+def sequential(s: Scenario, setup: Setup, guesses: list[InitialGuess],
+               say: Callable[[str], None]) -> tuple[OcpSolution | None, str]:
+    """The plan found agent by agent (:mod:`erosion_cli.decomposition`), or None and why not ('' when the
+    problem does not split into agents, or the scenario or its rate asks for the joint solve)."""
+    settings, problem = setup.settings, setup.problem
+    if settings.decomposition != "auto" or settings.name != "ipopt" or _rate_along_plan(s, setup):
+        return None, ""
+    try:
+        split = agent_split(problem, setup.loop)
+        groups, _ = solver_groups(setup)
+        checks = plan_checks(problem, setup.loop, groups, SMOOTHING * length_scale(problem),
+                             settings.dense_substeps, settings.rk4_steps)
+        sequence = Sequential(problem, split, checks, setup.erosion(), settings, length_scale(problem))
+    except NotDecomposable:
+        return None, ""
+    say(f"solving agent by agent ({len(split.parts)} agents, each against the ones planned before it) ...")
+    return sequential_solve(sequence, guesses, setup.bounds(), say)
 
 
 def run_solve(s: Scenario, warm: InitialGuess | None = None,
               notify: Callable[[str], None] | None = None) -> Result:
     """Solve a validated scenario.
+
+    A swarm whose agents are coupled only by their separations is solved agent by agent first
+    (:func:`sequential`); when that finds no plan, or for any other problem, one joint NLP.
 
     Parameters
     ----------
@@ -504,18 +540,16 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
     timings.update(setup.tube.timings)  # contraction_s (the rate and metric alone), tube_s
     timings["setup_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    try:
-        solver = build_solver(setup)
-    except ValueError as exc:
-        raise error_at(s, ("tube", "rate"), str(exc)) from None
     guesses, plan = initial_guesses(setup, warm)
     causes = applied_problems(setup.problem, setup.loop, setup.erosion()) + list(plan.blocked if plan else ())
-    if not causes:
-        say(f"solving the eroded OCP ({solver.nlp.size} variables, {solver.settings.name}) ...")
-    if causes:
-        ocp = not_solved(solver, guesses[-1], setup.bounds(), "no plan exists: " + "; ".join(causes))
-    else:
-        ocp = ocp_solve(solver, setup.erosion(), guesses, setup.bounds())
+    ocp, fallback = sequential(s, setup, guesses, say) if not causes else (None, "")
+    if fallback:
+        say(f"the agent-by-agent solve gave no plan ({fallback}); solving the joint OCP")
+    if ocp is None:
+        ocp, solver = _joint_solve(s, setup, guesses, causes, say)
+        if fallback:
+            ocp = replace(ocp, report=replace(ocp.report, attempts=(f"agent by agent: {fallback}",)
+                                              + ocp.report.attempts))
     timings["ocp_s"] = time.perf_counter() - start
     if _rate_along_plan(s, setup) and ocp.status == "solved":
         start = time.perf_counter()
@@ -523,6 +557,19 @@ def run_solve(s: Scenario, warm: InitialGuess | None = None,
         timings["along_plan_s"] = time.perf_counter() - start
     diagnosis = diagnose(setup, ocp) if ocp.status != "solved" else ()
     return make_result(s, setup, ocp, timings, diagnosis)
+
+
+def _joint_solve(s: Scenario, setup: Setup, guesses: list[InitialGuess], causes: list[str],
+                 say: Callable[[str], None]) -> tuple[OcpSolution, OcpSolver]:
+    """The joint NLP's solution (or the problem shown infeasible by ``causes``) and its solver."""
+    try:
+        solver = build_solver(setup)
+    except ValueError as exc:
+        raise error_at(s, ("tube", "rate"), str(exc)) from None
+    if causes:
+        return not_solved(solver, guesses[-1], setup.bounds(), "no plan exists: " + "; ".join(causes)), solver
+    say(f"solving the eroded OCP ({solver.nlp.size} variables, {solver.settings.name}) ...")
+    return ocp_solve(solver, setup.erosion(), guesses, setup.bounds()), solver
 
 
 #: Each check along the plan gets this fraction 1/PLAN_BOX_SHARE of ``tube.rate.max_boxes`` (its bound is a proof
