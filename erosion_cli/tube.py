@@ -156,6 +156,22 @@ def erosion_scale(P: np.ndarray, C: np.ndarray) -> float:
     return float(np.sqrt(np.linalg.eigvalsh((M + M.T) / 2).max()))
 
 
+def largest_erosion_scale(P: np.ndarray, selectors: list[np.ndarray]) -> float:
+    """``max over C of sqrt(λmax(C P⁻¹ Cᵀ))`` (:func:`erosion_scale`) with one inverse of P for every C.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n), symmetric positive definite
+    selectors : list of ndarray, each (d, n)
+    """
+    P_inv = np.linalg.inv(P)
+    largest = 0.0
+    for C in selectors:
+        M = C @ P_inv @ C.T
+        largest = max(largest, float(np.linalg.eigvalsh((M + M.T) / 2).max()))
+    return float(np.sqrt(largest))
+
+
 def applied_input_scales(K: np.ndarray, P: np.ndarray) -> np.ndarray:
     """``sqrt(diag(K P⁻¹ Kᵀ))``: each applied input's largest deviation per unit P-radius (docs/theory.md §6.1).
 
@@ -337,7 +353,7 @@ class ErosionObjective:
 
     def max_erosion(self, c: float, P: np.ndarray) -> float:
         """Largest erosion over the horizon and over the obstacle coordinate sets (both radii grow in time)."""
-        return self.radius_at_T(c, P) * max(erosion_scale(P, C) for C in self.selectors)
+        return self.radius_at_T(c, P) * largest_erosion_scale(P, self.selectors)
 
 
 @dataclass(frozen=True)

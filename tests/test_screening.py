@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli import ocp, screening
+from erosion_cli import acceptance, screening
 from erosion_cli.geometry import PairSeparation
 from erosion_cli.initial_guess import straight
 from erosion_cli.integrate import replay
@@ -28,13 +28,14 @@ AGENTS = 4
 DISTANCE = 0.3
 
 
-def random_swarm(seed: int, k: int = AGENTS, intervals: int = 40) -> dict:
+def random_swarm(seed: int, k: int = AGENTS, intervals: int = 40, decomposition: str = "joint") -> dict:
     """A scenario of k agents from random points of a circle to random points across it, and a random sphere.
 
     Start angles are uniform, goals are the opposite points turned by a random angle in ±0.4 rad,
     heights are uniform in [0.7, 1.3] m, drawn again until every two starts and every two goals
     are 1 m apart; the sphere (radius 0.3-0.5 m) is within 0.5 m of the centre. Nothing depends
-    on the scenarios in ``scenarios/``.
+    on the scenarios in ``scenarios/``. ``decomposition`` is ``solver.decomposition``: these tests
+    screen the joint NLP's pairs (``joint``); tests/test_decomposition.py solves agent by agent.
     """
     rng = np.random.default_rng(seed)
     radius = 2.0 + 0.2 * k
@@ -70,6 +71,7 @@ def random_swarm(seed: int, k: int = AGENTS, intervals: int = 40) -> dict:
                        "radius": sphere} for i in range(k)],
         "separation": {"agents": agents, "distance": DISTANCE},
         "tube": {"delta": 1.0e-3, "epsilon": "auto", "window": "auto", "rate": {"method": "lmi"}},
+        "solver": {"decomposition": decomposition},
     }
 
 
@@ -183,15 +185,20 @@ def test_a_plan_that_breaks_a_screened_pair_is_never_accepted(monkeypatch):
     assert dense_pair_gaps(result).min() >= -1e-9
 
 
-def test_the_acceptance_gate_is_the_pair_check(monkeypatch):
-    """A pair check that fails on every plan leaves no plan ``solved``: the status and reason say why."""
-    real = ocp.OcpSolver.pair_check
+def failing_pair_check(monkeypatch) -> None:
+    """Make the acceptance's pair check fail on every plan by 1e-3 at pair [0,1], node 7."""
+    real = acceptance.PlanChecks.pair_check
 
-    def failing(self, erosion, v):
-        check = real(self, erosion, v)
+    def failing(self, erosion, plan, rows):
+        check = real(self, erosion, plan, rows)
         return screening.PairCheck(check.items, check.rows, -1e-3, "separation[0,1]", 7)
 
-    monkeypatch.setattr(ocp.OcpSolver, "pair_check", failing)
+    monkeypatch.setattr(acceptance.PlanChecks, "pair_check", failing)
+
+
+def test_the_acceptance_gate_is_the_pair_check(monkeypatch):
+    """A pair check that fails on every plan leaves no plan ``solved``: the status and reason say why."""
+    failing_pair_check(monkeypatch)
     result = solved(12, intervals=20)
     assert result.status == "unverified"
     reason = result.status_reason
