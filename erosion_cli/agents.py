@@ -304,6 +304,8 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     for states in blocks:
         ix = np.ix_(states, states)
         A_a, g_a = A[ix], noise[list(states), :]
+        # Without the columns of the other agents' noise: the same g_a g_aᵀ (one zero column for a noiseless agent).
+        g_a = g_a[:, np.any(g_a != 0, axis=0) | (np.arange(g_a.shape[1]) == 0)]
         parts = _agent_selectors(selectors, states)
         key = (A_a.shape, A_a.tobytes(), (g_a @ g_a.T).tobytes(),
                tuple(sorted((C.T @ C).tobytes() for C in parts)))

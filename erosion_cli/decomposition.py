@@ -269,6 +269,18 @@ class AgentOutcome:
     line: str
 
 
+#: The partners' depth scales of the continuation that follows failed guesses (the last is the problem itself).
+CONTINUATION = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def partners_scaled(erosion: Erosion, partners: int, scale: float) -> Erosion:
+    """``erosion`` with its last ``partners`` set rows (an agent's partners, :meth:`Sequential.agent_solver`) × scale."""
+    sets = erosion.sets.copy()
+    if partners:
+        sets[-partners:] *= scale
+    return Erosion(sets, erosion.states, erosion.applied)
+
+
 class Sequential:
     """The agents of one split problem, planned one after another against the ones planned before.
 
@@ -327,28 +339,44 @@ class Sequential:
     def agent_solver(self, a: int, partners: set[int]) -> tuple[OcpSolver, Erosion]:
         """Agent a's NLP with the moving spheres of ``partners`` (planned agents), and its node erosion.
 
-        A partner b is a sphere of radius D through ``p_b(t_k)`` (a piecewise-linear motion through
-        the nodes, read only at the nodes) with the depth ``√2·E_ab,k + M_b,k``.
+        A partner b is a point moving through ``p_b(t_k)`` (a piecewise-linear motion through the
+        nodes, read only at the nodes) with the depth ``D + √2·E_ab,k + M_b,k``; its rows are the
+        erosion's last ``len(partners)`` rows (so :func:`partners_scaled` can shrink them).
         """
         part, t, E = self.split.parts[a], self.problem.t, self.erosion
         local = part.local(part.positions)
         spheres, rows = [], [E.sets[list(part.sets)]]
         for b in sorted(partners):
             p_b = self.planned[b].positions
-            spheres.append(Sphere(f"agent {b}", local, p_b[0].copy(), self.split.distance, Motion.path(t, p_b - p_b[0])))
-            rows.append((np.sqrt(2.0) * E.sets[self.split.pair(a, b)] + self.planned[b].margin)[None])
+            spheres.append(Sphere(f"agent {b}", local, p_b[0].copy(), 0.0, Motion.path(t, p_b - p_b[0])))
+            rows.append((self.split.distance + np.sqrt(2.0) * E.sets[self.split.pair(a, b)]
+                         + self.planned[b].margin)[None])
         problem = agent_problem(self.problem, part, spheres)
         groups = agent_groups(part, list(problem.sets), list(self.problem.sets), self.checks.groups)
         erosion = Erosion(np.vstack(rows), E.states[list(part.states)], np.zeros((0, self.problem.N)))
         return OcpSolver(problem, part.loop, groups, [], self.settings, self.length_scale), erosion
 
-    def _first_converged(self, solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess]) -> list[Attempt]:
-        """Solver calls from each guess in turn until one converges (or stops at the acceptable level)."""
+    def _converged(self, solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
+                   partners: int) -> list[Attempt]:
+        """Solver calls from each guess in turn until one converges (or stops at the acceptable level).
+
+        When none does, a continuation from the first guess: the partners' depths scaled by
+        :data:`CONTINUATION` in turn, each solve from the last one's plan (the last scale is 1).
+        """
         calls = []
         for guess in guesses:
             calls.append(solver.run(erosion, solver.initial_vector(guess), guess.label))
             if calls[-1].success or calls[-1].acceptable:
+                return calls
+        if not partners or not guesses:
+            return calls
+        v = solver.initial_vector(guesses[0])
+        for scale in CONTINUATION:
+            calls.append(solver.run(partners_scaled(erosion, partners, scale), v,
+                                    f"{guesses[0].label}, partners' depths × {scale:g}"))
+            if not (calls[-1].success or calls[-1].acceptable):
                 break
+            v = calls[-1].v
         return calls
 
     def solve_agent(self, a: int, guesses: list[InitialGuess]) -> AgentOutcome:
@@ -369,7 +397,7 @@ class Sequential:
             began = time.perf_counter()
             solver, erosion = self.agent_solver(a, partners)
             build_s += time.perf_counter() - began
-            calls += self._first_converged(solver, erosion, start)
+            calls += self._converged(solver, erosion, start, len(partners))
             last = calls[-1]
             size = (solver.nlp.size, int(solver.nlp.lbg.size))
             if not (last.success or last.acceptable):

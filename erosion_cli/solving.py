@@ -54,10 +54,7 @@ def erosion_objective(s: Scenario, n: int, noise: np.ndarray, obstacles: list[Ob
                       workspace: Workspace | None) -> tuple[dict[str, np.ndarray], ErosionObjective]:
     """Coordinate map ``C`` (d, n) per obstacle name and ``'workspace'``, and the erosion objective they give."""
     selectors = {o.name: o.selector(n) for o in every_set(obstacles, workspace)}
-    distinct: list[np.ndarray] = []
-    for C in selectors.values():
-        if not any(C.shape == D.shape and np.array_equal(C, D) for D in distinct):
-            distinct.append(C)
+    distinct = list({(C.shape, C.tobytes()): C for C in selectors.values()}.values())  # equal maps once
     problem = ErosionObjective(
         noise=noise,
         n=n,

@@ -11,7 +11,8 @@ PACKAGE = ROOT / "erosion_cli"
 LAYERS = {
     "numerics": {"errors", "expressions", "models", "integrate", "geometry", "region", "sdp", "interval", "certify",
                  "contraction", "synthesis", "tube", "gaussian_tube", "cost", "ocp_problem", "stagewise", "transcription",
-                 "clearance", "screening", "premises", "planner", "initial_guess", "ocp", "diagnose", "gaps", "bridge",
+                 "clearance", "screening", "premises", "acceptance", "planner", "initial_guess", "ocp", "decomposition",
+                 "diagnose", "gaps", "bridge",
                  "montecarlo", "stats", "validation_data", "outlines", "agents", "plan_rate", "auto_region",
                  "law_bounds", "workers", "display", "motion", "receding_data"},
     "files": {"file_lock", "file_format", "results", "figure_data"},
