@@ -57,7 +57,7 @@ alone (``/solver`` attributes ``time_setup_s`` + ``time_ocp_s``: from the
 scenario to the plan, without start-up and writing) and for the end-to-end wall
 time; the load average.
 
-Then the swarm scaling table (issue #21), k = 2, 5, 10, 20, 50 (joint tube):
+Then the swarm scaling table (issue #21), k = 2, 5, 10, 20, 50 (``--swarm-tube``: per-agent tubes by default):
 states, NLP variables and constraints, the pair-node items with separation rows
 in the last NLP against all of them (``/solver`` ``pair_rows``, ``pair_items``),
 iterations and calls, the median wall time of ``erosion solve`` with its ratio to
@@ -67,7 +67,8 @@ baseline runs), the solve stages, the peak memory and the status; swarm_50 is so
 swarm_50 with 1e4 paths: ``erosion validate --workers 1`` as a subprocess (one
 process, so its peak resident set is the whole validation's), its wall time,
 peak memory against 4 GiB, collisions (obstacles and separations together, at
-the grid times) and tube exits.
+the grid times) and tube exits. The status cell says how each plan was found
+(``/solver`` ``decomposition``: ``sequential`` agent by agent, or ``joint``).
 
 Run: ``python bench/run.py [--quick] [--markdown FILE] [--swarm-sizes 2,5,10]``;
 ``--quick``: one repetition, 1e4 paths, no swarm_20 or swarm_50, FATROP stopped
@@ -137,6 +138,7 @@ class Timed:
     constraints: int = 0
     pair_rows: int = 0
     pair_items: int = 0
+    decomposition: str = ""
 
     @property
     def median(self) -> float:
@@ -207,6 +209,7 @@ def erosion_solve(scenario: Path, output: Path, timeout: float | None = None) ->
         solver = f["solver"].attrs
         return run, {"status": str(f.attrs["status"]), "iterations": int(solver["iterations"]),
                      "calls": int(solver["solves"]), "stages_s": sum(float(solver[k]) for k in STAGES),
+                     "decomposition": str(solver.get("decomposition", "joint")),
                      **{k: int(solver.get(k, 0)) for k in ("variables", "constraints", "pair_rows", "pair_items")}}
 
 
@@ -237,6 +240,7 @@ def record(timed: Timed, run: Finished, report: dict) -> None:
     timed.iterations = report["iterations"]
     timed.calls = report.get("calls", 1)
     timed.stages.append(report.get("stages_s", float("nan")))
+    timed.decomposition = report.get("decomposition", "")
     for key in ("variables", "constraints", "pair_rows", "pair_items"):
         setattr(timed, key, report.get(key, 0))
 
@@ -299,8 +303,8 @@ def solve_row(case: Case, folder: Path, paper_depths: Path) -> dict:
 
 
 def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeout: float,
-               folder: Path) -> tuple[list[dict], dict[int, Timed]]:
-    """The solve rows and the swarm timings the exponent is fitted to."""
+               folder: Path, swarm_tube: str = "agents") -> tuple[list[dict], dict[int, Timed]]:
+    """The solve rows and the swarm timings (with ``tube.split: swarm_tube``) the exponent is fitted to."""
     paper = ROOT / "scenarios" / f"{PAPER}.yaml"
     paper_depths = folder / f"{PAPER}_depths.txt"
     cases = [Case(PAPER, paper, "ipopt", runs),
@@ -312,8 +316,8 @@ def solve_rows(runs: int, swarm_runs: int, swarms: tuple[int, ...], fatrop_timeo
                   Case("swarm_20", with_setting(swarm, "tube", "split", "agents", folder), "ipopt", swarm_runs,
                        split="agents")]
     rows = [solve_row(case, folder, paper_depths) for case in cases]
-    joint = next((r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == "none"), None)
-    return rows, swarm_solves(swarm_runs, swarms, folder, {20: joint} if joint is not None else {})
+    same = next((r["ours"] for r in rows if r["scenario"] == "swarm_20" and r["split"] == swarm_tube), None)
+    return rows, swarm_solves(swarm_runs, swarms, folder, {20: same} if same is not None else {}, split=swarm_tube)
 
 
 def baseline_depth_file(folder: Path) -> Path:
@@ -328,8 +332,9 @@ def baseline_depth_file(folder: Path) -> Path:
 
 def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
                  known: dict[int, Timed] | None = None, base: Timed | None = None,
-                 depths: Path | None = None) -> dict[int, Timed]:
-    """``erosion solve`` on ``scenarios/swarm_<k>.yaml`` for each k (``known`` sizes are taken as given).
+                 depths: Path | None = None, split: str = "none") -> dict[int, Timed]:
+    """``erosion solve`` on ``scenarios/swarm_<k>.yaml`` for each k (``known`` sizes are taken as given),
+    with ``tube.split: agents`` when ``split`` is ``agents`` (a copy of the scenario in ``folder``).
 
     Sizes from :data:`LARGE` on are solved :data:`LARGE_RUNS` time(s) and stopped after :data:`LARGE_TIMEOUT`
     (the row then says ``stopped after T s``); a failed solve is not repeated.
@@ -345,8 +350,10 @@ def swarm_solves(swarm_runs: int, swarms: tuple[int, ...], folder: Path,
         repetitions = min(swarm_runs, LARGE_RUNS) if k >= LARGE else swarm_runs
         for rep in range(repetitions):
             say(f"swarm_{k}: erosion solve, run {rep + 1} of {repetitions}")
-            record(timed, *erosion_solve(ROOT / "scenarios" / f"swarm_{k}.yaml", folder / f"swarm_{k}.h5",
-                                         LARGE_TIMEOUT if k >= LARGE else None))
+            scenario = ROOT / "scenarios" / f"swarm_{k}.yaml"
+            if split == "agents":
+                scenario = with_setting(scenario, "tube", "split", "agents", folder)
+            record(timed, *erosion_solve(scenario, folder / f"swarm_{k}.h5", LARGE_TIMEOUT if k >= LARGE else None))
             if not timed.ok:  # a failure is not timed again
                 break
         swarm_times[k] = timed
@@ -480,7 +487,7 @@ def scaling_table(swarm_times: dict[int, Timed], validation: dict | None, base_l
             over = goal(t.median / script, SOLVE_GOALS["swarm_20"])
         lines.append(f"| {k} | {6 * k} | {t.variables} | {t.constraints} | {share} | {t.iterations} ({t.calls} calls) "
                      f"| {len(t.times)} | {t.median:.1f} | {ratio} | {over} | {statistics.median(t.stages):.1f} "
-                     f"| {max(t.memory):.0f} | {t.status} |")
+                     f"| {max(t.memory):.0f} | {t.status}{f' ({t.decomposition})' if t.decomposition else ''} |")
     if base_line is not None:
         lines += ["", f"Baseline (bench/baseline_ipopt.py on {PAPER}, stage-wise IPOPT): median "
                       f"{script:.2f} s over {len(base_line.times)} run(s), {base_line.iterations} iterations, "
@@ -526,6 +533,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--swarm-sizes", type=lambda text: tuple(int(k) for k in text.split(",")), default=None,
                         help=f"swarm sizes of the scaling table, from {','.join(map(str, SWARMS))} "
                              "(default: all; --quick: 2,5,10)")
+    parser.add_argument("--swarm-tube", choices=("agents", "none"), default="agents",
+                        help="tube.split of the scaling table's swarms (default agents, as the README recommends; "
+                             "none: the scenarios' joint tube)")
     parser.add_argument("--markdown", type=Path, help="also write the table to this file")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="validation worker processes")
     parser.add_argument("--swarm-runs", type=int, default=None,
@@ -546,10 +556,12 @@ def main(argv: list[str] | None = None) -> None:
         if args.swarms_only:
             say(f"{PAPER}: erosion solve for the baseline's depths")
             base = Timed()
-            swarm_times = swarm_solves(swarm_runs, swarms, folder, None, base, baseline_depth_file(folder))
+            swarm_times = swarm_solves(swarm_runs, swarms, folder, None, base, baseline_depth_file(folder),
+                                       args.swarm_tube)
             solves, validations = [], []
         else:
-            solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder)
+            solves, swarm_times = solve_rows(runs, swarm_runs, swarms, 60.0 if args.quick else 120.0, folder,
+                                             args.swarm_tube)
             validations = validate_rows(paths, validate_runs, args.workers, solves)
             base = next(r["base"] for r in solves if r["scenario"] == PAPER and r["solver"] == "ipopt")
         large = folder / f"swarm_{LARGE}.h5"
@@ -559,7 +571,9 @@ def main(argv: list[str] | None = None) -> None:
             swarm_check = swarm_validation(large)
     exponent_times = {k: t for k, t in swarm_times.items() if k in EXPONENT_SIZES}
     lines = [] if args.swarms_only else table(solves, validations, exponent_times, args.quick, args.workers) + [""]
-    lines += ["## Swarm scaling (issue #21)", ""] + scaling_table(swarm_times, swarm_check, base)
+    tube = "per-agent tubes" if args.swarm_tube == "agents" else "joint tube"
+    lines += ["## Swarm scaling (issue #21)", "", f"Tube: {tube}; the status says how the plan was found.", ""] \
+        + scaling_table(swarm_times, swarm_check, base)
     if args.swarms_only:
         lines += ["", f"Load average {os.getloadavg()[0]:.1f} at the end on {os.cpu_count()} cores shared with other "
                       "work."]
