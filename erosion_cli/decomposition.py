@@ -269,6 +269,9 @@ class AgentOutcome:
     line: str
 
 
+#: Bent guesses an agent tries after its own ones fail (:meth:`Sequential.detours`).
+DETOURS = 4
+
 #: The partners' depth scales of the continuation that follows failed guesses (the last is the problem itself).
 CONTINUATION = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -356,6 +359,32 @@ class Sequential:
         erosion = Erosion(np.vstack(rows), E.states[list(part.states)], np.zeros((0, self.problem.N)))
         return OcpSolver(problem, part.loop, groups, [], self.settings, self.length_scale), erosion
 
+    def detours(self, a: int, guess: InitialGuess) -> list[InitialGuess]:
+        """Agent a's guess bent away from the planned agents: the first :data:`DETOURS` of the bumps
+        ``± s·sin(π t/T)`` along each position axis (s = 1 and 2 times the largest required gap), those
+        that keep the planned agents farthest first (least node slack on the bent guess, largest first).
+
+        Only initial guesses: tried after the given ones fail (an agent whose straight way is taken
+        may pass above, below or beside the others).
+        """
+        part, t = self.split.parts[a], self.problem.t
+        local = list(part.local(part.positions))
+        margin = self.margin(a, guess.x, guess.u, guess.x_ref)
+        others, slack, required = self.partner_rule(a, guess.x[:, local], margin)
+        if not others:
+            return []
+        bump = np.sin(np.pi * (t - t[0]) / (t[-1] - t[0]))
+        ranked = []
+        for size in (1.0, 2.0):
+            for axis, sign in ((axis, sign) for axis in range(len(local)) for sign in (1.0, -1.0)):
+                x, x_ref = guess.x.copy(), guess.x_ref.copy()
+                x[:, local[axis]] += sign * size * float(required.max()) * bump
+                x_ref[:, local[axis]] += sign * size * float(required.max()) * bump[:-1]
+                least = self.partner_rule(a, x[:, local], margin)[1].min()
+                label = f"{guess.label} bent by {sign * size:+g} gaps along its position axis {axis}"
+                ranked.append((-least, label, InitialGuess(label, x, guess.u, x_ref)))
+        return [g for _, _, g in sorted(ranked, key=lambda item: item[:2])[:DETOURS]]
+
     def _converged(self, solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess],
                    partners: int) -> list[Attempt]:
         """Solver calls from each guess in turn until one converges (or stops at the acceptable level).
@@ -392,7 +421,7 @@ class Sequential:
         for g in guesses:
             partners |= self.near(a, g.x[:, local], self.margin(a, g.x, g.u, g.x_ref))[0]
         calls: list[Attempt] = []
-        build_s, start = 0.0, guesses
+        build_s, start = 0.0, guesses + self.detours(a, guesses[0]) if guesses else guesses
         for _ in range(screening.MAX_ROUNDS + 1):
             began = time.perf_counter()
             solver, erosion = self.agent_solver(a, partners)
