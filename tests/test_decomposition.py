@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from erosion_cli.decomposition import NotDecomposable, agent_split
-from erosion_cli.scenario import parse_scenario
-from erosion_cli.solving import run_solve, set_up
+from erosion_cli.ocp.decomposition import NotDecomposable, agent_split
+from erosion_cli.pipeline.solving import run_solve, set_up
+from erosion_cli.scenario.schema import parse_scenario
 
 from .test_screening import AGENTS, DISTANCE, dense_pair_gaps, failing_pair_check, node_rule_slack, random_swarm
 
@@ -43,7 +43,7 @@ def test_a_random_swarm_planned_agent_by_agent_is_clear_on_independent_checks(sw
 
 
 def test_how_the_plan_was_found_is_stored(swarms, tmp_path):
-    from erosion_cli.results import load_result
+    from erosion_cli.io.results import load_result
 
     result = swarms[31]
     path = tmp_path / "swarm.h5"
