@@ -94,14 +94,15 @@ def test_agents_that_never_meet_get_the_joint_nlps_plan():
 def parked(decomposition: str = "auto") -> dict:
     """Agent 0 starts and ends in the only window of agent 1's wall; agent 1 must pass through it.
 
-    The wall is the plane x = 0 (0.4 m thick) with a square window |y| < 1, |z − 1| < 1, four boxes
-    on agent 1's positions. Agent 0, planned first, has nothing to avoid and stays in the window;
-    agent 1 then cannot keep D plus both depths from it anywhere in the window. Together, agent 0
-    steps aside and comes back.
+    The wall is the plane x = 0 (0.4 m thick) with a square window |y| < 0.5, |z − 1| < 0.5, four
+    boxes on agent 1's positions. The depths here are at most 0.23 m, so agent 1 alone passes the
+    window within 0.27 m of its centre; agent 0, planned first, has nothing to avoid and stays at
+    the centre, and agent 1 would need D + √2·0.23 = 0.62 m from it. Together, agent 0 steps aside
+    and comes back.
     """
     names = [f"p{j + 1}" for j in range(6)]
-    boxes = [([-0.2, 1.0, -9.0], [0.2, 9.0, 11.0]), ([-0.2, -9.0, -9.0], [0.2, -1.0, 11.0]),
-             ([-0.2, -1.0, 2.0], [0.2, 1.0, 11.0]), ([-0.2, -1.0, -9.0], [0.2, 1.0, 0.0])]
+    boxes = [([-0.2, 0.5, -9.0], [0.2, 9.0, 11.0]), ([-0.2, -9.0, -9.0], [0.2, -0.5, 11.0]),
+             ([-0.2, -0.5, 1.5], [0.2, 0.5, 11.0]), ([-0.2, -0.5, -9.0], [0.2, 0.5, 0.5])]
     return {
         "name": "parked", "model": {"type": "double_integrator", "axes": 6, "mass": 1.0},
         "feedback": {"type": "pd", "kp": -10.0, "kd": -5.0}, "noise": {"g": 0.05},
