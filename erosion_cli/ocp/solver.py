@@ -631,18 +631,12 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
     accepted: tuple[Attempt, DenseCheck, Premises] | None = None
     converged: list[tuple[Attempt, DenseCheck, Premises]] = []
 
-    def witness(a: Attempt) -> DenseCheck:
-        return solver.checks.witness(solver.plan(a.v), bounds)
-
-    def check(a: Attempt) -> tuple[DenseCheck, Premises]:
-        return solver.checks.check(solver.plan(a.v), erosion, bounds, solver.pair_count[0])
-
     def consider(a: Attempt) -> bool:
         nonlocal accepted
         attempts.append(a)
         if not (a.success or a.acceptable):
             return False
-        dense, premises = check(a)
+        dense, premises = solver.checks.check(solver.plan(a.v), erosion, bounds, solver.pair_count[0])
         converged.append((a, dense, premises))
         if dense.clear and premises.passed:
             accepted = (a, dense, premises)
@@ -667,10 +661,15 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         status, reason = "unverified", unverified_reason(best, dense, premises)
     else:
         best, premises = attempts[-1], None
-        dense = witness(best)
+        dense = solver.checks.witness(solver.plan(best.v), bounds)
         status, reason = "failed", f"the solver did not converge ({best.status})"
+    return OcpSolution(solver.plan(best.v), _report(solver, erosion, attempts, best), dense, status, reason, premises)
+
+
+def _report(solver: OcpSolver, erosion: Erosion, attempts: list[Attempt], best: Attempt) -> SolverReport:
+    """The solver report of :func:`solve`: ``best``'s status and objective, sums over ``attempts``."""
     pairs = solver.pair_check(erosion, best.v)
-    report = SolverReport(
+    return SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
         solve_time_s=sum(a.seconds for a in attempts), objective=best.objective,
         solves=sum(a.calls for a in attempts),
@@ -678,7 +677,6 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         solver=solver.settings.name,
         attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts),
         pair_items=pairs.items, pair_rows=pairs.rows, pair_min_slack=pairs.min_slack)
-    return OcpSolution(solver.plan(best.v), report, dense, status, reason, premises)
 
 
 def unverified_reason(a: Attempt, dense: DenseCheck, premises: Premises) -> str:

@@ -257,6 +257,24 @@ def _design_agent(A_a: np.ndarray, objective: str, problem: ErosionObjective) ->
     return c, with_bound(theorem1, problem.bound, A_a, problem.noise, c.metric)
 
 
+def _block_design(A: np.ndarray, noise: np.ndarray, states: tuple[int, ...], selectors: dict[str, np.ndarray],
+                  designed: dict[tuple, tuple[Contraction, TubeRadius]], settings: dict,
+                  objective: str) -> tuple[Contraction, TubeRadius]:
+    """One agent's contraction and tube (``settings``: T, delta = δ/k, epsilon, window, bound), kept in
+    ``designed`` by what determines it, so identical agents are designed once."""
+    ix = np.ix_(states, states)
+    A_a, g_a = A[ix], noise[list(states), :]
+    # Without the columns of the other agents' noise: the same g_a g_aᵀ (one zero column for a noiseless agent).
+    g_a = g_a[:, np.any(g_a != 0, axis=0) | (np.arange(g_a.shape[1]) == 0)]
+    parts = _agent_selectors(selectors, states)
+    key = (A_a.shape, A_a.tobytes(), (g_a @ g_a.T).tobytes(), tuple(sorted((C.T @ C).tobytes() for C in parts)))
+    if key not in designed:
+        problem = ErosionObjective(noise=g_a, n=len(states), selectors=parts or [np.eye(len(states))], A=A_a,
+                                   **settings)
+        designed[key] = _design_agent(A_a, objective, problem)
+    return designed[key]
+
+
 def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[int, ...]],
                        selectors: dict[str, np.ndarray], objective: str, T: float, delta: float,
                        epsilon: float | str, window: float | str,
@@ -298,41 +316,36 @@ def design_agent_tubes(A: np.ndarray, noise: np.ndarray, positions: list[tuple[i
     start = time.perf_counter()
     blocks = agent_blocks(A, noise, positions, names)
     k = len(blocks)
-    level = delta / k
     designed: dict[tuple, tuple[Contraction, TubeRadius]] = {}
     contractions, radii = [], []
     for states in blocks:
-        ix = np.ix_(states, states)
-        A_a, g_a = A[ix], noise[list(states), :]
-        # Without the columns of the other agents' noise: the same g_a g_aᵀ (one zero column for a noiseless agent).
-        g_a = g_a[:, np.any(g_a != 0, axis=0) | (np.arange(g_a.shape[1]) == 0)]
-        parts = _agent_selectors(selectors, states)
-        key = (A_a.shape, A_a.tobytes(), (g_a @ g_a.T).tobytes(),
-               tuple(sorted((C.T @ C).tobytes() for C in parts)))
-        if key not in designed:
-            problem = ErosionObjective(noise=g_a, n=len(states), T=T, delta=level, epsilon=epsilon, window=window,
-                                       selectors=parts or [np.eye(len(states))], bound=bound, A=A_a)
-            designed[key] = _design_agent(A_a, objective, problem)
-        contractions.append(designed[key][0])
-        radii.append(designed[key][1])
+        c, r = _block_design(A, noise, states, selectors, designed,
+                             dict(T=T, delta=delta / k, epsilon=epsilon, window=window, bound=bound), objective)
+        contractions.append(c)
+        radii.append(r)
     states = tuple(blocks)
     metrics = [c.metric for c in contractions]
     scales = {name: agent_extents(states, metrics, C) for name, C in selectors.items()}
     tubes = AgentTubes(states, tuple(contractions), tuple(radii), scales, delta, tuple(positions))
+    return _joint_contraction(A, tubes, objective, len(designed), list(selectors), T), tubes, time.perf_counter() - start
+
+
+def _joint_contraction(A: np.ndarray, tubes: AgentTubes, objective: str, distinct: int, names: list[str],
+                       T: float) -> Contraction:
+    """The block-diagonal metric of the agents' tubes with its rate recomputed by :func:`lmi_bound`, and details."""
     P = tubes.metric()
-    sizes = "/".join(map(str, sorted({len(b) for b in blocks})))
-    inner = sorted({c.details["structure"] for c in contractions})
+    sizes = "/".join(map(str, sorted({len(b) for b in tubes.states})))
+    inner = sorted({c.details["structure"] for c in tubes.contractions})
     details = {
-        "fastest_rate": max(float(c.details["fastest_rate"]) for c in contractions),
+        "fastest_rate": max(float(c.details["fastest_rate"]) for c in tubes.contractions),
         "spectral_abscissa": spectral_abscissa(A),
         "euclidean_measure": float(euclidean_measure(A)),
         "objective": objective,
-        "structure": (f"split into {k} agent tubes of {sizes} states ({len(designed)} distinct LMI design(s)); "
+        "structure": (f"split into {tubes.k} agent tubes of {sizes} states ({distinct} distinct LMI design(s)); "
                       f"within an agent: {' or '.join(inner)}"),
-        "max_erosion": max((float(np.max(tubes.depth(name, T))) for name in selectors), default=0.0),
+        "max_erosion": max((float(np.max(tubes.depth(name, T))) for name in names), default=0.0),
         "split": "agents",
     }
     bound = lmi_bound(A, P)
     details.update(bound.details())
-    joint = Contraction(rate=bound.rate, method="lmi", metric=P, certified=True, details=details)
-    return joint, tubes, time.perf_counter() - start
+    return Contraction(rate=bound.rate, method="lmi", metric=P, certified=True, details=details)
