@@ -12,13 +12,15 @@ node k
 with E_ab the joint node erosion of the pair (``(d_a + d_b)/√2`` in the pair's
 coordinates), M_a agent a's node margin (a variable of its NLP, as in the
 joint transcription) and M_b agent b's node margin recomputed from b's plan (a
-number). In agent a's NLP each partner is a sphere of radius D moving through
-``p_b(t_k)`` with the depth ``√2·E_ab,k + M_b,k``; only the partners that come
-near (on the guess, then on each solution) get rows, and every planned partner
-is re-checked at every node after each solve (the screening of
+number). In agent a's NLP each partner is a point moving through ``p_b(t_k)``
+with the depth ``D + √2·E_ab,k + M_b,k``; only the partners that come near (on
+the guess, then on each solution) get rows, and every planned partner is
+re-checked at every node after each solve (the screening of
 :mod:`erosion_cli.ocp.screening`, per partner).
 
-The order is the agents' order; an agent whose sub-problem fails is retried
+The order is the agents' order. An agent tries its own guesses (the joint
+guesses restricted to it), then guesses bent away from the planned agents,
+then a continuation over the partners' depths; one that still fails is retried
 once after the others. The assembled plan is then given to the joint checks
 unchanged (:class:`erosion_cli.ocp.acceptance.PlanChecks`): the dense replay, every
 premise and every pair's node rule at every node. The guarantee rests on those
