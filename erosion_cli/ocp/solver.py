@@ -22,13 +22,13 @@ import contextlib
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator
 
 import casadi as ca
 import numpy as np
 
-from .acceptance import plan_checks
+from .acceptance import PlanChecks, plan_checks
 from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
 from .initial_guess import InitialGuess
 from ..model.models import ClosedLoop
@@ -335,9 +335,9 @@ class OcpSolver:
                  screen: bool = True) -> None:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
-        self.checks = plan_checks(problem, loop, groups, SMOOTHING * length_scale, settings.dense_substeps,
-                                  settings.rk4_steps, screen and settings.name == "ipopt")
-        self.groups, self.group_of_set, self.screened = groups, self.checks.group_of_set, self.checks.screened
+        self._checks = plan_checks(problem, loop, groups, SMOOTHING * length_scale, settings.dense_substeps,
+                                   settings.rk4_steps, screen and settings.name == "ipopt")
+        self.groups, self.group_of_set, self.screened = groups, self._checks.group_of_set, self._checks.screened
         self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
                                            settings.rk4_steps, length_scale, self.screened)
         self.items = np.zeros((0, 2), np.int64)
@@ -363,6 +363,12 @@ class OcpSolver:
         # IPOPT projects its result onto the original bounds (honor_original_bounds); FATROP does not.
         self.lbx, self.ubx = _shrunk(self.nlp.lbx, self.nlp.ubx) if plugin == "fatrop" else \
             (self.nlp.lbx, self.nlp.ubx)
+
+    @property
+    def checks(self) -> PlanChecks:
+        """The acceptance checks of the solver's current ``problem`` and ``loop`` (a caller may swap the problem
+        the checks see, e.g. a narrower region, while the NLP keeps the one it was built with)."""
+        return replace(self._checks, problem=self.problem, loop=self.loop)
 
     @property
     def pair_count(self) -> tuple[int, int]:
