@@ -201,12 +201,14 @@ def _print_line(line: str) -> None:
 
 
 def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int = 200, seed: int = 0,
-        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None):
+        substeps: int = 10, cold_runs: int = 1, progress: Callable[[str], None] | None = None,
+        window: int | None = None):
     """Simulate receding-horizon replanning in closed loop (``erosion mpc``, docs/theory.md §15).
 
-    Every ``replan_every`` intervals the sampled state starts a new plan over the remaining
-    horizon, warm-started from the previous one on an NLP built once per horizon; each plan is
-    certified at δ/J by its own tube (J plans per run), a failed replan keeps the previous plan.
+    Every ``replan_every`` intervals the sampled state starts a new plan to T: its first ``window``
+    intervals (default ``2 replan_every``; 0: all) are re-solved warm from the previous plan on an NLP
+    built once per plan, and the previous plan is followed after them; each plan is certified at δ/J
+    by its own tube (J plans per run), a failed replan keeps the previous plan.
     ``cold_runs`` runs also solve every replan cold, for the warm-start gain.
 
     Returns
@@ -218,7 +220,7 @@ def mpc(scenario: Scenario | str | Path | Mapping, replan_every: int, runs: int 
     from .pipeline.receding import run_mpc
 
     s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress)
+    return run_mpc(s, replan_every, runs, seed, substeps, cold_runs, progress, window)
 
 
 def validate(result: Result, paths: int | None = None, seed: int = 0, workers: int | None = None, *,
@@ -314,37 +316,6 @@ def plot(result: Result, out_dir: str | Path | None = None, *, which: str | list
         If a figure file exists and ``overwrite`` is False: checked before drawing, and again
         with the writes under the folder's write lock (another process may have written them meanwhile).
     """
-    import warnings
+    from .report.figures import figures_of
 
-    from .report.plots import (DEFAULT_TIMES, check_dpi, check_times, clamp_note, draw_figure, draw_panel, figure_choice,
-                        figure_folder_lock, parse_style, refuse_existing, save_figure, select_figures)
-
-    chosen, dpi = parse_style(style), check_dpi(dpi)
-    scene, available, skipped = figure_choice(result)
-    names = select_figures(which, available, skipped)
-    note = None
-    if times is None:
-        times = DEFAULT_TIMES
-    else:
-        times = check_times(times)
-        note = clamp_note(times, float(result.plan.t[-1])) if "snapshots" in names else None
-    if note:
-        warnings.warn(note, UserWarning, stacklevel=2)
-    if ax is not None:
-        if len(names) != 1 or out_dir is not None:
-            raise InputError("ax", f"draws one figure's panel and writes no file: pass which='scene', 'tube' or "
-                                   f"'cost' and no out_dir (found which={which!r}, out_dir={out_dir!r})")
-        draw_panel(scene, names[0], ax, chosen)
-        return {names[0]: ax.figure}
-    if out_dir is not None:
-        out = Path(out_dir)
-        if out.exists() and not out.is_dir():
-            raise InputError(str(out), "exists and is not a folder")
-        refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")
-    figures = {name: draw_figure(scene, name, times, style=chosen) for name in names}
-    if out_dir is not None:
-        with figure_folder_lock(out):
-            refuse_existing([out / f"{n}.png" for n in names], overwrite, "overwrite=True")  # another writer may have been faster
-            for name, fig in figures.items():
-                save_figure(fig, out / f"{name}.png", True, dpi, chosen, close=False)
-    return figures
+    return figures_of(result, out_dir, which, times, ax, style, dpi, overwrite)
