@@ -143,7 +143,9 @@ def _read_solver(sv: h5py.Group) -> tuple[SolverReport, DenseCheck]:
                           strings(sv.attrs["attempts"]) if "attempts" in sv.attrs else (),
                           # The screened pairs' counts were added within layout 1: optional.
                           int(sv.attrs.get("pair_items", 0)), int(sv.attrs.get("pair_rows", 0)),
-                          float(sv.attrs.get("pair_min_slack", np.inf)))
+                          float(sv.attrs.get("pair_min_slack", np.inf)),
+                          # How the plan was found was added within layout 1: optional.
+                          scalar(sv.attrs.get("decomposition", "joint")))
     dense = DenseCheck(int(sv.attrs["dense_substeps"]), float(sv.attrs["dense_min_clearance"]),
                        scalar(sv.attrs["dense_worst"]), float(sv.attrs["dense_worst_time"]))
     return report, dense

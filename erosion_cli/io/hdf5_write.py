@@ -198,7 +198,7 @@ def write_result(group: h5py.File, r: Result) -> None:
                     "transcription_s": report.transcription_s, "solver": report.solver,
                     "attempts": list(report.attempts) or None, "rk4_steps": r.rk4_steps,
                     "pair_items": report.pair_items, "pair_rows": report.pair_rows,
-                    "pair_min_slack": report.pair_min_slack,
+                    "pair_min_slack": report.pair_min_slack, "decomposition": report.decomposition,
                     "dense_substeps": dense.substeps, "dense_min_clearance": dense.min_clearance,
                     "dense_worst": dense.worst, "dense_worst_time": dense.worst_time,
                     "diagnosis": list(r.diagnosis) or None,

@@ -28,13 +28,13 @@ from typing import Callable, Iterator
 import casadi as ca
 import numpy as np
 
-from .clearance import (DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups,
-                        witness_clearance, witness_path)
+from .acceptance import PlanChecks, plan_checks
+from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
 from .initial_guess import InitialGuess
 from ..model.models import ClosedLoop
 from .problem import Erosion, OcpProblem, TubeBounds
 from ..geometry.sets import moves, relative
-from .premises import PremiseCheck, Premises, check_premises
+from .premises import Premises
 from . import screening
 from .transcription import SMOOTHING, Nlp, Transcription, node_offsets, parameter_vector
 
@@ -84,6 +84,9 @@ class SolverSettings:
     warm_start : bool
         IPOPT starts from the given primal and dual point with a small barrier parameter
         (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
+    decomposition : {'auto', 'joint'}
+        ``auto``: a swarm whose agents are coupled only by their separations is solved agent by
+        agent first (:mod:`erosion_cli.decomposition`); ``joint``: one NLP.
     """
 
     name: str = "ipopt"
@@ -95,6 +98,7 @@ class SolverSettings:
     initial_guess: str = "auto"
     mumps_pivot_order: int | None = None
     warm_start: bool = False
+    decomposition: str = "auto"
 
 
 #: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
@@ -157,6 +161,11 @@ class SolverReport:
     pair_min_slack : float
         Least node slack of every screened pair on the returned plan, rows or not
         (:attr:`erosion_cli.ocp.screening.PairCheck.min_slack`); ``inf`` without screened pairs.
+    decomposition : {'joint', 'sequential'}
+        How the plan was found: one NLP of the whole problem, or agent by agent
+        (:mod:`erosion_cli.ocp.decomposition`; then ``attempts`` holds one line per agent, and
+        ``variables``, ``constraints`` and ``transcription_s`` are summed over the agents' NLPs).
+        Either way the plan passed the same joint checks.
     """
 
     return_status: str
@@ -173,6 +182,7 @@ class SolverReport:
     pair_items: int = 0
     pair_rows: int = 0
     pair_min_slack: float = float("inf")
+    decomposition: str = "joint"
 
 
 @dataclass(frozen=True)
@@ -325,12 +335,9 @@ class OcpSolver:
                  screen: bool = True) -> None:
         started = time.perf_counter()
         self.problem, self.loop, self.settings = problem, loop, settings
-        axes_groups = state_groups(list(problem.sets))
-        self.group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()]
-                             for st in problem.sets]
-        self.groups = groups
-        self.eta = SMOOTHING * length_scale
-        self.screened = screening.screened_sets(list(problem.sets)) if screen and settings.name == "ipopt" else ()
+        self._checks = plan_checks(problem, loop, groups, SMOOTHING * length_scale, settings.dense_substeps,
+                                   settings.rk4_steps, screen and settings.name == "ipopt")
+        self.groups, self.group_of_set, self.screened = groups, self._checks.group_of_set, self._checks.screened
         self.transcription = Transcription(problem, loop, groups, self.group_of_set, applied_groups,
                                            settings.rk4_steps, length_scale, self.screened)
         self.items = np.zeros((0, 2), np.int64)
@@ -358,41 +365,24 @@ class OcpSolver:
             (self.nlp.lbx, self.nlp.ubx)
 
     @property
+    def checks(self) -> PlanChecks:
+        """The acceptance checks of the solver's current ``problem`` and ``loop`` (a caller may swap the problem
+        the checks see, e.g. a narrower region, while the NLP keeps the one it was built with)."""
+        return replace(self._checks, problem=self.problem, loop=self.loop)
+
+    @property
     def pair_count(self) -> tuple[int, int]:
         """Screened (set, node) items with rows in the NLP, and all of them."""
         return int(self.items.shape[0]), len(self.screened) * (self.problem.N + 1)
 
     def pair_check(self, erosion: Erosion, v: np.ndarray) -> screening.PairCheck:
-        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan.
-
-        The margins are the motion bounds of the plan itself (:func:`~erosion_cli.ocp.screening.node_margins`),
-        not the NLP's margin variables, so the check holds whatever rows the solver had.
-        """
-        if not self.screened:
-            return screening.pair_check([], (), np.zeros((0, 0)), 0)
-        slack, _ = self.screen(erosion, v)
-        return screening.pair_check(list(self.problem.sets), self.screened, slack, self.pair_count[0])
-
-    def with_pair_premise(self, premises: Premises, erosion: Erosion, v: np.ndarray) -> Premises:
-        """``premises`` and, with screened pairs, the premise ``screened_pairs`` of :meth:`pair_check` on ``v``.
-
-        Its margin is the least node slack (the pair's coordinates) at the worst pair and node's time.
-        """
-        if not self.screened:
-            return premises
-        pairs = self.pair_check(erosion, v)
-        pair = PremiseCheck("screened_pairs", pairs.min_slack, pairs.worst, float(self.problem.t[pairs.worst_node]))
-        return replace(premises, checks=premises.checks + (pair,))
+        """Every screened pair's node rule at every node of the plan in ``v``, recomputed from the plan
+        (:meth:`erosion_cli.ocp.acceptance.PlanChecks.pair_check`), whatever rows the solver had."""
+        return self.checks.pair_check(erosion, self.plan(v), self.pair_count[0])
 
     def screen(self, erosion: Erosion, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Node slack of every screened set (len screened, N+1) at a variable vector, and the items near activity."""
-        plan = self.plan(v)
-        margins = screening.node_margins(self.loop, self.groups, self.problem.h, self.eta, plan.x, plan.u,
-                                         plan.x_ref)
-        sets = list(self.problem.sets)
-        slack = screening.node_slack(sets, self.screened, self.group_of_set, plan.x, erosion.sets, margins)
-        required = screening.required_clearance(sets, self.screened, self.group_of_set, erosion.sets, margins)
-        return slack, screening.near_items(self.screened, slack, required)
+        return self.checks.screen(erosion, self.plan(v))
 
     def initial_vector(self, guess: InitialGuess) -> np.ndarray:
         """The NLP variables for an initial guess of states, inputs and references."""
@@ -660,26 +650,13 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
     attempts: list[Attempt] = []
     accepted: tuple[Attempt, DenseCheck, Premises] | None = None
     converged: list[tuple[Attempt, DenseCheck, Premises]] = []
-    s = solver.settings
-
-    def witness(a: Attempt) -> DenseCheck:
-        plan = solver.plan(a.v)
-        return dense_check(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, list(solver.problem.sets),
-                           bounds.depth, s.dense_substeps, s.rk4_steps)
-
-    def check(a: Attempt) -> tuple[DenseCheck, Premises]:
-        plan = solver.plan(a.v)
-        times, x = witness_path(solver.loop, plan.t, plan.x[0], plan.u, plan.x_ref, s.dense_substeps, s.rk4_steps)
-        dense = witness_clearance(times, x, list(solver.problem.sets), bounds.depth, s.dense_substeps)
-        premises = check_premises(solver.problem, solver.loop, plan.t, plan.x, plan.u, plan.x_ref, bounds, times, x)
-        return dense, solver.with_pair_premise(premises, erosion, a.v)
 
     def consider(a: Attempt) -> bool:
         nonlocal accepted
         attempts.append(a)
         if not (a.success or a.acceptable):
             return False
-        dense, premises = check(a)
+        dense, premises = solver.checks.check(solver.plan(a.v), erosion, bounds, solver.pair_count[0])
         converged.append((a, dense, premises))
         if dense.clear and premises.passed:
             accepted = (a, dense, premises)
@@ -704,10 +681,15 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         status, reason = "unverified", unverified_reason(best, dense, premises)
     else:
         best, premises = attempts[-1], None
-        dense = witness(best)
+        dense = solver.checks.witness(solver.plan(best.v), bounds)
         status, reason = "failed", f"the solver did not converge ({best.status})"
+    return OcpSolution(solver.plan(best.v), _report(solver, erosion, attempts, best), dense, status, reason, premises)
+
+
+def _report(solver: OcpSolver, erosion: Erosion, attempts: list[Attempt], best: Attempt) -> SolverReport:
+    """The solver report of :func:`solve`: ``best``'s status and objective, sums over ``attempts``."""
     pairs = solver.pair_check(erosion, best.v)
-    report = SolverReport(
+    return SolverReport(
         return_status=best.status, success=best.success, iterations=sum(a.iterations for a in attempts),
         solve_time_s=sum(a.seconds for a in attempts), objective=best.objective,
         solves=sum(a.calls for a in attempts),
@@ -715,7 +697,6 @@ def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], boun
         solver=solver.settings.name,
         attempts=tuple(f"{a.label}: {a.status}, {a.iterations} iterations, {a.seconds:.2f} s" for a in attempts),
         pair_items=pairs.items, pair_rows=pairs.rows, pair_min_slack=pairs.min_slack)
-    return OcpSolution(solver.plan(best.v), report, dense, status, reason, premises)
 
 
 def unverified_reason(a: Attempt, dense: DenseCheck, premises: Premises) -> str:
