@@ -27,7 +27,7 @@ from erosion_cli.report.figures import save_figure
 from erosion_cli.scenario.build import build_obstacles, build_workspace
 from erosion_cli.scenario.schema import load_scenario
 from erosion_cli.scenario.specs import SynthesizeFeedback, model_dimensions
-from erosion_cli.pipeline.solving import scenario_synthesis
+from erosion_cli.pipeline.tube_design import scenario_synthesis
 from erosion_cli.tube.synthesis import assess_gain, synthesize
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -151,13 +151,28 @@ def test_the_checker_sees_a_cycle_and_a_layer_breach():
     assert _layer("cli.app") > _layer("api") > _layer("report.figures")
 
 
-def test_no_function_is_longer_than_80_lines():
-    long = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
-                long.append(f"{path.name}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")
-    assert not long, long
+#: The size rules of docs/architecture.md (issue 24): a module is read in one sitting, a function on one screen.
+MODULE_LINES, FUNCTION_LINES = 600, 60
+
+
+def _long_functions(source: str) -> list[tuple[str, int]]:
+    """(name, lines from the def line to the last line) of every function over FUNCTION_LINES, nested included."""
+    return [(node.name, node.end_lineno - node.lineno + 1) for node in ast.walk(ast.parse(source))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > FUNCTION_LINES]
+
+
+def test_no_module_is_over_600_lines_and_no_function_over_60():
+    paths = sorted(PACKAGE.rglob("*.py"))
+    big = {p.relative_to(PACKAGE).as_posix(): n for p in paths if (n := len(p.read_text().splitlines())) > MODULE_LINES}
+    long = {f"{p.relative_to(PACKAGE).as_posix()}:{name}": n for p in paths for name, n in _long_functions(p.read_text())}
+    assert len(paths) > 60 and not big and not long, (big, long)
+
+
+def test_the_size_rule_counts_from_the_def_line_to_the_last():
+    body = "".join(f"    x{i} = {i}\n" for i in range(FUNCTION_LINES - 1))
+    assert _long_functions(f"def fits():\n{body}") == []
+    assert _long_functions(f"def over():\n{body}    return 0\n") == [("over", FUNCTION_LINES + 1)]
 
 
 def test_no_folder_shadows_a_public_name():

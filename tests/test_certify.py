@@ -16,7 +16,7 @@ from erosion_cli.tube.contraction import metric_measure, sampled_contraction
 from erosion_cli.model.models import make_closed_loop
 from erosion_cli.scenario.build import build_closed_loop, build_region
 from erosion_cli.tube.region import Region
-from erosion_cli.pipeline.solving import rate_from_spec
+from erosion_cli.pipeline.tube_design import rate_from_spec
 from erosion_cli.tube.radius import ErosionObjective
 from erosion_cli.scenario.schema import Scenario
 from erosion_cli.scenario.specs import IntervalRate

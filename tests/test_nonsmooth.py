@@ -72,7 +72,8 @@ SCENARIO_DRIFTS = {  # the py dynamics of SATURATING_SCENARIO, other kinks of th
 @pytest.mark.parametrize("drift", SCENARIO_DRIFTS.values(), ids=SCENARIO_DRIFTS.keys())
 def test_kinked_scenarios_are_certified_at_least_at_their_sampled_supremum(tmp_path, drift):
     from erosion_cli.scenario.schema import load_scenario
-    from erosion_cli.pipeline.solving import build_closed_loop, build_region, set_up
+    from erosion_cli.pipeline.solving import set_up
+    from erosion_cli.scenario.build import build_closed_loop, build_region
 
     path = tmp_path / "kinked.yaml"
     path.write_text(SATURATING_SCENARIO.replace("vy + a * (abs(py + 1) - abs(py - 1)) / 2", drift))
@@ -169,7 +170,7 @@ def test_a_min_max_saturation_has_a_finite_motion_bound_that_holds(tmp_path):
     """fmin/fmax in the drift: |ẍ| is enclosed through the Clarke gradient, not refused as unbounded."""
     from erosion_cli.ocp.clearance import region_bounds
     from erosion_cli.scenario.schema import load_scenario
-    from erosion_cli.pipeline.solving import build_closed_loop, build_region
+    from erosion_cli.scenario.build import build_closed_loop, build_region
 
     path = tmp_path / "minmax.yaml"
     path.write_text(SATURATING_SCENARIO.replace("(abs(py + 1) - abs(py - 1)) / 2", "max(-1, min(1, py))"))

@@ -18,7 +18,8 @@ from erosion_cli.cli.app import app
 from erosion_cli.ocp.clearance import witness_path
 from erosion_cli.ocp.initial_guess import from_plan
 from erosion_cli.model.integrate import replay
-from erosion_cli.ocp.solver import classify, solve as ocp_solve
+from erosion_cli.ocp.solver import solve as ocp_solve
+from erosion_cli.ocp.solver_options import classify
 from erosion_cli.ocp.premises import TERMINAL_TOLERANCE, check_premises, reference_path
 from erosion_cli.io.hdf5_read import load_result
 from erosion_cli.scenario.schema import parse_scenario
@@ -146,7 +147,7 @@ def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_an
         tmp_path, monkeypatch):
     # IPOPT stopped at the first iterate whose constraint violation is below 1e-2 (its acceptable level,
     # with every other acceptable tolerance out of the way): the plan's gaps are far above the margins.
-    plain = ocp._solver_options
+    plain = ocp.solver_options
 
     def acceptable(settings, nlp):
         plugin, options = plain(settings, nlp)
@@ -155,7 +156,7 @@ def test_an_acceptable_level_plan_that_breaks_a_premise_is_unverified_exits_3_an
                                  "acceptable_compl_inf_tol": 1e20, "acceptable_obj_change_tol": 1e20})
         return plugin, options
 
-    monkeypatch.setattr(ocp, "_solver_options", acceptable)
+    monkeypatch.setattr(ocp, "solver_options", acceptable)
     out, stored = solve_unverified(tmp_path)
     assert stored.report.return_status == "Solved_To_Acceptable_Level"
     assert "acceptable level" in stored.status_reason and "premise of the guarantee fails" in stored.status_reason

@@ -24,7 +24,8 @@ from typer.testing import CliRunner
 
 from erosion_cli.cli.app import app
 from erosion_cli.ocp.initial_guess import straight
-from erosion_cli.ocp.solver import OcpSolver, Plan, motion_groups
+from erosion_cli.ocp.node_bounds import motion_groups
+from erosion_cli.ocp.solver import OcpSolver, Plan
 from erosion_cli.ocp.problem import Erosion
 from erosion_cli.ocp.transcription import parameter_vector
 from erosion_cli.pipeline.receding import _horizon, _Point, _replan, _Sampler, run_mpc

@@ -16,7 +16,8 @@ from ..geometry.sets import moves
 from ..model.models import ClosedLoop
 from ..report.wording import agent_tube_lines, bound_lines, describe_method, rate_detail_lines, synthesis_lines
 from ..scenario.schema import Scenario
-from ..pipeline.solving import Tube, set_up
+from ..pipeline.solving import set_up
+from ..tube.radius import Tube
 
 
 @dataclass(frozen=True)

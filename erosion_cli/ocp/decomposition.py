@@ -46,7 +46,8 @@ from .acceptance import PlanChecks
 from .clearance import MotionGroup, state_groups
 from .initial_guess import InitialGuess
 from .problem import Erosion, OcpProblem, TubeBounds
-from .solver import Attempt, OcpSolution, OcpSolver, Plan, SolverReport, SolverSettings
+from .solver import Attempt, OcpSolution, OcpSolver, Plan, SolverReport
+from .solver_options import SolverSettings
 
 
 class NotDecomposable(ValueError):

@@ -125,6 +125,39 @@ def _group_keepouts(sets: list, axes: tuple[int, ...], depth: dict[str, float], 
             if st.axes == axes and st.shape not in ("workspace", "separation") and not moves(st)]
 
 
+def _coordinate_groups(sets: list) -> list[tuple[int, ...]]:
+    """The coordinate groups (state indices, at most 3) of the obstacles, in order of first appearance."""
+    groups: list[tuple[int, ...]] = []
+    for st in sets:
+        if st.shape not in ("workspace", "separation") and st.axes not in groups and len(st.axes) <= 3:
+            groups.append(st.axes)
+    return groups
+
+
+def _planning_box(sets: list, axes: tuple[int, ...], z: np.ndarray, workspace, depth: dict[str, float]
+                  ) -> tuple[np.ndarray, np.ndarray, float]:
+    """The planner's box in the coordinates ``axes`` and the depth of its walls: the workspace eroded by its
+    depth, or (``workspace`` None) a box with room around the straight line ``z`` (d, N+1) and the group's sets,
+    whose faces are no constraint."""
+    if workspace is not None:
+        return workspace.lower, workspace.upper, depth[workspace.name]
+    points = np.hstack([z] + [_corners(st) for st in sets if st.axes == axes and st.shape != "separation"])
+    room = np.maximum(1.0, 0.5 * (points.max(axis=1) - points.min(axis=1)))
+    return points.min(axis=1) - room, points.max(axis=1) + room, 0.0
+
+
+def _first_path(sets: list, axes: tuple[int, ...], depth: dict[str, float], smallest: float, lower: np.ndarray,
+                upper: np.ndarray, z: np.ndarray, wall: float):
+    """The first path the planner finds from the largest erosion down to ``smallest`` of it, the fraction it
+    was found at, and the last planning (whose obstruction says why when there is no path: path None)."""
+    for factor in np.geomspace(1.0, max(smallest, 1e-6), PLANNING_STEPS):
+        planning = plan_path(_group_keepouts(sets, axes, depth, factor), lower, upper, z[:, 0], z[:, -1],
+                             wall * factor)
+        if planning.path is not None:
+            return planning.path, factor, planning
+    return None, None, planning
+
+
 def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int, ...], p: int, sets: list,
             depth: dict[str, float], smallest: float, state_names: tuple[str, ...]) -> PlannedGuess:
     """Plan a path around the inflated obstacles in every coordinate group where the straight line is blocked.
@@ -157,10 +190,7 @@ def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int
     faces proves nothing) and the goal is imposed in every coordinate of the
     group (otherwise the plan need not get past the wall).
     """
-    groups: list[tuple[int, ...]] = []
-    for st in sets:
-        if st.shape not in ("workspace", "separation") and st.axes not in groups and len(st.axes) <= 3:
-            groups.append(st.axes)
+    groups = _coordinate_groups(sets)
     workspace = next((st for st in sets if st.shape == "workspace"), None)
     line = straight(t, start, goal, p)
     x = line.x.copy()
@@ -172,19 +202,8 @@ def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int
         if all(np.all(k.distance(z) >= k.clearance) for k in keep):
             continue
         bounded = workspace is not None and workspace.axes == axes
-        if bounded:
-            lower, upper, wall = workspace.lower, workspace.upper, depth[workspace.name]
-        else:
-            points = np.hstack([z] + [_corners(st) for st in sets if st.axes == axes and st.shape != "separation"])
-            room = np.maximum(1.0, 0.5 * (points.max(axis=1) - points.min(axis=1)))
-            lower, upper, wall = points.min(axis=1) - room, points.max(axis=1) + room, 0.0
-        found, fraction = None, None
-        for factor in np.geomspace(1.0, max(smallest, 1e-6), PLANNING_STEPS):
-            planning = plan_path(_group_keepouts(sets, axes, depth, factor), lower, upper, z[:, 0], z[:, -1],
-                                 wall * factor)
-            if planning.path is not None:
-                found, fraction = planning.path, factor
-                break
+        lower, upper, wall = _planning_box(sets, axes, z, workspace if bounded else None, depth)
+        found, fraction, planning = _first_path(sets, axes, depth, smallest, lower, upper, z, wall)
         if found is None:
             wall = planning.obstruction
             # A wall closed by the faces of a box drawn around the scene proves nothing; one that the
@@ -193,8 +212,7 @@ def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int
             if proof and wall.kind in ("separated", "empty"):
                 blocked.append(f"in ({', '.join(names)}): " + wall.describe(names) + " even at the erosion of t = 0")
             continue
-        tau = (t - t[0]) / (t[-1] - t[0])
-        x[:, list(axes)] = found.sample(tau).T
+        x[:, list(axes)] = found.sample((t - t[0]) / (t[-1] - t[0])).T
         changed, complete = True, complete and fraction == 1.0
         notes.append(f"in ({', '.join(names)}) a path planned around the obstacles inflated by "
                      f"{fraction:.0%} of the largest erosion")

@@ -188,27 +188,9 @@ def _per_interval(values: np.ndarray, N: int, substeps: int) -> np.ndarray:
     return values[index]
 
 
-def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, plan_x: np.ndarray,
-                   plan_u: np.ndarray, plan_x_ref: np.ndarray, bounds: TubeBounds, times: np.ndarray,
-                   x: np.ndarray) -> Premises:
-    """Measure every premise that applies to the problem on the plan (see the module docstring).
-
-    Parameters
-    ----------
-    problem : OcpProblem
-    loop : ClosedLoop
-    plan_t : ndarray, shape (N+1,)
-    plan_x : ndarray, shape (N+1, n)
-        The plan's nodes: the replay starts from ``x_0``; the others enter the nodes' error only.
-    plan_u : ndarray, shape (N, p)
-    plan_x_ref : ndarray, shape (N, n)
-    bounds : TubeBounds
-        The tube's depth per set, extent per state and applied deviation per input, at any times.
-    times : ndarray, shape (N·s + 1,)
-        The witness's fine times (s points per interval), seconds.
-    x : ndarray, shape (N·s + 1, n)
-        The plan replayed from ``x_0`` there (:func:`erosion_cli.ocp.clearance.witness_path`).
-    """
+def _limit_checks(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, plan_u: np.ndarray,
+                  plan_x_ref: np.ndarray, bounds: TubeBounds, times: np.ndarray, x: np.ndarray) -> list[PremiseCheck]:
+    """The region, input-bound, applied-limit and terminal premises of :func:`check_premises` (same arguments)."""
     N, n = plan_u.shape[0], loop.n
     substeps = (times.size - 1) // N
     checks: list[PremiseCheck] = []
@@ -247,6 +229,33 @@ def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, pl
         checks.append(PremiseCheck("terminal_equality",
                                    float(TERMINAL_TOLERANCE - miss[i]) * max(1.0, abs(float(problem.goal[fixed[i]]))),
                                    names_x[fixed[i]], float(plan_t[-1])))
+    return checks
+
+
+def check_premises(problem: OcpProblem, loop: ClosedLoop, plan_t: np.ndarray, plan_x: np.ndarray,
+                   plan_u: np.ndarray, plan_x_ref: np.ndarray, bounds: TubeBounds, times: np.ndarray,
+                   x: np.ndarray) -> Premises:
+    """Measure every premise that applies to the problem on the plan (see the module docstring).
+
+    Parameters
+    ----------
+    problem : OcpProblem
+    loop : ClosedLoop
+    plan_t : ndarray, shape (N+1,)
+    plan_x : ndarray, shape (N+1, n)
+        The plan's nodes: the replay starts from ``x_0``; the others enter the nodes' error only.
+    plan_u : ndarray, shape (N, p)
+    plan_x_ref : ndarray, shape (N, n)
+    bounds : TubeBounds
+        The tube's depth per set, extent per state and applied deviation per input, at any times.
+    times : ndarray, shape (N·s + 1,)
+        The witness's fine times (s points per interval), seconds.
+    x : ndarray, shape (N·s + 1, n)
+        The plan replayed from ``x_0`` there (:func:`erosion_cli.ocp.clearance.witness_path`).
+    """
+    N = plan_u.shape[0]
+    substeps = (times.size - 1) // N
+    checks = _limit_checks(problem, loop, plan_t, plan_u, plan_x_ref, bounds, times, x)
     if loop.is_linear:  # the replay is exact: the nodes' error is their distance to it (the solver's gaps)
         accurate = x
         reference = "the exact replay (linear closed loop, matrix exponentials)"

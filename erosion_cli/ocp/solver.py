@@ -9,9 +9,9 @@ solver converged *and* the independent dense replay
 (:func:`erosion_cli.ocp.premises.check_premises`); a converged plan that fails
 either is ``unverified``, never certified.
 
-Converged means the solver met its own tolerance (:data:`CONVERGED`), not
+Converged means the solver met its own tolerance (:data:`~erosion_cli.ocp.solver_options.CONVERGED`), not
 CasADi's ``success``, which is also true at IPOPT's acceptable level
-(:data:`ACCEPTABLE`: a constraint violation up to 10⁻²). An acceptable-level
+(:data:`~erosion_cli.ocp.solver_options.ACCEPTABLE`: a constraint violation up to 10⁻²). An acceptable-level
 plan is accepted only when the re-checks pass with their full margins, and
 its status reason says so.
 """
@@ -23,90 +23,21 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Iterator
+from typing import Iterator
 
 import casadi as ca
 import numpy as np
 
 from .acceptance import PlanChecks, plan_checks
-from .clearance import DenseCheck, MotionGroup, dense_check, linear_groups, selector_of, state_groups
+from .clearance import DenseCheck, MotionGroup, dense_check
 from .initial_guess import InitialGuess
 from ..model.models import ClosedLoop
 from .problem import Erosion, OcpProblem, TubeBounds
-from ..geometry.sets import moves, relative
+from ..geometry.sets import relative
 from .premises import Premises
+from .solver_options import FATROP_BOUND_RELAX, WARM_START, SolverSettings, classify, solver_options
 from . import screening
 from .transcription import SMOOTHING, Nlp, Transcription, node_offsets, parameter_vector
-
-#: IPOPT options of a re-solve from a converged plan and its multipliers (screened pairs added).
-WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-6,
-              "warm_start_bound_frac": 1e-6, "warm_start_slack_bound_push": 1e-6,
-              "warm_start_slack_bound_frac": 1e-6, "warm_start_mult_bound_push": 1e-6}
-
-#: Solvers the OCP can be given to.
-SOLVERS = ("ipopt", "fatrop")
-
-#: Return statuses that mean the solver met its own tolerance. FATROP reports a number, 0 when it
-#: stops at its tolerance (or on a vanishing search direction at the smallest barrier parameter); its
-#: acceptable-level exit, which also returns 0, is switched off (``acceptable_iter`` above ``max_iter``).
-CONVERGED = {"ipopt": ("Solve_Succeeded",), "fatrop": ("0",)}
-
-#: Return statuses of a solution at the solver's looser acceptable level: accepted only if every
-#: premise re-checked on the plan holds with its full margin.
-ACCEPTABLE = {"ipopt": ("Solved_To_Acceptable_Level",), "fatrop": ()}
-
-#: FATROP relaxes the variable bounds by this factor (relative to ``max(1, |bound|)``) and returns the
-#: relaxed point; the bounds it is given are shrunk by twice that so the returned inputs keep the true ones.
-FATROP_BOUND_RELAX = 1e-8
-
-#: Above this many NLP variables IPOPT's MUMPS uses METIS ordering (5), below it MUMPS's own choice (7).
-METIS_ABOVE = 20_000
-
-
-@dataclass(frozen=True)
-class SolverSettings:
-    """How to transcribe and solve.
-
-    Attributes
-    ----------
-    name : {'ipopt', 'fatrop'}
-    rk4_steps : int
-        RK4 steps per interval for nonlinear closed loops (linear ones are discretised exactly).
-    dense_substeps : int
-        Fine steps per interval of the witness replay.
-    max_iter : int
-    tol : float
-    print_level : int
-        The solver's own output (0 = none).
-    initial_guess : {'auto', 'straight', 'waypoints'}
-    mumps_pivot_order : int or None
-        IPOPT's MUMPS ordering; None chooses by size (:data:`METIS_ABOVE`).
-    warm_start : bool
-        IPOPT starts from the given primal and dual point with a small barrier parameter
-        (:data:`WARM_START_OPTIONS`): for re-solves from a neighbouring solution (``erosion mpc``).
-    decomposition : {'auto', 'joint'}
-        ``auto``: a swarm whose agents are coupled only by their separations is solved agent by
-        agent first (:mod:`erosion_cli.decomposition`); ``joint``: one NLP.
-    """
-
-    name: str = "ipopt"
-    rk4_steps: int = 1
-    dense_substeps: int = 10
-    max_iter: int = 3000
-    tol: float = 1e-8
-    print_level: int = 0
-    initial_guess: str = "auto"
-    mumps_pivot_order: int | None = None
-    warm_start: bool = False
-    decomposition: str = "auto"
-
-
-#: IPOPT options of a warm re-solve: start at the given primal-dual point, with IPOPT's default
-#: pushes off the bounds and its adaptive barrier. A replan's start state and tube differ from the
-#: previous plan's, so the shifted point violates some rows; pushes of 1e-8 with a monotone barrier
-#: from mu = 1e-6 then take 23-26 iterations on the paper's double integrator (K = 50), these 15-18.
-WARM_START_OPTIONS = {"warm_start_init_point": "yes"}
-
 
 @dataclass(frozen=True)
 class Plan:
@@ -238,28 +169,6 @@ def interrupts_recorded() -> Iterator[dict]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _solver_options(settings: SolverSettings, nlp: Nlp) -> tuple[str, dict]:
-    """The CasADi plugin name and options of the chosen solver.
-
-    IPOPT gets the derivatives assembled stage by stage (:mod:`erosion_cli.ocp.stagewise`);
-    FATROP, which takes no user derivatives, has CasADi differentiate the whole problem.
-    """
-    common = {"print_time": False}
-    if settings.name == "fatrop":
-        return "fatrop", {**common, "expand": True, "structure_detection": "auto", "equality": nlp.equality,
-                          "fatrop": {"max_iter": settings.max_iter, "tol": settings.tol,
-                                     "acceptable_iter": settings.max_iter + 1,
-                                     "print_level": settings.print_level}}
-    order = settings.mumps_pivot_order
-    if order is None:
-        order = 5 if nlp.size > METIS_ABOVE else 7
-    return "ipopt", {**common, "grad_f": nlp.nlp.grad_f, "jac_g": nlp.nlp.jac_g, "hess_lag": nlp.nlp.hess_lag,
-                     "ipopt": {"max_iter": settings.max_iter, "tol": settings.tol,
-                               "print_level": settings.print_level, "sb": "yes", "honor_original_bounds": "yes",
-                               "mu_strategy": "adaptive", "mumps_pivot_order": order,
-                               **(WARM_START_OPTIONS if settings.warm_start else {})}}
-
-
 @dataclass
 class Attempt:
     """One solver call.
@@ -288,11 +197,6 @@ class Attempt:
     lam_g: np.ndarray | None = None
     cpu_seconds: float = float("nan")
     calls: int = 1
-
-
-def classify(solver: str, status: str) -> tuple[bool, bool]:
-    """``(converged, acceptable)`` of a return status of ``solver`` ('ipopt' or 'fatrop')."""
-    return status in CONVERGED[solver], status in ACCEPTABLE[solver]
 
 
 def _shrunk(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -355,7 +259,7 @@ class OcpSolver:
         """
         self.items = items
         self.nlp = self.transcription.nlp(items)
-        plugin, options = _solver_options(self.settings, self.nlp)
+        plugin, options = solver_options(self.settings, self.nlp)
         if warm and plugin == "ipopt":
             options["ipopt"].update(WARM_START)
         nlp = self.nlp.nlp
@@ -548,84 +452,6 @@ class OcpSolver:
         x = self.nlp.states(v)
         x_ref = head[L.blocks["r"]].T if L.reference else np.zeros((N, L.n))
         return Plan(self.problem.t, x, head[L.blocks["u"]].T, x_ref)
-
-
-def motion_groups(problem: OcpProblem, loop: ClosedLoop, acceleration: Callable[[np.ndarray], float] | None,
-                  law_acceleration: np.ndarray | None = None) -> tuple[list[MotionGroup], list[MotionGroup]]:
-    """Motion groups of the sets' coordinates and of the bounded applied inputs.
-
-    Parameters
-    ----------
-    problem : OcpProblem
-    loop : ClosedLoop
-    acceleration : callable or None
-        For nonlinear loops, ``acceleration(C)``: a bound on ``‖C ẍ‖`` over the region.
-    law_acceleration : ndarray, shape (p,), optional
-        For a nonlinear law with applied limits: bounds on ``|d²w_i/dt²|`` over the region
-        (:mod:`erosion_cli.tube.law_bounds`).
-
-    Raises
-    ------
-    ValueError
-        For a nonlinear loop without an acceleration bound, or applied-input limits on a nonlinear law
-        without ``law_acceleration``.
-    """
-    n, h = loop.n, problem.h
-    matrices = [selector_of(axes, n) for axes in state_groups(list(problem.sets))]
-    bounded = problem.applied_bounded
-    if loop.is_linear:
-        K = _gain(loop)
-        return linear_groups(loop, matrices, h), linear_groups(loop, [K[[i]] for i in bounded], h)
-    if acceleration is None:
-        raise ValueError("no bound on the path's acceleration between nodes for this nonlinear closed loop: "
-                         "declare the region where the rate holds (tube.rate.region)")
-    if bounded.size and law_acceleration is None:
-        raise ValueError("applied-input limits (inputs.applied) of a nonlinear law need the law's bounds over the "
-                         "region (tube.rate.region)")
-    applied = [MotionGroup(np.zeros((1, n)), float("nan"), float(law_acceleration[i])) for i in bounded]
-    return [MotionGroup(C, float("nan"), acceleration(C)) for C in matrices], applied
-
-
-def _gain(loop: ClosedLoop) -> np.ndarray:
-    """``∂w/∂x`` of a linear law (p, n): K, or zeros without feedback."""
-    K = loop.parameters.get("K")
-    return np.asarray(K, float) if K is not None else np.zeros((loop.p, loop.n))
-
-
-def node_erosion(problem: OcpProblem, bounds: TubeBounds) -> Erosion:
-    """The erosion of every set, state and bounded applied input at the nodes.
-
-    Every depth is non-decreasing in time: a non-negative combination of tube
-    radii (one joint radius, or one per agent), each non-decreasing (both
-    branches of the tube formula). So its largest value on interval k is at
-    ``t_{k+1}`` and a node, which serves two intervals, takes the larger of its
-    neighbours'.
-
-    A set that moves adds its own motion between the nodes: the largest
-    distance of ``o(t)`` from its value at the nearer node on each of the
-    node's two intervals (:meth:`erosion_cli.geometry.motion.Motion.node_motion`,
-    docs/theory.md §14.2).
-
-    Parameters
-    ----------
-    problem : OcpProblem
-    bounds : TubeBounds
-        The depth of every set, the tube's extent along every state and the deviation of every
-        applied input, at any times.
-    """
-    t, depth, states, applied = problem.t, bounds.depth, bounds.states, bounds.applied
-
-    def node_max(v: np.ndarray) -> np.ndarray:
-        padded = np.concatenate([v[:, :1], v, v[:, -1:]], axis=1)
-        return np.maximum(np.maximum(padded[:, :-2], padded[:, 1:-1]), padded[:, 2:])
-
-    sets = node_max(np.vstack([depth(s.name, t) for s in problem.sets])) if problem.sets else np.zeros((0, t.size))
-    for i, s in enumerate(problem.sets):
-        if moves(s):
-            moved = s.motion.node_motion(t)
-            sets[i] += np.maximum(np.concatenate([moved[:1], moved]), np.concatenate([moved, moved[-1:]]))
-    bounded = problem.applied_bounded
-    return Erosion(sets, node_max(states(t)), applied(t)[bounded][:, 1:])
 
 
 def solve(solver: OcpSolver, erosion: Erosion, guesses: list[InitialGuess], bounds: TubeBounds) -> OcpSolution:

@@ -29,7 +29,7 @@ node, with ``depth_k`` (a parameter) the largest erosion on both intervals.
 
 An obstacle that moves is met in its own frame, ``distance(C x_k − o(t_k))``,
 with its translations ``o(t_k)`` a parameter too; its motion between the nodes
-is in its ``depth_k`` (see :func:`erosion_cli.ocp.solver.node_erosion`). The start
+is in its ``depth_k`` (see :func:`erosion_cli.ocp.node_bounds.node_erosion`). The start
 ``x_0`` is the bound of the first node's rows, so a re-solve from another state
 changes bounds only (:meth:`Nlp.with_start`).
 """

@@ -33,7 +33,8 @@ from ..geometry.sets import every_set
 from ..ocp.initial_guess import straight
 from ..model.integrate import replay_closed_loop
 from ..simulate.montecarlo import fine_nominal, ou_transition, psd_factor
-from ..ocp.solver import Attempt, OcpSolution, OcpSolver, Plan, motion_groups, node_erosion
+from ..ocp.node_bounds import motion_groups, node_erosion
+from ..ocp.solver import Attempt, OcpSolution, OcpSolver, Plan
 from ..ocp.solver import solve as ocp_solve
 from ..ocp.problem import Erosion, OcpProblem, TubeBounds
 from ..ocp.premises import check_premises

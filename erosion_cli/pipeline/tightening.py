@@ -47,7 +47,8 @@ from ..model.models import ClosedLoop
 from ..simulate.montecarlo import ou_transition
 from ..model.models import make_closed_loop
 from ..scenario.build import open_loop, synthesis_problem
-from .solving import Tube, coordinate_sets, design_tube, erosion_objective
+from ..tube.radius import Tube
+from .tube_design import coordinate_sets, design_tube, erosion_objective
 from ..scenario.schema import Scenario
 from ..scenario.specs import LmiRate, SynthesizeFeedback
 from ..tube.synthesis import input_shares, synthesize, synthesized_contraction

@@ -15,7 +15,9 @@ import numpy as np
 
 from ..model.models import ClosedLoop
 from ..simulate.montecarlo import ou_transition, psd_factor
-from .solving import Tube, coordinate_sets, set_up
+from ..tube.radius import Tube
+from .solving import set_up
+from .tube_design import coordinate_sets
 from ..scenario.schema import Scenario
 from ..tube.radius import TubeRadius, best_epsilon, log_term, selector, tube_radius
 

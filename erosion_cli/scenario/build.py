@@ -18,7 +18,7 @@ from ..geometry.sets import Obstacle, PairSeparation, Workspace
 from ..ocp.initial_guess import InitialGuess, through
 from ..model.models import ClosedLoop, make_closed_loop, noise_matrix
 from ..geometry.motion import Motion
-from ..ocp.solver import SolverSettings
+from ..ocp.solver_options import SolverSettings
 from ..ocp.problem import OcpProblem
 from ..tube.region import Region
 from ..tube.synthesis import SynthesisProblem
