@@ -138,13 +138,6 @@ def test_the_convex_form_tells_the_free_side_as_the_distance_does():
         assert o.solid == (o.shape in ("sphere", "box", "polytope"))
 
 
-#: Modules that still ask a set for its shape, pending their owners' changes (issue 24); each count may only go
-#: down. ocp/ and pipeline/solving.py are issue 21's and io/hdf5_read.py (the reader picks a set class from its stored shape) the result-file split's, under way when the
-#: protocol gained ``solid``, ``convex_form``, ``bounding_box``, ``chebyshev_centre`` and ``outline``;
-#: report/scene.py draws the 3-D surfaces and the nearest points per shape.
-PENDING = {"ocp/initial_guess.py": 7, "ocp/diagnose.py": 1, "ocp/screening.py": 1, "pipeline/solving.py": 3,
-           "io/hdf5_read.py": 4, "report/scene.py": 4}
-
 _SHAPES = ("sphere", "box", "polytope", "separation", "workspace")
 _CLASSES = ("Sphere", "Box", "Polytope", "PairSeparation", "Workspace")
 
@@ -177,8 +170,7 @@ def test_no_module_outside_geometry_dispatches_on_a_set_s_shape():
             continue
         if (count := _shape_dispatches(path.read_text())):
             found[rel] = count
-    over = {m: c for m, c in found.items() if c > PENDING.get(m, 0)}
-    assert not over, f"shape dispatch outside geometry/ (use the set protocol of geometry/sets.py): {over}"
+    assert not found, f"shape dispatch outside geometry/ (use the set protocol of geometry/sets.py): {found}"
 
 
 def test_the_dispatch_finder_sees_both_kinds():

@@ -67,6 +67,13 @@ class ConstraintSet(Protocol):
     shape: str
     #: Whether the set is an obstacle with a body (a :class:`Solid`): not a separation, not the workspace.
     solid: bool
+    #: Where a point that breaks the set lies, and what the set grown by its depth is, in sentences:
+    #: ``inside``/``inflated`` for what the plan keeps out of, ``outside``/``eroded`` for the workspace.
+    breach: str
+    grown: str
+
+    def label(self, grown: str = "") -> str:
+        """The set in a sentence (``obstacle 'a'``, ``the workspace``), ``grown`` (e.g. "inflated") if given."""
 
     def selector(self, n: int) -> np.ndarray:
         """The matrix C (d, n) of the coordinates in which ``distance`` is 1-Lipschitz."""
@@ -116,8 +123,19 @@ def _unit_axes(axes: tuple[int, ...], n: int) -> np.ndarray:
     return C
 
 
+class _KeptOut:
+    """The words of a set whose free space is its outside (an obstacle, a separation)."""
+
+    breach = "inside"
+    grown = "inflated"
+
+    def label(self, grown: str = "") -> str:
+        """``obstacle 'name'``, or ``the <grown> obstacle 'name'``."""
+        return f"the {grown} obstacle {self.name!r}" if grown else f"obstacle {self.name!r}"
+
+
 @dataclass(frozen=True)
-class Sphere:
+class Sphere(_KeptOut):
     """A ball in coordinates ``axes`` (state indices)."""
 
     name: str
@@ -182,7 +200,7 @@ class Sphere:
 
 
 @dataclass(frozen=True)
-class Polytope:
+class Polytope(_KeptOut):
     """A convex polytope ``{z : G z ≤ h}`` in coordinates ``axes`` (state indices).
 
     Attributes
@@ -297,7 +315,7 @@ class Polytope:
 
 
 @dataclass(frozen=True)
-class Box:
+class Box(_KeptOut):
     """An axis-aligned box in coordinates ``axes`` (state indices): a polytope with exact distance."""
 
     name: str
@@ -374,7 +392,7 @@ class Box:
 
 
 @dataclass(frozen=True)
-class PairSeparation:
+class PairSeparation(_KeptOut):
     """Two agents kept ``distance_min`` apart: ``‖p_i − p_j‖ ≥ distance_min``.
 
     It behaves as an obstacle in the combined coordinates ``axes = axes_i + axes_j``
@@ -449,6 +467,12 @@ class Workspace:
     name = "workspace"
     shape = "workspace"
     solid = False
+    breach = "outside"
+    grown = "eroded"
+
+    def label(self, grown: str = "") -> str:
+        """``the workspace``, or ``the <grown> workspace``."""
+        return f"the {grown} workspace" if grown else "the workspace"
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""
@@ -520,6 +544,16 @@ def relative(s: object, z: np.ndarray, t: np.ndarray | None) -> np.ndarray:
 def motion_attributes(s: object) -> dict:
     """The HDF5 attributes of a set's motion (none for a fixed set)."""
     return s.motion.attributes() if moves(s) else {}
+
+
+def workspace_of(sets: list) -> Workspace | None:
+    """The workspace among ``sets``, None if there is none."""
+    return next((s for s in sets if isinstance(s, Workspace)), None)
+
+
+def separation_indices(sets: list) -> tuple[int, ...]:
+    """Indices of the pairwise separations among ``sets``."""
+    return tuple(i for i, s in enumerate(sets) if isinstance(s, PairSeparation))
 
 
 def every_set(obstacles: list[Obstacle], workspace: Workspace | None) -> list[ConstraintSet]:

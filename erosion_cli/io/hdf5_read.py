@@ -18,8 +18,8 @@ from ..tube.details import (METHOD_DETAILS, AlongPlanDetails, BoxSearchDetails, 
 from ..model.cost import CostModel
 from ..errors import InputError
 from ..model.expressions import ParseError
-from ..geometry.sets import Box, Obstacle, PairSeparation, Polytope, Sphere, Workspace
-from ..geometry.motion import Motion
+from ..geometry.set_files import set_from_attributes
+from ..geometry.sets import Obstacle, Workspace
 from ..model.models import ClosedLoop, make_closed_loop
 from ..ocp.clearance import DenseCheck
 from ..ocp.solver import Plan, SolverReport
@@ -112,18 +112,10 @@ def _read_sets(path: Path, f: h5py.File) -> tuple[list[Obstacle], Workspace | No
     scales: dict = {}
     for name, og in f["obstacles"].items():
         axes = tuple(int(a) for a in og.attrs["axes"])
-        shape = scalar(og.attrs["shape"])
-        motion = Motion.from_attributes(dict(og.attrs))
-        if shape == "sphere":
-            obstacles.append(Sphere(name, axes, og.attrs["center"], float(og.attrs["radius"]), motion))
-        elif shape == "box":
-            obstacles.append(Box(name, axes, og.attrs["lower"], og.attrs["upper"], motion))
-        elif shape == "separation":
-            obstacles.append(PairSeparation(name, axes, float(og.attrs["distance"])))
-        elif shape == "polytope":
-            obstacles.append(Polytope(name, axes, og.attrs["G"], og.attrs["h"], motion))
-        else:
-            raise InputError(str(path), f"obstacle {name!r} has unknown shape {shape!r}")
+        try:
+            obstacles.append(set_from_attributes(name, scalar(og.attrs["shape"]), axes, og.attrs))
+        except ValueError as err:
+            raise InputError(str(path), str(err)) from None
         scales[name] = og.attrs["erosion_scale"]
     workspace = None
     if "workspace" in f:

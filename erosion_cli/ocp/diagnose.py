@@ -48,7 +48,7 @@ def violations(problem: OcpProblem, loop: ClosedLoop, plan: Plan, erosion: Erosi
         clearance = st.distance(plan.x[:, list(st.axes)].T, plan.t) - erosion.sets[i]
         k = int(np.argmin(clearance))
         if clearance[k] < -1e-6:
-            where = "outside its eroded version" if st.shape == "workspace" else "inside its inflated version"
+            where = f"{st.breach} its {st.grown} version"
             lines.append(f"{st.shape} {st.name!r}: {where} by {-clearance[k]:.3g} at t = {plan.t[k]:.3f} s")
     if problem.fixed:
         fixed = list(problem.fixed)

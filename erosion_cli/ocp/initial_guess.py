@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
-from ..geometry.sets import moves
+from ..geometry.sets import moves, workspace_of
 from .planner import plan_path
 from .planner_records import Keepout
 
@@ -122,14 +121,14 @@ PLANNING_STEPS = 6
 def _group_keepouts(sets: list, axes: tuple[int, ...], depth: dict[str, float], factor: float) -> list[Keepout]:
     """Fixed obstacles of a coordinate group as keep-outs; an obstacle that moves is left to the optimiser."""
     return [Keepout(st.name, st.distance, depth[st.name] * factor) for st in sets
-            if st.axes == axes and st.shape not in ("workspace", "separation") and not moves(st)]
+            if st.axes == axes and st.solid and not moves(st)]
 
 
 def _coordinate_groups(sets: list) -> list[tuple[int, ...]]:
     """The coordinate groups (state indices, at most 3) of the obstacles, in order of first appearance."""
     groups: list[tuple[int, ...]] = []
     for st in sets:
-        if st.shape not in ("workspace", "separation") and st.axes not in groups and len(st.axes) <= 3:
+        if st.solid and st.axes not in groups and len(st.axes) <= 3:
             groups.append(st.axes)
     return groups
 
@@ -141,7 +140,7 @@ def _planning_box(sets: list, axes: tuple[int, ...], z: np.ndarray, workspace, d
     whose faces are no constraint."""
     if workspace is not None:
         return workspace.lower, workspace.upper, depth[workspace.name]
-    points = np.hstack([z] + [_corners(st) for st in sets if st.axes == axes and st.shape != "separation"])
+    points = np.hstack([z] + [np.column_stack(st.bounding_box()) for st in sets if st.axes == axes and st.solid])
     room = np.maximum(1.0, 0.5 * (points.max(axis=1) - points.min(axis=1)))
     return points.min(axis=1) - room, points.max(axis=1) + room, 0.0
 
@@ -191,7 +190,7 @@ def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int
     group (otherwise the plan need not get past the wall).
     """
     groups = _coordinate_groups(sets)
-    workspace = next((st for st in sets if st.shape == "workspace"), None)
+    workspace = workspace_of(sets)
     line = straight(t, start, goal, p)
     x = line.x.copy()
     changed, blocked, notes, complete = False, [], [], True
@@ -218,20 +217,3 @@ def planned(t: np.ndarray, start: np.ndarray, goal: np.ndarray, fixed: tuple[int
                      f"{fraction:.0%} of the largest erosion")
     guess = InitialGuess("planned path", x, line.u, x[:-1].copy()) if changed else None
     return PlannedGuess(guess, tuple(blocked), tuple(notes), complete)
-
-
-def _corners(st) -> np.ndarray:
-    """Points (d, k) spanning an obstacle, for a box around the scene."""
-    if st.shape == "sphere":
-        return np.column_stack([st.center - st.radius, st.center + st.radius])
-    if st.shape == "box":
-        return np.column_stack([st.lower, st.upper])
-    if st.shape == "polytope":
-        d = st.G.shape[1]
-        cols = []
-        for i in range(d):
-            for sign in (1.0, -1.0):
-                res = linprog(sign * np.eye(d)[i], A_ub=st.G, b_ub=st.h, bounds=[(None, None)] * d, method="highs")
-                cols.append(res.x)
-        return np.column_stack(cols)
-    return np.zeros((len(st.axes), 0))

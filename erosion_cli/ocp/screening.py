@@ -33,7 +33,7 @@ import numpy as np
 
 from .clearance import MotionGroup
 from ..model.models import ClosedLoop
-from ..geometry.sets import PairSeparation
+from ..geometry.sets import separation_indices
 
 #: A (pair, node) gets its rows when its distance is below (1 + SCREEN_FACTOR) times the required one.
 SCREEN_FACTOR = 1.0
@@ -88,7 +88,7 @@ def pair_check(sets: list, indices: tuple[int, ...], slack: np.ndarray, rows: in
 
 def screened_sets(sets: list) -> tuple[int, ...]:
     """Indices of the sets whose rows are screened: the pairwise separations."""
-    return tuple(i for i, st in enumerate(sets) if isinstance(st, PairSeparation))
+    return separation_indices(sets)
 
 
 def node_margins(loop: ClosedLoop, groups: list[MotionGroup], h: float, eta: float, x: np.ndarray,

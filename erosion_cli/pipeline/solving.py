@@ -89,13 +89,12 @@ def check_endpoints(s: Scenario, loop: ClosedLoop, obstacles: list[Obstacle], wo
                 continue  # the goal is not imposed in this set's coordinates
             d = float(o.distance(point[list(o.axes)][:, None], np.array([time_s]))[0])
             depth = float(tube.depth(o.name, time_s))
-            what = "the workspace" if o.shape == "workspace" else f"obstacle {o.name!r}"
+            what = o.label()
             if d < 0:
-                where = "outside the workspace" if o.shape == "workspace" else f"inside obstacle {o.name!r}"
+                where = f"{o.breach} {what}"
                 problems.append((loc, f"lies {where} by {-d:.4g}", False))
             elif d < depth:
-                where = "outside the eroded workspace" if o.shape == "workspace" else \
-                    f"inside the inflated obstacle {o.name!r}"
+                where = f"{o.breach} {o.label(o.grown)}"
                 problems.append((loc, f"lies {where}: its distance {d:.4g} to {what} is below the erosion depth "
                                       f"{depth:.4g} at t = {time_s:g} s by {depth - d:.4g}", True))
     return problems

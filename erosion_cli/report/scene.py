@@ -16,9 +16,9 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
-from scipy.spatial import ConvexHull
 
 from ..geometry.sets import moves
+from ..geometry.surfaces import nearest_point, surface
 from .wording import rate_short, rate_text
 from .figure_data import ClearanceSeries
 from ..geometry.outlines import rounded_box
@@ -154,13 +154,11 @@ def draw_solid_obstacles(ax, scene: Scene, clip: bool = False, t: float | dict |
         if len(scene.axes) == 2:
             ax.add_patch(Polygon(o.outline((0, 1), 0.0), closed=True, facecolor=OBSTACLE, alpha=0.85,
                                  edgecolor="none"))
-        elif o.shape == "polytope":
-            points = o.vertices()
-            ax.plot_trisurf(*points.T, triangles=ConvexHull(points).simplices, color=OBSTACLE, alpha=0.85,
+        elif (mesh := surface(o)).grid is None:
+            ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.triangles, color=OBSTACLE, alpha=0.85,
                             linewidth=0, antialiased=False, shade=True, rasterized=True)
         else:
-            lower, upper, radius = (o.center, o.center, o.radius) if o.shape == "sphere" else (o.lower, o.upper, 0.0)
-            ax.plot_surface(*rounded_box(lower, upper, radius), color=OBSTACLE, alpha=0.85, linewidth=0,
+            ax.plot_surface(*mesh.grid, color=OBSTACLE, alpha=0.85, linewidth=0,
                             edgecolor="none", shade=True, antialiased=False, axlim_clip=clip, rasterized=True)
 
 
@@ -346,16 +344,3 @@ def view_3d(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, style: S
 
 def axis_names(r: Result, axes: tuple[int, ...]) -> tuple[str, ...]:
     return tuple(r.loop.state_names[i] for i in axes)
-
-
-def nearest_point(o, z: np.ndarray) -> np.ndarray:
-    """The point of obstacle ``o`` nearest to the point z (d,) (for a polytope, of a dense boundary sample)."""
-    if o.shape == "sphere":
-        away = z - o.center
-        return o.center + o.radius * away / max(float(np.linalg.norm(away)), 1e-12)
-    if o.shape == "polytope":
-        v = o.vertices()
-        w = np.random.default_rng(0).dirichlet(np.ones(len(v)), size=4000) @ v
-        samples = np.vstack([v, w])
-        return samples[np.argmin(np.linalg.norm(samples - z, axis=1))]
-    return np.clip(z, o.lower, o.upper)

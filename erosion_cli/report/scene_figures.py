@@ -15,9 +15,10 @@ from matplotlib.ticker import MaxNLocator
 
 from .figure_data import ClearanceSeries, clearance_series
 from ..geometry.outlines import rounded_box
+from ..geometry.surfaces import nearest_point
 from .wording import collision_text
 
-from .scene import (Scene, draw_point, draw_solid_obstacles, nearest_point, plane_panel, space_axes, view_3d, where_at,
+from .scene import (Scene, draw_point, draw_solid_obstacles, plane_panel, space_axes, view_3d, where_at,
                     widest_plane)
 from .clearance import clearance_panel
 
