@@ -16,7 +16,10 @@ import pytest
 from scipy.optimize import linprog
 
 from erosion_cli.geometry.halfspaces import chebyshev_ball, hull_halfspaces, support
-from erosion_cli.geometry.sets import Box, PairSeparation, Polytope, Sphere, Workspace
+from erosion_cli.geometry.motion import Motion
+from erosion_cli.geometry.set_files import set_from_attributes
+from erosion_cli.geometry.sets import Box, PairSeparation, Polytope, Sphere, Workspace, separation_indices, workspace_of
+from erosion_cli.geometry.surfaces import nearest_point, surface
 
 from .conftest import ROOT
 
@@ -136,6 +139,65 @@ def test_the_convex_form_tells_the_free_side_as_the_distance_does():
         blocked = inside != form.free_inside
         np.testing.assert_array_equal(blocked[keep], dist[keep] < 0, err_msg=o.name)
         assert o.solid == (o.shape in ("sphere", "box", "polytope"))
+
+
+def test_a_set_rebuilt_from_its_stored_attributes_is_the_set():
+    """What a result file stores of a set (its shape name and attributes, its motion's too) gives the same set
+    back: the same class and the same distance at random points and times; an unknown shape is refused."""
+    rng = np.random.default_rng(11)
+    _, p = _random_polytopes(3, 1, seed=8)[0]
+    walk = Motion.path(np.array([0.0, 1.0, 2.0]), rng.normal(size=(3, 3)))
+    sets = [Sphere("s", (0, 1, 2), np.array([1.0, -1.0, 0.5]), 0.7, walk),
+            Box("b", (0, 1, 2), np.array([0.0, 1.0, -1.0]), np.array([2.0, 1.5, 0.5]),
+                Motion.constant_velocity(np.array([0.3, 0.0, -0.2]))),
+            Polytope("p", (0, 1, 2), p.G, p.h), PairSeparation("sep", (0, 1, 2, 3, 4, 5), 0.4)]
+    for o in sets:
+        attrs = {**o.attributes(), **(o.motion.attributes() if getattr(o, "motion", None) else {})}
+        back = set_from_attributes(o.name, o.shape, o.axes, attrs)
+        assert type(back) is type(o) and back.axes == o.axes
+        z, t = rng.uniform(-3.0, 3.0, size=(len(o.axes), 200)), rng.uniform(0.0, 3.0, size=200)
+        np.testing.assert_array_equal(back.distance(z, t), o.distance(z, t), err_msg=o.name)
+    with pytest.raises(ValueError, match="unknown shape 'cone'"):
+        set_from_attributes("c", "cone", (0, 1), {})
+
+
+def test_a_solid_s_surface_lies_on_its_boundary_and_its_nearest_point_is_at_its_distance():
+    """Every point of a surface is at distance 0 from the solid; from points outside, the nearest point of a ball
+    or a box is on the boundary at exactly the point's distance, a polytope's (sampled) no nearer than it."""
+    rng = np.random.default_rng(12)
+    _, p = _random_polytopes(3, 1, seed=9)[0]
+    sets = [Sphere("s", (0, 1, 2), np.array([1.0, 2.0, 3.0]), 0.5),
+            Box("b", (0, 1, 2), np.array([0.0, 1.0, -1.0]), np.array([2.0, 1.5, 0.5])), p]
+    for o in sets:
+        mesh = surface(o)
+        points = (np.stack([a.ravel() for a in mesh.grid]) if mesh.grid is not None else mesh.vertices.T)
+        np.testing.assert_allclose(o.distance(points), 0.0, atol=1e-9, err_msg=o.name)
+        if mesh.triangles is not None:
+            assert mesh.triangles.shape[1] == 3 and mesh.triangles.max() < len(mesh.vertices)
+        centre = o.chebyshev_centre()[0]
+        for z in centre + rng.normal(size=(20, 3)) * 4.0:
+            d = float(o.distance(z[:, None])[0])
+            if d <= 0:
+                continue
+            q = nearest_point(o, z)
+            assert float(o.distance(q[:, None])[0]) <= 1e-9, o.name  # in the solid
+            gap = float(np.linalg.norm(z - q))
+            if o.shape == "polytope":
+                assert gap >= d - 1e-9
+            else:
+                assert gap == pytest.approx(d, rel=1e-12, abs=1e-12)
+
+
+def test_the_sentences_and_roles_of_the_sets():
+    """A breach of an obstacle is inside it, of the workspace outside; the finders pick the workspace and the
+    separations by their class."""
+    ws = Workspace((0, 1), np.array([-1.0, 0.0]), np.array([3.0, 2.0]))
+    ball, sep = Sphere("a", (0, 1), np.array([1.0, 1.0]), 0.2), PairSeparation("sep", (0, 1, 2, 3), 1.0)
+    assert f"{ball.breach} {ball.label(ball.grown)}" == "inside the inflated obstacle 'a'"
+    assert f"{ws.breach} {ws.label(ws.grown)}" == "outside the eroded workspace"
+    assert (ball.label(), ws.label()) == ("obstacle 'a'", "the workspace")
+    assert workspace_of([ball, sep, ws]) is ws and workspace_of([ball, sep]) is None
+    assert separation_indices([ball, sep, ws, sep]) == (1, 3)
 
 
 _SHAPES = ("sphere", "box", "polytope", "separation", "workspace")
