@@ -196,6 +196,7 @@ def test_the_sentences_and_roles_of_the_sets():
     assert f"{ball.breach} {ball.label(ball.grown)}" == "inside the inflated obstacle 'a'"
     assert f"{ws.breach} {ws.label(ws.grown)}" == "outside the eroded workspace"
     assert (ball.label(), ws.label()) == ("obstacle 'a'", "the workspace")
+    assert (ball.legend(), sep.legend(), ws.legend()) == ("a", "sep (separation)", "workspace")
     assert workspace_of([ball, sep, ws]) is ws and workspace_of([ball, sep]) is None
     assert separation_indices([ball, sep, ws, sep]) == (1, 3)
 

@@ -75,6 +75,9 @@ class ConstraintSet(Protocol):
     def label(self, grown: str = "") -> str:
         """The set in a sentence (``obstacle 'a'``, ``the workspace``), ``grown`` (e.g. "inflated") if given."""
 
+    def legend(self) -> str:
+        """The set in a figure's legend: its name, ``workspace``, or ``<name> (separation)``."""
+
     def selector(self, n: int) -> np.ndarray:
         """The matrix C (d, n) of the coordinates in which ``distance`` is 1-Lipschitz."""
 
@@ -132,6 +135,10 @@ class _KeptOut:
     def label(self, grown: str = "") -> str:
         """``obstacle 'name'``, or ``the <grown> obstacle 'name'``."""
         return f"the {grown} obstacle {self.name!r}" if grown else f"obstacle {self.name!r}"
+
+    def legend(self) -> str:
+        """Its name."""
+        return self.name
 
 
 @dataclass(frozen=True)
@@ -410,6 +417,10 @@ class PairSeparation(_KeptOut):
     shape = "separation"
     solid = False
 
+    def legend(self) -> str:
+        """``<name> (separation)``."""
+        return f"{self.name} (separation)"
+
     @property
     def half(self) -> int:
         """Coordinates per agent."""
@@ -473,6 +484,10 @@ class Workspace:
     def label(self, grown: str = "") -> str:
         """``the workspace``, or ``the <grown> workspace``."""
         return f"the {grown} workspace" if grown else "the workspace"
+
+    def legend(self) -> str:
+        """``workspace``."""
+        return "workspace"
 
     def selector(self, n: int) -> np.ndarray:
         """The state coordinates ``axes``."""

@@ -15,11 +15,6 @@ from .figure_data import ClearanceSeries
 from .scene import Scene, axis_names, closest_approaches
 
 
-def _set_label(series: ClearanceSeries, i: int) -> str:
-    name, shape = series.names[i], series.shapes[i]
-    return {"workspace": "workspace", "separation": f"{name} (separation)"}.get(shape, name)
-
-
 def clearance_panel(ax, scene: Scene, series: ClearanceSeries, norm: Normalize, style: Style) -> list:
     """Each set's distance to the nominal path against its erosion depth over time; the legend handles.
 
@@ -105,11 +100,11 @@ def _labelled_curves(ax, series: ClearanceSeries, chosen: list[int], approach: n
         if not common:
             ax.plot(t, series.depth[i], color=colour, linewidth=width, linestyle="--")
         if series.distance[i, j] > span[1]:
-            far.append(_set_label(series, i))
+            far.append(series.legends[i])
             continue
         ax.scatter([t[j]], [series.distance[i, j]], color=[TIME_CMAP(norm(t[j]))], s=14 if style.paper else 40,
                    edgecolors="black", linewidths=0.6, zorder=6)
-        labels.place(_set_label(series, i), t[j], series.distance[i, j], colour)
+        labels.place(series.legends[i], t[j], series.distance[i, j], colour)
     return far
 
 

@@ -33,8 +33,8 @@ class ClearanceSeries:
         Time grid, seconds: ``substeps`` points per control interval.
     x : ndarray, shape (M, n)
         Replayed nominal states.
-    names, shapes : tuple of str
-        Name and shape (``sphere``, ``box``, ``polytope``, ``separation``, ``workspace``) of each set.
+    names, legends : tuple of str
+        Name of each set and its name in a legend (``legend()`` of the set).
     axes : tuple of tuple of int
         State indices of each set's coordinates.
     distance : ndarray, shape (s, M)
@@ -48,7 +48,7 @@ class ClearanceSeries:
     t: np.ndarray
     x: np.ndarray
     names: tuple[str, ...]
-    shapes: tuple[str, ...]
+    legends: tuple[str, ...]
     axes: tuple[tuple[int, ...], ...]
     distance: np.ndarray
     depth: np.ndarray
@@ -79,7 +79,7 @@ def clearance_series(r: Result) -> ClearanceSeries:
     t = np.linspace(r.plan.t[0], r.plan.t[-1], x.shape[0])
     distance = np.array([s.distance(x[:, list(s.axes)].T, t) for s in sets]).reshape(len(sets), t.size)
     depth = np.array([r.depth(s.name, t) for s in sets]).reshape(len(sets), t.size)
-    return ClearanceSeries(t, x, tuple(s.name for s in sets), tuple(s.shape for s in sets),
+    return ClearanceSeries(t, x, tuple(s.name for s in sets), tuple(s.legend() for s in sets),
                            tuple(tuple(s.axes) for s in sets), distance, depth, substeps)
 
 
