@@ -93,6 +93,8 @@ import h5py
 import numpy as np
 import yaml
 
+from erosion_cli.report.bench_table import HEADER
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import validate_bench  # noqa: E402
@@ -402,10 +404,6 @@ def exponent(ks: list[int], times: list[float]) -> float:
     return float(np.polyfit(np.log(ks), np.log(times), 1)[0])
 
 
-HEADER = ("scenario", "task", "solver", "iterations", "runs", "time [s]", "baseline [s]", "ratio (goal)",
-          "same-problem script [s]", "paths", "floor [s]", "MC ratio (goal)", "peak memory [MiB]")
-
-
 def memory_cell(mib: float) -> str:
     """Peak memory against issue #15's 1 GiB."""
     return f"{mib:.0f} ({'below' if mib < validate_bench.MEMORY_GOAL_MIB else 'ABOVE'} 1 GiB)"
@@ -512,15 +510,6 @@ def scaling_table(swarm_times: dict[int, Timed], validation: dict | None, base_l
         else:
             lines += ["", f"swarm_{LARGE} validation: `erosion validate` exited with {v['code']}."]
     return lines
-
-
-def parse_table(text: str) -> list[dict[str, str]]:
-    """The rows of a table :func:`table` wrote, as dicts keyed by the header (for checks and the README)."""
-    lines = [line for line in text.splitlines() if line.startswith("|")]
-    if len(lines) < 2:
-        return []
-    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
-    return [dict(zip(header, (cell.strip() for cell in line.strip("|").split("|")))) for line in lines[2:]]
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -52,7 +52,7 @@ def example_table() -> list[str]:
 
 
 def test_the_table_parses_back_with_its_header_and_ratios_of_medians():
-    rows = run.parse_table("\n".join(example_table()))
+    rows = bench_table.parse_table("\n".join(example_table()))
     assert [tuple(r) for r in rows] == [run.HEADER] * 4
     di, fatrop, uni, validation = rows
     assert (di["time [s]"], di["baseline [s]"], di["iterations"]) == ("2.00", "5.00 (28 it.)", "20 (2 calls)")
@@ -77,14 +77,14 @@ def test_the_swarm_exponent_is_the_power_law_slope():
 
 
 def test_a_text_without_a_table_parses_to_no_rows():
-    assert run.parse_table("no table here\n") == []
+    assert bench_table.parse_table("no table here\n") == []
 
 
 def test_the_updater_reads_the_table_bench_run_writes():
-    # bench/run.py keeps its own copy of the header and reader until it imports them from the package.
-    assert bench_table.HEADER == run.HEADER
+    # One definition: the benchmark writes with the package's header and the updater reads with its reader.
+    assert run.HEADER is bench_table.HEADER
     text = "\n".join(example_table())
-    assert bench_table.parse_table(text) == run.parse_table(text) and len(bench_table.parse_table(text)) == 4
+    assert [tuple(row) for row in bench_table.parse_table(text)] == [bench_table.HEADER] * 4
     assert bench_table.parse_table("no table here\n") == []
 
 
@@ -154,7 +154,7 @@ def test_the_scaling_table_gives_ratios_to_k2_and_the_exponent_over_2_to_20():
     validation = {"paths": 10_000, "wall": 90.0, "peak_mib": 1500.0, "code": 0, "collisions": 0, "tube_exits": 0,
                   "verdict": "consistent"}
     lines = run.scaling_table(swarms, validation)
-    rows = run.parse_table("\n".join(lines))
+    rows = bench_table.parse_table("\n".join(lines))
     assert [r["k"] for r in rows] == ["2", "5", "10", "20", "50"]
     assert [r["ratio to k = 2"] for r in rows] == ["1.0", "2.5", "5.0", "10.0", "100.0"]
     assert rows[3]["pair-node rows (of all)"] == "7647 of 30590 (25%)" and rows[4]["runs"] == "1"
@@ -169,7 +169,7 @@ def test_the_scaling_table_gives_ratios_to_k2_and_the_exponent_over_2_to_20():
 def test_a_failed_swarm_has_no_ratio_and_is_left_out_of_the_exponent():
     swarms = {2: swarm_timed(2, 4.0), 5: swarm_timed(5, 10.0), 10: swarm_timed(10, 30.0, status="failed")}
     lines = run.scaling_table(swarms, None)
-    rows = run.parse_table("\n".join(lines))
+    rows = bench_table.parse_table("\n".join(lines))
     assert rows[2]["ratio to k = 2"] == "–" and rows[2]["status"] == "failed"
     note = next(line for line in lines if line.startswith("Growth exponent"))
     assert "over k = 2, 5:" in note and not any(line.startswith("swarm_50") for line in lines)
@@ -180,15 +180,15 @@ def test_the_scaling_table_gives_ratios_to_the_baseline_with_the_swarm_20_goal()
     swarms = {k: swarm_timed(k, w) for k, w in walls.items()}
     base = timed([4.0, 6.0, 5.0], status="Solve_Succeeded", iterations=28)  # median 5
     lines = run.scaling_table(swarms, None, base)
-    rows = run.parse_table("\n".join(lines))
+    rows = bench_table.parse_table("\n".join(lines))
     assert [r["ratio to baseline"] for r in rows] == ["0.8", "2.0", "4.0", "8.00 (≤ 8: met)"]
     note = next(line for line in lines if line.startswith("Baseline"))
     assert "median 5.00 s over 3 run(s), 28 iterations" in note
     swarms[20] = swarm_timed(20, 45.0)
-    rows = run.parse_table("\n".join(run.scaling_table(swarms, None, base)))
+    rows = bench_table.parse_table("\n".join(run.scaling_table(swarms, None, base)))
     assert rows[3]["ratio to baseline"] == "9.00 (≤ 8: NOT met)"
 
 
 def test_without_a_baseline_the_scaling_table_has_no_baseline_ratio():
-    rows = run.parse_table("\n".join(run.scaling_table({2: swarm_timed(2, 4.0)}, None)))
+    rows = bench_table.parse_table("\n".join(run.scaling_table({2: swarm_timed(2, 4.0)}, None)))
     assert rows[0]["ratio to baseline"] == "–"
