@@ -15,6 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from erosion_cli.report import doc_blocks
 from erosion_cli.report.bench_table import HEADER, parse_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,21 +23,10 @@ START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
 
 def replace_block(document: str, table: str) -> str:
-    """``document`` with the text between its bench markers replaced by ``table``.
-
-    Raises
-    ------
-    ValueError
-        When the markers are missing, repeated or out of order.
-    """
-    lines = document.splitlines(keepends=True)
-    starts = [i for i, line in enumerate(lines) if line.strip() == START]
-    ends = [i for i, line in enumerate(lines) if line.strip() == END]
-    if len(starts) != 1 or len(ends) != 1 or starts[0] > ends[0]:
-        raise ValueError(f"expected one line {START!r} followed by one line {END!r}, found {len(starts)} "
-                         f"and {len(ends)}" + (" in the wrong order" if starts and ends and starts[0] > ends[0] else ""))
-    body = table if table.endswith("\n") else table + "\n"
-    return "".join(lines[:starts[0] + 1]) + body + "".join(lines[ends[0]:])
+    """``document`` with the text between its bench markers (:data:`START`, :data:`END`) replaced by ``table``
+    (:func:`erosion_cli.report.doc_blocks.replace_block`; a ValueError when the markers are missing, repeated or
+    out of order)."""
+    return doc_blocks.replace_block(document, table, START, END)
 
 
 def check_table(table: str) -> None:
