@@ -18,6 +18,7 @@ import numpy as np
 
 from . import screening
 from .clearance import DenseCheck, MotionGroup, dense_check, state_groups, witness_clearance, witness_path
+from ..geometry.sets import separation_indices
 from ..model.models import ClosedLoop
 from .problem import Erosion, OcpProblem, TubeBounds
 from .premises import PremiseCheck, Premises, check_premises
@@ -118,5 +119,5 @@ def plan_checks(problem: OcpProblem, loop: ClosedLoop, groups: list[MotionGroup]
     """
     axes_groups = state_groups(list(problem.sets))
     group_of_set = [[(axes_groups.index(axes), w) for axes, w in st.margin_groups()] for st in problem.sets]
-    screened = screening.screened_sets(list(problem.sets)) if screen else ()
+    screened = separation_indices(list(problem.sets)) if screen else ()
     return PlanChecks(problem, loop, groups, group_of_set, eta, screened, dense_substeps, rk4_steps)

@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from ..geometry.motion import Motion
-from ..geometry.sets import Sphere
+from ..geometry.sets import Sphere, separation_indices
 from ..model.cost import CostModel
 from ..model.models import ClosedLoop, make_closed_loop
 from ..tube.agents import AgentSplitError, agent_blocks
@@ -108,7 +108,7 @@ def _positions(problem: OcpProblem) -> tuple[list[tuple[int, ...]], dict[tuple[i
     positions: list[tuple[int, ...]] = []
     pairs: dict[tuple[int, int], int] = {}
     distances = set()
-    separations = set(screening.screened_sets(list(problem.sets)))
+    separations = set(separation_indices(list(problem.sets)))
     for i, st in enumerate(problem.sets):
         if i in separations:
             halves = (st.axes[:st.half], st.axes[st.half:])
@@ -175,7 +175,7 @@ def agent_split(problem: OcpProblem, loop: ClosedLoop) -> AgentSplit:
     # The law w = u + K (x − r) reads K's row, the input drives B's column: both on one agent's states.
     owner = [_owner(np.abs(loop.B_u[:, i]) + gain[i], blocks, f"input {loop.input_names[i]}") for i in range(loop.p)]
     sets = [[] for _ in blocks]
-    separations = set(screening.screened_sets(list(problem.sets)))
+    separations = set(separation_indices(list(problem.sets)))
     for i, st in enumerate(problem.sets):
         if i not in separations:
             sets[_owner(np.isin(np.arange(loop.n), st.axes), blocks, f"set {st.name!r}")].append(i)

@@ -33,7 +33,6 @@ import numpy as np
 
 from .clearance import MotionGroup
 from ..model.models import ClosedLoop
-from ..geometry.sets import separation_indices
 
 #: A (pair, node) gets its rows when its distance is below (1 + SCREEN_FACTOR) times the required one.
 SCREEN_FACTOR = 1.0
@@ -84,11 +83,6 @@ def pair_check(sets: list, indices: tuple[int, ...], slack: np.ndarray, rows: in
         return PairCheck(0, rows, float("inf"), "none", -1)
     row, node = np.unravel_index(int(np.argmin(slack)), slack.shape)
     return PairCheck(int(slack.size), rows, float(slack[row, node]), sets[indices[row]].name, int(node))
-
-
-def screened_sets(sets: list) -> tuple[int, ...]:
-    """Indices of the sets whose rows are screened: the pairwise separations."""
-    return separation_indices(sets)
 
 
 def node_margins(loop: ClosedLoop, groups: list[MotionGroup], h: float, eta: float, x: np.ndarray,
